@@ -1,0 +1,1 @@
+"""Controllers. They see the sensor bus, the estimates and the lane preview, never ground truth."""

@@ -1,0 +1,1 @@
+"""Vehicle models: typed parameter sets and the MJCF built from them."""

@@ -1,0 +1,1 @@
+"""Scenario files, the multi-rate runner, metrics, recordings and the `mjdrive` CLI."""

@@ -1,0 +1,1 @@
+"""The road world: analytic road geometry, OpenDRIVE import, MuJoCo road surface, traffic."""
