@@ -1,0 +1,44 @@
+"""`mjdrive bench`: runs every benchmark and merges their flat results into one object.
+
+Each benchmark is a function returning a flat dict of numbers with units in the keys. Timing
+lives here, never in tests.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+
+BENCHMARKS: dict[str, str] = {
+    "road": "benchmarks.bench_road:bench_road",
+    "plant": "benchmarks.bench_plant:bench_plant",
+    "scenario": "benchmarks.bench_scenario:bench_scenario",
+}
+
+
+def _load(target: str):
+    module, _, function = target.partition(":")
+    return getattr(importlib.import_module(module), function)
+
+
+def run_benchmarks(only: list[str] | None = None) -> dict[str, float]:
+    names = only or list(BENCHMARKS)
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        from scenarios.config import ScenarioError
+
+        raise ScenarioError(
+            f"unknown benchmark(s) {', '.join(unknown)}; known: {', '.join(BENCHMARKS)}"
+        )
+    results: dict[str, float] = {}
+    for name in names:
+        started = time.perf_counter()
+        values = _load(BENCHMARKS[name])()
+        results.update({k: float(v) for k, v in values.items()})
+        results[f"bench_{name}_wall_s"] = time.perf_counter() - started
+    return results
+
+
+def format_bench_table(results: dict[str, float]) -> str:
+    width = max((len(k) for k in results), default=10)
+    return "\n".join(f"{key:<{width}}  {value:12.4g}" for key, value in sorted(results.items()))

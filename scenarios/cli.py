@@ -1,0 +1,170 @@
+"""The `mjdrive` command line: list, run, road, validate, bench, reproduce.
+
+Speeds and angles are shown in km/h and degrees here (the edge); everything below is SI.
+Known bad input prints one clear `mjdrive: error: ...` line and exits 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+def _known_errors() -> tuple[type[BaseException], ...]:
+    from models.engine_map import EngineMapError
+    from models.params import ParameterError
+    from scenarios.config import ScenarioError
+    from scenarios.schedule import ScheduleError
+    from world.road_file import RoadFileError
+
+    return (ScenarioError, ParameterError, RoadFileError, ScheduleError, EngineMapError)
+
+
+def _cmd_list(_: argparse.Namespace) -> int:
+    from scenarios.config import resolve_scenario, builtin_scenario_names
+    from world.road_file import builtin_road_names
+
+    print("scenarios:")
+    for name in builtin_scenario_names():
+        print(f"  {name:<24} {resolve_scenario(name)['description']}")
+    print("roads:")
+    for name in builtin_road_names():
+        print(f"  {name}")
+    return 0
+
+
+def _progress(now_s: float, duration_s: float) -> None:
+    print(f"\r  {now_s:7.1f} / {duration_s:.0f} s simulated", end="", file=sys.stderr, flush=True)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from scenarios.config import resolve_scenario
+    from scenarios.outputs import run_scenario
+    from scenarios.recording import open_viewer
+
+    overrides = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    if args.duration is not None:
+        overrides.append(f"duration_s={args.duration}")
+    scenario = resolve_scenario(args.scenario, overrides)
+    folder = Path(args.out) if args.out else Path("runs") / scenario["name"]
+    progress = _progress if sys.stderr.isatty() or scenario["duration_s"] > 60 else None
+    try:
+        outputs = run_scenario(scenario, folder, progress=progress, record=not args.no_rerun)
+    except KeyboardInterrupt:
+        print(f"\nmjdrive: interrupted; partial outputs in {folder}/", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if progress is not None:
+        print(file=sys.stderr)
+    print(outputs.summary)
+    if args.spawn and not args.no_rerun:
+        open_viewer(folder / "recording.rrd")
+    return 0
+
+
+def _cmd_road(args: argparse.Namespace) -> int:
+    from world.road_file import load_road
+    from world.sampling import sample_road
+
+    road = load_road(args.road)
+    samples = sample_road(road, args.step)
+    if args.json:
+        Path(args.json).write_text(json.dumps(samples.to_json_dict(), indent=1) + "\n")
+        print(f"{road.name}: {road.length_m:.1f} m, {len(samples.to_json_dict()['samples'])} "
+              f"samples written to {args.json}")
+    else:
+        print(samples.format_table())
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from vehicle.validation import format_table, run_validation, rows_to_json
+
+    rows = run_validation(quick=args.quick)
+    print(format_table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows_to_json(rows), indent=2) + "\n")
+    return 0 if all(r.passed for r in rows) else 1
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from benchmarks.collect import format_bench_table, run_benchmarks
+
+    results = run_benchmarks(only=args.only)
+    print(format_bench_table(results))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from scenarios.reproduce import run_reproduction
+
+    table = run_reproduction(output=Path(args.output), quick=args.quick)
+    print(table)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mjdrive",
+        description="MuJoCo vehicle testbed for disturbance-aware driver assistance.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list built-in scenarios and roads").set_defaults(func=_cmd_list)
+
+    run = sub.add_parser("run", help="run a scenario (built-in name or TOML path)")
+    run.add_argument("scenario")
+    run.add_argument("--out", help="output folder (default runs/NAME)")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scenario field, e.g. --set road.file=my.xodr")
+    run.add_argument("--seed", type=int)
+    run.add_argument("--duration", type=float, metavar="S")
+    run.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
+    run.add_argument("--spawn", action="store_true", help="open the rerun viewer afterwards")
+    run.set_defaults(func=_cmd_run)
+
+    road = sub.add_parser("road", help="sample a road (TOML, .xodr or built-in name)")
+    road.add_argument("road")
+    road.add_argument("--step", type=float, default=10.0, metavar="M")
+    road.add_argument("--json", metavar="PATH")
+    road.set_defaults(func=_cmd_road)
+
+    validate = sub.add_parser("validate", help="validate the plant against closed-form references")
+    validate.add_argument("--json", metavar="PATH")
+    validate.add_argument("--quick", action="store_true", help="shortened manoeuvres")
+    validate.set_defaults(func=_cmd_validate)
+
+    bench = sub.add_parser("bench", help="run the benchmarks")
+    bench.add_argument("only", nargs="*", help="benchmark names (default: all)")
+    bench.add_argument("--json", metavar="PATH")
+    bench.set_defaults(func=_cmd_bench)
+
+    reproduce = sub.add_parser("reproduce", help="reproduce the thesis's numbers")
+    reproduce.add_argument("--output", default="docs/results.md")
+    reproduce.add_argument("--quick", action="store_true")
+    reproduce.set_defaults(func=_cmd_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except _known_errors() as exc:
+        print(f"mjdrive: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("\nmjdrive: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,107 @@
+"""What one recorded row holds: ground truth, sensors, commands and estimate/truth pairs.
+
+Channel names carry display units (deg, kph) because they feed plots and metrics directly; the
+values are converted here, at the edge.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from scenarios.trace import Trace
+
+DEG = 180.0 / math.pi
+KPH_PER_MPS = 3.6
+
+
+def record_row(
+    *,
+    trace: Trace,
+    truth,
+    sample,
+    estimate,
+    command,
+    accel_cmd_mps2: float,
+    lateral_details: dict[str, float],
+    lane_error: Callable,
+    pose,
+    steering_ratio: float,
+) -> None:
+    trace.begin_row(truth.time_s)
+    station, offset, heading_error = lane_error(truth)
+    s = trace.scalar
+    s("truth/station_m", station)
+    s("truth/lateral_offset_m", offset)
+    s("truth/heading_error_deg", heading_error * DEG)
+    s("truth/x_m", truth.x_m)
+    s("truth/y_m", truth.y_m)
+    s("truth/z_m", truth.z_m)
+    s("truth/speed_kph", truth.speed_mps * KPH_PER_MPS)
+    s("truth/ax_mps2", truth.ax_mps2)
+    s("truth/ay_mps2", truth.ay_mps2)
+    s("truth/road_wheel_angle_deg", truth.road_wheel_angle_rad * DEG)
+    s("truth/engine_speed_rpm", truth.engine_speed_radps * 60.0 / (2.0 * math.pi))
+    s("truth/gear", truth.gear)
+    s("truth/fuel_rate_gps", truth.fuel_rate_gps)
+    for i, load in enumerate(np.asarray(truth.wheel_normal_load_n)):
+        s(f"truth/normal_load_{i}_n", load)
+    if sample is not None:
+        s("sensors/ax_mps2", sample.specific_force_mps2[0])
+        s("sensors/ay_mps2", sample.specific_force_mps2[1])
+        s("sensors/yaw_rate_degps", sample.yaw_rate_radps * DEG)
+        s("sensors/steering_wheel_deg", sample.steering_wheel_angle_rad * DEG)
+        s("sensors/engine_torque_nm", sample.engine_torque_nm)
+        s("sensors/brake_pressure_bar", sample.brake_pressure_bar)
+        s("sensors/wheel_speed_mean_kph", float(np.nanmean(sample.wheel_speed_mps)) * KPH_PER_MPS)
+    if command is not None:
+        s("commands/steering_wheel_deg", command.road_wheel_angle_rad * steering_ratio * DEG)
+        s("commands/throttle", command.throttle)
+        s("commands/brake_pressure_bar", command.brake_pressure_bar)
+    s("commands/acceleration_mps2", accel_cmd_mps2)
+    for key, value in lateral_details.items():
+        s(f"control/{key}", value)
+    _record_pairs(trace, truth, estimate)
+    if pose is not None:
+        trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quaternion_wxyz]))
+        trace.vector(
+            "pose/wheels",
+            np.concatenate([np.ravel(pose.wheel_positions_m), np.ravel(pose.wheel_quaternions_wxyz)]),
+        )
+
+
+def _record_pairs(trace: Trace, truth, estimate) -> None:
+    """Every quantity the stack estimates, beside its truth (always logged, NaN if no estimate)."""
+    truth_values = {
+        "grade_deg": truth.road_grade_rad * DEG,
+        "bank_deg": truth.road_bank_rad * DEG,
+        "roll_deg": truth.roll_rad * DEG,
+        "bank_plus_roll_deg": (truth.road_bank_rad + truth.roll_rad) * DEG,
+        "vx_mps": truth.vx_mps,
+        "vy_mps": truth.vy_mps,
+        "yaw_rate_degps": truth.yaw_rate_radps * DEG,
+        "sideslip_deg": truth.sideslip_rad * DEG,
+    }
+    if estimate is None or not hasattr(estimate, "grade_rad"):
+        for name, value in truth_values.items():
+            trace.scalar(f"truth/{name}", value)
+        return
+    estimates = {
+        "grade_deg": estimate.grade_rad * DEG,
+        "bank_deg": estimate.bank_rad * DEG,
+        "roll_deg": estimate.roll_rad * DEG,
+        "bank_plus_roll_deg": (estimate.bank_rad + estimate.roll_rad) * DEG,
+        "vx_mps": estimate.vx_mps,
+        "vy_mps": estimate.vy_mps,
+        "yaw_rate_degps": estimate.yaw_rate_radps * DEG,
+        "sideslip_deg": estimate.sideslip_rad * DEG,
+    }
+    for name, value in truth_values.items():
+        trace.pair(name, estimate=estimates[name], truth=value)
+    for name, value in getattr(estimate, "innovation", {}).items():
+        trace.scalar(f"innovations/{name}/value", value)
+        std = getattr(estimate, "innovation_std", {}).get(name, np.nan)
+        trace.scalar(f"innovations/{name}/plus_3sigma", 3.0 * std)
+        trace.scalar(f"innovations/{name}/minus_3sigma", -3.0 * std)

@@ -1,0 +1,72 @@
+"""`report.png`: a multi-panel matplotlib figure of a run, in the spirit of the thesis's figures
+(lane offset and heading error, steering, speed, then every estimate over its truth)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from scenarios.trace import Trace  # noqa: E402
+
+_BASE_PANELS = (
+    ("lateral offset [m]", ("truth/lateral_offset_m", "control/target_offset_m")),
+    ("heading error [deg]", ("truth/heading_error_deg",)),
+    ("steering wheel [deg]", ("sensors/steering_wheel_deg", "commands/steering_wheel_deg")),
+    ("speed [km/h]", ("truth/speed_kph",)),
+    ("lateral accel. [m/s²]", ("truth/ay_mps2", "sensors/ay_mps2")),
+    ("road grade / bank [deg]", ("truth/grade_deg", "truth/bank_deg")),
+)
+
+_PAIR_LABELS = {
+    "grade_deg": "road grade [deg]",
+    "bank_deg": "road bank [deg]",
+    "roll_deg": "body roll [deg]",
+    "bank_plus_roll_deg": "bank + roll [deg]",
+    "vy_mps": "lateral speed [m/s]",
+    "sideslip_deg": "side-slip [deg]",
+}
+
+
+def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, float]) -> None:
+    time = trace.time_s
+    panels = [(label, [n for n in names if n in trace]) for label, names in _BASE_PANELS]
+    pairs = [
+        (label, [f"pairs/{name}/truth", f"pairs/{name}/estimate"])
+        for name, label in _PAIR_LABELS.items()
+        if f"pairs/{name}/estimate" in trace
+    ]
+    if pairs:
+        panels = [p for p in panels if not p[0].startswith("road grade")] + pairs
+    panels = [p for p in panels if p[1]]
+    rows = (len(panels) + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(13, 2.4 * rows + 0.8), sharex=True, squeeze=False)
+    for ax, (label, names) in zip(axes.flat, panels, strict=False):
+        for name in names:
+            values = trace.column(name)
+            style = "--" if name.endswith("/estimate") or name.startswith("commands") else "-"
+            ax.plot(time, values, style, lw=1.1, label=name.split("/", 1)[1])
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    headline = ", ".join(
+        f"{k} {v:.3g}"
+        for k, v in metrics.items()
+        if k in ("offset_mean_m", "offset_std_m", "grade_err_std_deg", "bankroll_err_std_deg")
+    )
+    fig.suptitle(f"{title}   {headline}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def has_finite(values: np.ndarray) -> bool:
+    return bool(np.any(np.isfinite(values)))

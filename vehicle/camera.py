@@ -1,0 +1,93 @@
+"""Forward lane camera and map preview: lane offset, heading error and curvature ahead.
+
+A production lane camera (the thesis used a Mobileye unit at the windscreen) reports the
+vehicle's offset and heading relative to the lane and the lane's curvature ahead. This sensor
+sits in `vehicle/` because it reads the true road and pose; what it publishes is a noisy
+`LanePreview`, the only road knowledge controllers get. It never reports bank or grade.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vehicle.bus import LanePreview
+
+
+@dataclass(frozen=True, slots=True)
+class CameraConfig:
+    """Noise levels are 1-sigma; typical of production lane cameras (offset a few cm)."""
+
+    offset_noise_std_m: float = 0.02
+    heading_noise_std_rad: float = 0.002
+    curvature_noise_std_1pm: float = 2e-5
+    preview_time_s: float = 3.0
+    min_preview_m: float = 30.0
+    preview_points: int = 16
+
+    def scaled(self, factor: float) -> CameraConfig:
+        return CameraConfig(
+            offset_noise_std_m=self.offset_noise_std_m * factor,
+            heading_noise_std_rad=self.heading_noise_std_rad * factor,
+            curvature_noise_std_1pm=self.curvature_noise_std_1pm * factor,
+            preview_time_s=self.preview_time_s,
+            min_preview_m=self.min_preview_m,
+            preview_points=self.preview_points,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class LaneGeometry:
+    """Where the ego lane is: its centre's lateral offset from the road reference line."""
+
+    centre_offset_m: float
+    width_m: float
+
+
+def wrap_angle(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def lane_errors(road, lane: LaneGeometry, *, x_m: float, y_m: float, yaw_rad: float,
+                s_guess: float | None) -> tuple[float, float, float]:
+    """True (station, lateral offset from the lane centre, heading error) of a point."""
+    frenet = road.project(x_m, y_m, s_guess=s_guess)
+    point = road.point(frenet.s_m, 0.0)
+    heading_error = wrap_angle(yaw_rad - float(point.heading_rad))
+    return float(frenet.s_m), float(frenet.t_m) - lane.centre_offset_m, heading_error
+
+
+class LaneCamera:
+    """Samples the lane relative to the vehicle and adds seeded measurement noise."""
+
+    def __init__(self, *, road, lane: LaneGeometry, config: CameraConfig,
+                 rng: np.random.Generator) -> None:
+        self._road = road
+        self._lane = lane
+        self._config = config
+        self._rng = rng
+        self._station = None
+
+    def observe(self, *, time_s: float, x_m: float, y_m: float, yaw_rad: float,
+                speed_mps: float) -> LanePreview:
+        cfg = self._config
+        station, offset, heading_error = lane_errors(
+            self._road, self._lane, x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, s_guess=self._station
+        )
+        self._station = station
+        horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
+        distances = np.linspace(0.0, horizon, cfg.preview_points)
+        stations = np.clip(station + distances, 0.0, self._road.length_m)
+        kappa = np.asarray(self._road.point(stations, 0.0).curvature_1pm, dtype=float)
+        kappa_lane = kappa / np.maximum(1.0 - kappa * self._lane.centre_offset_m, 1e-3)
+        noise = self._rng.standard_normal(3)
+        return LanePreview(
+            time_s=time_s,
+            lateral_offset_m=offset + cfg.offset_noise_std_m * noise[0],
+            heading_error_rad=heading_error + cfg.heading_noise_std_rad * noise[1],
+            preview_distance_m=distances,
+            curvature_1pm=kappa_lane + cfg.curvature_noise_std_1pm * noise[2],
+            lane_width_m=self._lane.width_m,
+        )
