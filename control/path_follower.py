@@ -6,7 +6,8 @@ This is the reference the thesis controllers are compared with. It sees only the
 Steering (Hoffmann et al., "Autonomous automobile trajectory tracking for off-road driving",
 ACC 2007, the Stanley law, with a curvature feed-forward):
 
-    delta = (L + K_us V^2) kappa(V * t_la) - e_psi - atan(k_y e_y / (V + V_soft)) - k_r (r - V kappa)
+    delta = (L + K_us V^2) kappa(V t_la) - e_psi - atan(k_y e_y / (V + V_soft))
+            - k_r (r - V kappa)
 
 where K_us is the understeer gradient of the nominal bicycle model (digest §2.3) and the last
 term is yaw-rate damping. Signs per docs/conventions.md (e_y > 0 left of centre => steer right).

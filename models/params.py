@@ -279,7 +279,8 @@ def _check_consistency(p: VehicleParams, source: str) -> None:
         raise ParameterError(f"{source}: 'powertrain.efficiency_per_gear' entries must be <= 1")
     if any(d >= u for d, u in zip(pt.downshift_speed_mps, pt.upshift_speed_mps, strict=True)):
         raise ParameterError(
-            f"{source}: 'powertrain.downshift_speed_mps' must lie below upshift_speed_mps (hysteresis)"
+            f"{source}: 'powertrain.downshift_speed_mps' must lie below "
+            "upshift_speed_mps (hysteresis)"
         )
 
 

@@ -16,18 +16,20 @@ EXIT_INTERRUPTED = 130
 
 
 def _known_errors() -> tuple[type[BaseException], ...]:
+    from world.road_file import RoadFileError
+
     from models.engine_map import EngineMapError
     from models.params import ParameterError
     from scenarios.config import ScenarioError
     from scenarios.schedule import ScheduleError
-    from world.road_file import RoadFileError
 
     return (ScenarioError, ParameterError, RoadFileError, ScheduleError, EngineMapError)
 
 
 def _cmd_list(_: argparse.Namespace) -> int:
-    from scenarios.config import resolve_scenario, builtin_scenario_names
     from world.road_file import builtin_road_names
+
+    from scenarios.config import builtin_scenario_names, resolve_scenario
 
     print("scenarios:")
     for name in builtin_scenario_names():
@@ -76,15 +78,17 @@ def _cmd_road(args: argparse.Namespace) -> int:
     samples = sample_road(road, args.step)
     if args.json:
         Path(args.json).write_text(json.dumps(samples.to_json_dict(), indent=1) + "\n")
-        print(f"{road.name}: {road.length_m:.1f} m, {len(samples.to_json_dict()['samples'])} "
-              f"samples written to {args.json}")
+        print(
+            f"{road.name}: {road.length_m:.1f} m, {len(samples.to_json_dict()['samples'])} "
+            f"samples written to {args.json}"
+        )
     else:
         print(samples.format_table())
     return 0
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from vehicle.validation import format_table, run_validation, rows_to_json
+    from vehicle.validation import format_table, rows_to_json, run_validation
 
     rows = run_validation(quick=args.quick)
     print(format_table(rows))
@@ -122,8 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario (built-in name or TOML path)")
     run.add_argument("scenario")
     run.add_argument("--out", help="output folder (default runs/NAME)")
-    run.add_argument("--set", action="append", metavar="KEY=VALUE",
-                     help="override a scenario field, e.g. --set road.file=my.xodr")
+    run.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field, e.g. --set road.file=my.xodr",
+    )
     run.add_argument("--seed", type=int)
     run.add_argument("--duration", type=float, metavar="S")
     run.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")

@@ -31,11 +31,21 @@ DEFAULTS: dict[str, Any] = {
     "physics_step_s": 0.002,
     "road": {"name": "flat-straight", "file": ""},
     "vehicle": {"name": "sedan", "plant_overrides": {}, "nominal_overrides": {}},
-    "initial": {"station_m": 50.0, "lateral_offset_m": 0.0, "heading_error_deg": 0.0,
-                "speed_kph": 100.0},
+    "initial": {
+        "station_m": 50.0,
+        "lateral_offset_m": 0.0,
+        "heading_error_deg": 0.0,
+        "speed_kph": 100.0,
+    },
     "sensors": {"noise_scale": 1.0, "overrides": {}, "camera_noise_scale": 1.0},
-    "rates": {"sensor_hz": 100.0, "camera_hz": 20.0, "estimator_hz": 50.0, "lateral_hz": 10.0,
-              "longitudinal_hz": 5.0, "record_hz": 20.0},
+    "rates": {
+        "sensor_hz": 100.0,
+        "camera_hz": 20.0,
+        "estimator_hz": 50.0,
+        "lateral_hz": 10.0,
+        "longitudinal_hz": 5.0,
+        "record_hz": 20.0,
+    },
     "stack": {"estimator": "none", "lateral": "path-follower", "longitudinal": "speed"},
     "driver": {
         "set_speed_kph": 100.0,
@@ -155,9 +165,7 @@ def _apply_override(resolved: dict[str, Any], key: str, value: Any) -> None:
             target[key[len(table) + 1 :]] = value
             return
     if parts[0] not in resolved or key not in _all_keys(DEFAULTS):
-        raise ScenarioError(
-            f"--set: unknown key '{key}'{_suggest(key, _all_keys(DEFAULTS))}"
-        )
+        raise ScenarioError(f"--set: unknown key '{key}'{_suggest(key, _all_keys(DEFAULTS))}")
     _merge(resolved, _nest(key, value), "--set")
 
 
@@ -219,7 +227,9 @@ def _validate_ranges(s: dict[str, Any]) -> None:
             )
     for entry in s["driver"]["speed_profile"]:
         if not (isinstance(entry, list) and len(entry) == 2):
-            raise ScenarioError("scenario: 'driver.speed_profile' entries must be [station_m, speed_kph]")
+            raise ScenarioError(
+                "scenario: 'driver.speed_profile' entries must be [station_m, speed_kph]"
+            )
     for entry in s["driver"]["brake_events"]:
         if not (isinstance(entry, list) and len(entry) == 3):
             raise ScenarioError(
@@ -228,7 +238,8 @@ def _validate_ranges(s: dict[str, Any]) -> None:
     for entry in s["driver"]["lane_change"]:
         if not (isinstance(entry, list) and len(entry) == 3):
             raise ScenarioError(
-                "scenario: 'driver.lane_change' entries must be [start_station_m, target_m, length_m]"
+                "scenario: 'driver.lane_change' entries must be "
+                "[start_station_m, target_m, length_m]"
             )
 
 

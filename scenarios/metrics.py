@@ -21,18 +21,9 @@ def _finite(values: np.ndarray) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
-def _stats(prefix: str, unit: str, values: np.ndarray, out: dict[str, float]) -> None:
-    values = _finite(values)
-    if values.size == 0:
-        return
-    out[f"{prefix}_mean_{unit}"] = float(np.mean(values))
-    out[f"{prefix}_std_{unit}"] = float(np.std(values))
-    out[f"{prefix}_max_abs_{unit}"] = float(np.max(np.abs(values)))
-    out[f"{prefix}_rms_{unit}"] = float(np.sqrt(np.mean(values**2)))
-
-
-def compute_metrics(trace: Trace, scenario: dict, *, completed: bool, wall_time_s: float,
-                    simulated_s: float) -> dict[str, float]:
+def compute_metrics(
+    trace: Trace, scenario: dict, *, completed: bool, wall_time_s: float, simulated_s: float
+) -> dict[str, float]:
     out: dict[str, float] = {
         "run_completed": 1.0 if completed else 0.0,
         "simulated_s": float(simulated_s),
@@ -59,7 +50,7 @@ def compute_metrics(trace: Trace, scenario: dict, *, completed: bool, wall_time_
     if steady is not None:
         out["offset_ss_mean_m"] = float(np.nanmean(tracking[steady]))
         out["offset_ss_std_m"] = float(np.nanstd(tracking[steady]))
-    steering = trace.column("truth/road_wheel_angle_deg") * _ratio(scenario)
+    steering = trace.column("truth/steering_wheel_deg")
     out["steering_wheel_min_deg"] = float(np.nanmin(steering[window]))
     out["steering_wheel_max_deg"] = float(np.nanmax(steering[window]))
     steer_rate = np.gradient(steering, time) if time.size > 2 else np.zeros_like(steering)
@@ -70,12 +61,6 @@ def compute_metrics(trace: Trace, scenario: dict, *, completed: bool, wall_time_
     out["fuel_g"] = float(np.trapezoid(np.nan_to_num(trace.column("truth/fuel_rate_gps")), time))
     _pair_metrics(trace, window, out)
     return out
-
-
-def _ratio(scenario: dict) -> float:
-    from models.params import load_vehicle
-
-    return load_vehicle(scenario["vehicle"]["name"]).steering.ratio
 
 
 def _steady_window(trace: Trace, scenario: dict, window: np.ndarray) -> np.ndarray | None:

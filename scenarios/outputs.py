@@ -51,7 +51,10 @@ def _atomic_write(path: Path, write) -> None:
 def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
     scenario = result.scenario
     metrics = compute_metrics(
-        result.trace, scenario, completed=result.completed, wall_time_s=result.wall_time_s,
+        result.trace,
+        scenario,
+        completed=result.completed,
+        wall_time_s=result.wall_time_s,
         simulated_s=result.simulated_s,
     )
     _atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
@@ -62,20 +65,26 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
     if record:
         _atomic_write(
             folder / "recording.rrd",
-            lambda p: write_recording(p, trace=result.trace, road=result.road, lane=result.lane,
-                                      name=scenario["name"]),
+            lambda p: write_recording(
+                p, trace=result.trace, road=result.road, lane=result.lane, name=scenario["name"]
+            ),
         )
     if len(result.trace) > 1:
         _atomic_write(
             folder / "report.png",
             lambda p: write_report(p, trace=result.trace, title=scenario["name"], metrics=metrics),
         )
-    return RunOutputs(folder=folder, metrics=metrics, completed=result.completed,
-                      summary=format_summary(scenario, metrics, folder, result))
+    return RunOutputs(
+        folder=folder,
+        metrics=metrics,
+        completed=result.completed,
+        summary=format_summary(scenario, metrics, folder, result),
+    )
 
 
-def run_scenario(scenario: dict[str, Any], folder: Path, *, progress=None,
-                 record: bool = True) -> RunOutputs:
+def run_scenario(
+    scenario: dict[str, Any], folder: Path, *, progress=None, record: bool = True
+) -> RunOutputs:
     """Build (validating everything), run, and write outputs even if the run is interrupted."""
     run = ScenarioRun(scenario)
     prepare_output_folder(folder)
@@ -86,16 +95,20 @@ def run_scenario(scenario: dict[str, Any], folder: Path, *, progress=None,
     return outputs
 
 
-def format_summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path,
-                   result: RunResult) -> str:
+def format_summary(
+    scenario: dict[str, Any], metrics: dict[str, float], folder: Path, result: RunResult
+) -> str:
     lines = [
         f"mjdrive run {scenario['name']}: "
         f"{'completed' if result.completed else 'INTERRUPTED: ' + result.error}",
         f"  {metrics['simulated_s']:.1f} s simulated in {metrics['wall_time_s']:.1f} s "
         f"(real-time factor {metrics['real_time_factor']:.1f})",
     ]
-    keys = [k for k in metrics if k not in ("run_completed", "simulated_s", "wall_time_s",
-                                            "real_time_factor")]
+    keys = [
+        k
+        for k in metrics
+        if k not in ("run_completed", "simulated_s", "wall_time_s", "real_time_factor")
+    ]
     for key in sorted(keys)[:40]:
         lines.append(f"  {key:<32} {metrics[key]: .4g}")
     if len(keys) > 40:

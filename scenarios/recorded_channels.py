@@ -43,6 +43,7 @@ def record_row(
     s("truth/ax_mps2", truth.ax_mps2)
     s("truth/ay_mps2", truth.ay_mps2)
     s("truth/road_wheel_angle_deg", truth.road_wheel_angle_rad * DEG)
+    s("truth/steering_wheel_deg", truth.road_wheel_angle_rad * steering_ratio * DEG)
     s("truth/engine_speed_rpm", truth.engine_speed_radps * 60.0 / (2.0 * math.pi))
     s("truth/gear", truth.gear)
     s("truth/fuel_rate_gps", truth.fuel_rate_gps)
@@ -68,7 +69,9 @@ def record_row(
         trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quaternion_wxyz]))
         trace.vector(
             "pose/wheels",
-            np.concatenate([np.ravel(pose.wheel_positions_m), np.ravel(pose.wheel_quaternions_wxyz)]),
+            np.concatenate(
+                [np.ravel(pose.wheel_positions_m), np.ravel(pose.wheel_quaternions_wxyz)]
+            ),
         )
 
 

@@ -41,7 +41,9 @@ def _blueprint(trace: Trace) -> rrb.Blueprint:
         contents=["truth/lateral_offset_m", "truth/heading_error_deg", "control/**"],
     )
     tabs = [
-        rrb.Vertical(lane_view, rrb.TimeSeriesView(origin="commands", name="commands"), name="lane"),
+        rrb.Vertical(
+            lane_view, rrb.TimeSeriesView(origin="commands", name="commands"), name="lane"
+        ),
         rrb.Grid(*pair_views, name="estimates") if pair_views else None,
         rrb.Grid(*innovation_views, name="innovations") if innovation_views else None,
         rrb.TimeSeriesView(origin="sensors", name="sensors"),
@@ -72,8 +74,11 @@ def _road_geometry(road, rec: rr.RecordingStream) -> None:
     )
     rec.log(
         "world/road/surface",
-        rr.Mesh3D(vertex_positions=vertices - [0, 0, 0.02], triangle_indices=triangles,
-                  albedo_factor=[90, 90, 95, 255]),
+        rr.Mesh3D(
+            vertex_positions=vertices - [0, 0, 0.02],
+            triangle_indices=triangles,
+            albedo_factor=[90, 90, 95, 255],
+        ),
         static=True,
     )
     lines = []
@@ -81,8 +86,11 @@ def _road_geometry(road, rec: rr.RecordingStream) -> None:
         t = -half + k * road.lane_width_m
         p = road.point(stations, np.full_like(stations, t))
         lines.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))
-    rec.log("world/road/lane_lines", rr.LineStrips3D(lines, radii=0.06,
-                                                     colors=[235, 235, 235]), static=True)
+    rec.log(
+        "world/road/lane_lines",
+        rr.LineStrips3D(lines, radii=0.06, colors=[235, 235, 235]),
+        static=True,
+    )
 
 
 def _send_series(rec: rr.RecordingStream, trace: Trace) -> None:
@@ -94,7 +102,8 @@ def _send_series(rec: rr.RecordingStream, trace: Trace) -> None:
             continue
         rec.send_columns(
             name,
-            indexes=[rr.TimeColumn(TIMELINE, duration=trace.time_s[mask])] if not mask.all()
+            indexes=[rr.TimeColumn(TIMELINE, duration=trace.time_s[mask])]
+            if not mask.all()
             else [times],
             columns=rr.Scalars.columns(scalars=values[mask]),
         )
@@ -118,10 +127,16 @@ def _send_poses(rec: rr.RecordingStream, trace: Trace) -> None:
         indexes=index,
         columns=rr.Transform3D.columns(translation=body[:, :3], quaternion=wxyz[:, [1, 2, 3, 0]]),
     )
-    rec.log("world/ego/body", rr.Boxes3D(half_sizes=[np.array(BODY_SIZE_M) / 2],
-                                         colors=[30, 90, 200]), static=True)
-    rec.log("world/ego_trail", rr.LineStrips3D([body[:, :3]], radii=0.08, colors=[255, 170, 0]),
-            static=True)
+    rec.log(
+        "world/ego/body",
+        rr.Boxes3D(half_sizes=[np.array(BODY_SIZE_M) / 2], colors=[30, 90, 200]),
+        static=True,
+    )
+    rec.log(
+        "world/ego_trail",
+        rr.LineStrips3D([body[:, :3]], radii=0.08, colors=[255, 170, 0]),
+        static=True,
+    )
     wheel_times, wheels = trace.vectors("pose/wheels")
     if wheels.size:
         positions = wheels[:, :12].reshape(-1, 4, 3)
@@ -130,12 +145,19 @@ def _send_poses(rec: rr.RecordingStream, trace: Trace) -> None:
             rec.send_columns(
                 f"world/wheels/{i}",
                 indexes=[rr.TimeColumn(TIMELINE, duration=wheel_times)],
-                columns=rr.Transform3D.columns(translation=positions[:, i],
-                                               quaternion=quats[:, i][:, [1, 2, 3, 0]]),
+                columns=rr.Transform3D.columns(
+                    translation=positions[:, i], quaternion=quats[:, i][:, [1, 2, 3, 0]]
+                ),
             )
-            rec.log(f"world/wheels/{i}/tire", rr.Ellipsoids3D(
-                half_sizes=[[WHEEL_RADIUS_M, 0.12, WHEEL_RADIUS_M]], colors=[20, 20, 20],
-                fill_mode="solid"), static=True)
+            rec.log(
+                f"world/wheels/{i}/tire",
+                rr.Ellipsoids3D(
+                    half_sizes=[[WHEEL_RADIUS_M, 0.12, WHEEL_RADIUS_M]],
+                    colors=[20, 20, 20],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
 
 
 def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:

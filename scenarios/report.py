@@ -9,7 +9,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from scenarios.trace import Trace  # noqa: E402
 
@@ -53,7 +52,7 @@ def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, flo
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    for ax in axes.flat[len(panels):]:
+    for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
@@ -66,7 +65,3 @@ def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, flo
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def has_finite(values: np.ndarray) -> bool:
-    return bool(np.any(np.isfinite(values)))

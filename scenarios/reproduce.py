@@ -52,10 +52,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
 
 
 def format_results(rows: list[ResultRow]) -> str:
-    header = (
-        "| case | quantity | thesis | ours | target | met |\n"
-        "|---|---|---|---|---|---|\n"
-    )
+    header = "| case | quantity | thesis | ours | target | met |\n|---|---|---|---|---|---|\n"
     body = "".join(
         f"| {r.case} | {r.quantity} | {r.thesis} | {r.ours} | {r.target} | "
         f"{'-' if r.met is None else ('yes' if r.met else '**no**')} |\n"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from world.road_file import load_road
 
 from models.engine_map import load_engine_map
 from models.params import VehicleParams, load_vehicle
@@ -31,7 +32,6 @@ from scenarios.stack import (
 from scenarios.trace import Trace
 from vehicle.bus import MotionCommand, SensorSample, finite_or_zero
 from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry, lane_errors
-from world.road_file import load_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -81,6 +81,7 @@ class ScenarioRun:
 
     def __init__(self, scenario: dict[str, Any]) -> None:
         from vehicle.lowlevel import AccelerationTracker
+
         from vehicle.plant import InitialState, Plant
 
         self.scenario = scenario
@@ -130,9 +131,13 @@ class ScenarioRun:
         stack = scenario["stack"]
         self.estimator = build_estimator(stack["estimator"], params=nominal)
         self.lateral = build_lateral(stack["lateral"], params=nominal, plan=self.plan)
-        self.longitudinal = build_longitudinal(stack["longitudinal"], params=nominal, plan=self.plan)
+        self.longitudinal = build_longitudinal(
+            stack["longitudinal"], params=nominal, plan=self.plan
+        )
         self.last_result: RunResult | None = None
-        self.tracker = AccelerationTracker(params=nominal, engine_map=load_engine_map(nominal.powertrain))
+        self.tracker = AccelerationTracker(
+            params=nominal, engine_map=load_engine_map(nominal.powertrain)
+        )
 
     def run(self, *, progress: ProgressCallback | None = None) -> RunResult:
         """Drive the loop; on an exception or Ctrl-C the partial trace is still returned (the
@@ -175,7 +180,10 @@ class ScenarioRun:
             if sch.due("camera", tick):
                 pose = plant.truth()
                 preview = self.camera.observe(
-                    time_s=now, x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad,
+                    time_s=now,
+                    x_m=pose.x_m,
+                    y_m=pose.y_m,
+                    yaw_rad=pose.yaw_rad,
                     speed_mps=pose.speed_mps,
                 )
             if self.estimator is not None and sch.due("estimator", tick):
@@ -185,8 +193,12 @@ class ScenarioRun:
             if sch.due("lateral", tick):
                 t0 = time.perf_counter()
                 out = self.lateral.step(
-                    LateralInputs(sample=sample, estimate=estimate, preview=preview,
-                                  station_hint_m=station_hint)
+                    LateralInputs(
+                        sample=sample,
+                        estimate=estimate,
+                        preview=preview,
+                        station_hint_m=station_hint,
+                    )
                 )
                 timings["lateral"].append(time.perf_counter() - t0)
                 steer = finite_or_zero(out.road_wheel_angle_rad)
@@ -195,9 +207,15 @@ class ScenarioRun:
                 t0 = time.perf_counter()
                 accel = finite_or_zero(
                     self.longitudinal.step(
-                        LongitudinalInputs(sample=sample, estimate=estimate, preview=preview,
-                                           radar=None, time_s=now, station_hint_m=station_hint,
-                                           dt_s=lon_dt)
+                        LongitudinalInputs(
+                            sample=sample,
+                            estimate=estimate,
+                            preview=preview,
+                            radar=None,
+                            time_s=now,
+                            station_hint_m=station_hint,
+                            dt_s=lon_dt,
+                        )
                     )
                 )
                 timings["longitudinal"].append(time.perf_counter() - t0)
@@ -225,7 +243,11 @@ class ScenarioRun:
             accel_cmd_mps2=accel_cmd,
             lateral_details=lateral_details,
             lane_error=lambda t: lane_errors(
-                self.road, self.lane, x_m=t.x_m, y_m=t.y_m, yaw_rad=t.yaw_rad,
+                self.road,
+                self.lane,
+                x_m=t.x_m,
+                y_m=t.y_m,
+                yaw_rad=t.yaw_rad,
                 s_guess=t.station_m,
             ),
             pose=self.plant.body_pose() if self._pose_due(tick) else None,
