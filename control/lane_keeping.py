@@ -1,0 +1,260 @@
+"""The lane-keeping component: RHSC with bank feed-forward (thesis ch. 3, eq. 3.27-3.43).
+
+Takes only bus data (`SensorSample`, `LanePreview`), the ch. 2 bank estimate and the map's design
+superelevation table; re-solves every `control_period_s` and holds the command in between. A
+failed or late solve falls back to the previous plan shifted to the current time (logged); the
+command is never NaN.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from control.lateral_models import LateralParams, lag_step_exact, steady_state
+from control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
+from control.rhsc_config import RhscConfig
+from models.params import GRAVITY_MPS2, VehicleParams
+from vehicle.bus import LanePreview, SensorSample, finite_or_zero
+
+log = logging.getLogger(__name__)
+
+DesignBankFn = Callable[[np.ndarray, float, float], np.ndarray]
+
+
+@dataclass(frozen=True, slots=True)
+class LaneKeepingOutput:
+    """One control step. Horizon arrays: states at i = 0..N, inputs and s at i = 0..N-1.
+
+    `predicted_x_m`/`predicted_y_m` are the open-loop path in the lane frame (distance ahead
+    along the lane, offset left of the centre; Fig. 3.12). `fresh` is True when this call
+    solved (or fell back) rather than holding the last command. `solve_time_s` is the wall time
+    of building the horizon (including a model rebuild after a speed change) and solving it.
+    """
+
+    road_wheel_angle_rad: float
+    predicted_x_m: np.ndarray
+    predicted_y_m: np.ndarray
+    predicted_heading_error_rad: np.ndarray
+    steer_plan_rad: np.ndarray
+    sliding: np.ndarray
+    control_error_m: float
+    bank_horizon_rad: np.ndarray
+    curvature_horizon_1pm: np.ndarray
+    offset_integral_ms: float
+    solve_time_s: float
+    status: str
+    fallback: bool
+    fresh: bool
+
+    @property
+    def predicted_offset_m(self) -> np.ndarray:
+        """e_y over the horizon (same as `predicted_y_m`)."""
+        return self.predicted_y_m
+
+
+def _default_design_bank() -> DesignBankFn:
+    try:
+        from world.superelevation import design_bank_rad
+    except ImportError as exc:
+        raise ImportError(
+            "LaneKeeper: world.superelevation.design_bank_rad(curvature_1pm, design_speed_mps, "
+            "e_max) is needed for the bank blend of eq. 3.43; pass design_bank=... or set "
+            "RhscConfig(use_design_table=False)"
+        ) from exc
+    return design_bank_rad
+
+
+class LaneKeeper:
+    """RHSC lane keeper. `use_bank_estimate=False` is the thesis's "no bank information" case:
+    the prediction then assumes a flat road (neither the estimate nor the design table)."""
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        config: RhscConfig | None = None,
+        use_bank_estimate: bool = True,
+        *,
+        design_bank: DesignBankFn | None = None,
+    ) -> None:
+        self.config = cfg = config or RhscConfig()
+        self.params = params
+        self.lat = LateralParams.from_vehicle(params)
+        self.use_bank_estimate = use_bank_estimate
+        self._design_bank = None
+        if use_bank_estimate and cfg.use_design_table:
+            self._design_bank = design_bank or _default_design_bank()
+        st = params.steering
+        self.max_angle = cfg.max_road_wheel_angle_rad or st.max_road_wheel_angle_rad
+        self.max_rate = cfg.max_rate_radps or st.max_rate_radps
+        self.qp = RhscQp(self.lat, cfg, max_angle_rad=self.max_angle, max_rate_radps=self.max_rate)
+        self._xi = np.asarray(cfg.bank_weights())
+        self.last_problem: RhscProblem | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the plan, the integral and the internal side-slip/steering estimates."""
+        self._last_t: float | None = None
+        self._plan: np.ndarray | None = None
+        self._plan_t = 0.0
+        self._command = 0.0
+        self._integral = 0.0
+        self._beta_hat = 0.0
+        self._delta_hat = 0.0
+        self._last: LaneKeepingOutput | None = None
+
+    def _bank_horizon(self, bank_estimate_rad: float | None, kappa: np.ndarray) -> np.ndarray:
+        """eq. 3.43: phi_i = xi_i phi_est + (1 - xi_i) phi_design(kappa_i)."""
+        if not self.use_bank_estimate:
+            return np.zeros_like(kappa)
+        est = bank_estimate_rad
+        if self._design_bank is None:
+            return np.full_like(kappa, est if est is not None and math.isfinite(est) else 0.0)
+        cfg = self.config
+        design = np.broadcast_to(
+            np.asarray(self._design_bank(kappa, cfg.design_speed_mps, cfg.design_e_max), float),
+            kappa.shape,
+        )
+        if est is None or not math.isfinite(est):
+            return design
+        return self._xi * est + (1.0 - self._xi) * design
+
+    def step(
+        self,
+        *,
+        sample: SensorSample,
+        preview: LanePreview,
+        bank_estimate_rad: float | None,
+        speed_mps: float,
+        yaw_rate_radps: float,
+        sideslip_rad: float | None,
+    ) -> LaneKeepingOutput:
+        """One call per sensor sample; solves every `control_period_s`, holds in between."""
+        cfg, t = self.config, float(sample.time_s)
+        if (
+            self._last is not None
+            and self._last_t is not None
+            and t < self._last_t + cfg.control_period_s - 1e-6
+        ):
+            return dataclasses.replace(self._last, fresh=False)
+        dt = cfg.control_period_s if self._last_t is None else t - self._last_t
+        self._last_t = t
+        v = max(float(speed_mps), cfg.min_speed_mps) if math.isfinite(speed_mps) else math.nan
+        delta = sample.steering_wheel_angle_rad / self.params.steering.ratio
+        self._delta_hat = lag_step_exact(
+            value=self._delta_hat,
+            target=self._command,
+            time_constant_s=self.lat.actuator_lag_s,
+            dt_s=dt,
+        )
+        if not math.isfinite(delta):
+            delta = self._delta_hat
+        n, tp = cfg.horizon_steps, cfg.prediction_step_s
+        dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
+        kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
+        kappa_end = preview.curvature_at(dist[1:])
+        bank = self._bank_horizon(bank_estimate_rad, kappa_mid)
+        ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
+        if math.isfinite(v):
+            ss = steady_state(
+                self.lat, speed_mps=v, road_wheel_angle_rad=delta, bank_rad=float(bank[0])
+            )
+            self._beta_hat = lag_step_exact(
+                value=self._beta_hat,
+                target=ss.sideslip_rad,
+                time_constant_s=self.lat.vehicle_lag_s,
+                dt_s=dt,
+            )
+        beta = (
+            sideslip_rad
+            if sideslip_rad is not None and math.isfinite(sideslip_rad)
+            else (self._beta_hat)
+        )
+        if math.isfinite(ey) and abs(ey) <= cfg.integral_zone_m:
+            lim = cfg.integral_limit_ms
+            self._integral = float(np.clip(self._integral + dt * ey, -lim, lim))
+        x0 = np.array([ey, epsi, beta, yaw_rate_radps, delta, self._integral], dtype=float)
+        valid = bool(
+            np.all(np.isfinite(x0))
+            and np.all(np.isfinite(kappa_mid))
+            and np.all(np.isfinite(bank))
+            and math.isfinite(v)
+        )
+        prob = sol = None
+        solve_time = 0.0
+        if valid:
+            t0 = time.perf_counter()
+            prob = self.qp.problem(
+                x0=x0,
+                speed_mps=v,
+                curvature_1pm=kappa_mid,
+                curvature_end_1pm=kappa_end,
+                bank_accel_mps2=GRAVITY_MPS2 * np.sin(bank),
+                previous_command_rad=self._command,
+            )
+            self.last_problem = prob
+            sol = self.qp.solve(prob)
+            solve_time = time.perf_counter() - t0
+        if sol is not None and sol.ok:
+            plan, states, sliding = sol.steer_plan_rad, sol.states, sol.sliding
+            self._plan, self._plan_t = plan, t
+            command, status, fallback = float(plan[0]), sol.status, False
+        else:
+            status = sol.status if sol is not None else "invalid input"
+            plan = self._shifted_plan(t)
+            command = self._limit(float(plan[0]))
+            plan = plan.copy()
+            plan[0] = command
+            fallback = True
+            log.warning("RHSC solve failed (%s) at t=%.2f s: shifted previous plan", status, t)
+            if prob is not None:
+                self.qp.reset_warm_start(plan)
+                states = predict(prob, plan)
+                sliding = sliding_values(prob, states, cfg.rho)
+            else:
+                states = np.full((n + 1, 6), np.nan)
+                sliding = np.full(n, np.nan)
+        self._command = finite_or_zero(command)
+        c = error_weights(
+            eta1_m=cfg.eta1_s * (v if math.isfinite(v) else 0.0),
+            eta2_per_s=cfg.eta2_per_s,
+            course_error=cfg.course_error,
+        )
+        self._last = LaneKeepingOutput(
+            road_wheel_angle_rad=self._command,
+            predicted_x_m=dist,
+            predicted_y_m=states[:, 0],
+            predicted_heading_error_rad=states[:, 1],
+            steer_plan_rad=plan,
+            sliding=sliding,
+            control_error_m=float(x0 @ c),
+            bank_horizon_rad=bank,
+            curvature_horizon_1pm=kappa_mid,
+            offset_integral_ms=self._integral,
+            solve_time_s=solve_time,
+            status=status,
+            fallback=fallback,
+            fresh=True,
+        )
+        return self._last
+
+    def _shifted_plan(self, t: float) -> np.ndarray:
+        """The previous plan advanced to time t (held at its last value), or hold the command."""
+        n = self.config.horizon_steps
+        if self._plan is None or not np.all(np.isfinite(self._plan)):
+            return np.full(n, self._command)
+        shift = int(math.floor((t - self._plan_t) / self.config.prediction_step_s + 1e-9))
+        shift = min(max(shift, 0), n - 1)
+        return np.concatenate([self._plan[shift:], np.full(shift, self._plan[-1])])
+
+    def _limit(self, command: float) -> float:
+        """Angle and rate limits relative to the last command."""
+        step = self.max_rate * self.config.control_period_s
+        command = float(np.clip(command, self._command - step, self._command + step))
+        return float(np.clip(command, -self.max_angle, self.max_angle))

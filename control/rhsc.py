@@ -1,0 +1,298 @@
+"""Receding Horizon Sliding Control as a condensed QP solved by OSQP (thesis eq. 3.26-3.42).
+
+State x = [e_y, e_psi, beta, r, delta, I] (eq. 3.27 plus the offset integral I = int e_y dt of
+eq. 3.33), predicted by the exact zero-order-hold discretisation of the lane-keeping error model
+(`control.lane_error_model.error_model`; the literal Euler form 3.28-3.32 is unstable at 0.2 s).
+Control error e = e_y + eta1 e_psi + eta2 I (3.33-3.34), sliding variable s_i = rho e_i - e_{i+1}
+(3.35), cost sum s^2 + w1 (r - V kappa)^2 + w2 r^2 (3.36) plus a small move penalty, limits on the
+steering angle and rate, a soft |e_y| limit (3.38-3.40; per-step slacks with an exact L1 plus
+an L2 penalty) and an optional terminal s = 0 (3.44).
+The OSQP solver is set up once and updated in place (q, l, u always; Px, Ax when the speed
+changes), warm-started from the shifted previous plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
+from control.lateral_models import LateralParams
+from control.rhsc_config import RhscConfig
+
+_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+
+@dataclass(frozen=True, slots=True)
+class RhscProblem:
+    """One horizon's data, shared by the OSQP solver and the IPOPT reference.
+
+    `exogenous` (N, 2) holds [kappa, g sin(bank)] over each prediction step, `yaw_rate_ref`
+    (N,) is V kappa at the end of each step, `previous_command_rad` the last applied command.
+    """
+
+    x0: np.ndarray
+    model: ErrorModel
+    exogenous: np.ndarray
+    yaw_rate_ref: np.ndarray
+    previous_command_rad: float
+    eta1_m: float
+    eta2_per_s: float
+    course_error: bool
+
+
+@dataclass(frozen=True, slots=True)
+class RhscSolution:
+    """A solve's plan (N commands), predicted states (N+1, 6) and sliding values s_0..s_{N-1}."""
+
+    steer_plan_rad: np.ndarray
+    states: np.ndarray
+    sliding: np.ndarray
+    status: str
+    ok: bool
+    iterations: int
+    solve_time_s: float  # wall clock: condensing, update and solve
+    cpu_time_s: float  # the same span in this thread's CPU time (immune to preemption)
+
+
+def error_weights(*, eta1_m: float, eta2_per_s: float, course_error: bool) -> np.ndarray:
+    """Row vector c with e = c x: eq. 3.33, or with e_psi + beta when `course_error`."""
+    return np.array([1.0, eta1_m, eta1_m if course_error else 0.0, 0.0, 0.0, eta2_per_s])
+
+
+def prediction_matrices(model: ErrorModel, horizon: int) -> tuple[np.ndarray, ...]:
+    """Stacked x_0..x_N = Phi x0 + Gamma U + Psi W for a discrete model (condensing)."""
+    n = model.a.shape[0]
+    phi = np.zeros(((horizon + 1) * n, n))
+    gam = np.zeros(((horizon + 1) * n, horizon))
+    psi = np.zeros(((horizon + 1) * n, 2 * horizon))
+    phi[:n] = np.eye(n)
+    for i in range(1, horizon + 1):
+        rows, prev = slice(i * n, (i + 1) * n), slice((i - 1) * n, i * n)
+        phi[rows] = model.a @ phi[prev]
+        gam[rows] = model.a @ gam[prev]
+        gam[rows, i - 1] = model.b[:, 0]
+        psi[rows] = model.a @ psi[prev]
+        psi[rows, 2 * (i - 1) : 2 * i] = model.e
+    return phi, gam, psi
+
+
+def predict(problem: RhscProblem, plan: np.ndarray) -> np.ndarray:
+    """States x_0..x_N under a steering plan (plain recursion, the model of eq. 3.37)."""
+    m = problem.model
+    x = np.empty((len(plan) + 1, m.a.shape[0]))
+    x[0] = problem.x0
+    for i, u in enumerate(plan):
+        x[i + 1] = m.a @ x[i] + m.b[:, 0] * u + m.e @ problem.exogenous[i]
+    return x
+
+
+def sliding_values(problem: RhscProblem, states: np.ndarray, rho: float) -> np.ndarray:
+    """s_i = rho e_i - e_{i+1}, i = 0..N-1 (eq. 3.35)."""
+    c = error_weights(
+        eta1_m=problem.eta1_m, eta2_per_s=problem.eta2_per_s, course_error=problem.course_error
+    )
+    e = states @ c
+    return rho * e[:-1] - e[1:]
+
+
+def _csc_pattern(mask: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """A CSC matrix with a fixed pattern, and the (row, col) of each stored entry in order."""
+    rows, cols = np.nonzero(mask)
+    mat = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=mask.shape)
+    mat.sort_indices()
+    col_of = np.repeat(np.arange(mask.shape[1]), np.diff(mat.indptr))
+    return mat, mat.indices.copy(), col_of
+
+
+class RhscQp:
+    """Condensed RHSC QP over z = [u_0..u_{N-1}, slack_1..slack_N]; built once, updated in place."""
+
+    def __init__(
+        self, p: LateralParams, config: RhscConfig, *, max_angle_rad: float, max_rate_radps: float
+    ) -> None:
+        self.p, self.cfg = p, config
+        self.max_angle, self.max_rate = max_angle_rad, max_rate_radps
+        n_u = config.horizon_steps
+        self.n_z = 2 * n_u  # u_0..u_{N-1}, then one offset slack per step
+        self._speed = np.nan
+        self._model: ErrorModel | None = None
+        self._prev_z = np.zeros(self.n_z)
+        tri = np.tril(np.ones((n_u, n_u), dtype=bool))
+        eye = np.eye(n_u, dtype=bool)
+        a_mask = np.zeros((5 * n_u + 1, self.n_z), dtype=bool)
+        a_mask[:n_u, :n_u] = eye
+        a_mask[n_u : 2 * n_u, :n_u] = eye | np.eye(n_u, k=-1, dtype=bool)
+        a_mask[2 * n_u : 3 * n_u, :n_u] = tri
+        a_mask[3 * n_u : 4 * n_u, :n_u] = tri
+        for k in (2, 3, 4):
+            a_mask[k * n_u : (k + 1) * n_u, n_u:] = eye
+        a_mask[5 * n_u, :n_u] = True
+        p_mask = np.zeros((self.n_z, self.n_z), dtype=bool)
+        p_mask[:n_u, :n_u] = np.triu(np.ones((n_u, n_u), dtype=bool))
+        p_mask[n_u:, n_u:] = eye
+        self._p_csc, self._p_rows, self._p_cols = _csc_pattern(p_mask)
+        self._a_csc, self._a_rows, self._a_cols = _csc_pattern(a_mask)
+        self._diff = np.eye(n_u) - np.eye(n_u, k=-1)
+        self._sel = (config.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
+        n_x = len(STATE_NAMES)
+        self._r_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("r")  # r_1..r_N in X
+        self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
+        self._solver: osqp.OSQP | None = None
+        self._set_speed(max(1.0, config.min_speed_mps))
+
+    def _set_speed(self, speed_mps: float) -> None:
+        """Rebuild the V-dependent matrices; Px and Ax are then updated in place."""
+        cfg, n_u = self.cfg, self.cfg.horizon_steps
+        self._speed = speed_mps
+        self._model = discretise_zoh(
+            error_model(self.p, speed_mps=speed_mps), dt_s=cfg.prediction_step_s
+        )
+        phi, gam, psi = prediction_matrices(self._model, n_u)
+        c = error_weights(
+            eta1_m=cfg.eta1_s * speed_mps, eta2_per_s=cfg.eta2_per_s, course_error=cfg.course_error
+        )
+        self._ms = (self._sel[:, :, None] * c[None, None, :]).reshape(n_u, -1)  # s = ms @ X
+        self._phi, self._gam, self._psi = phi, gam, psi
+        gs, gr = self._ms @ gam, gam[self._r_rows]
+        self._gs, self._gr, self._gey = gs, gr, gam[self._ey_rows]
+        hess = np.zeros((self.n_z, self.n_z))
+        hess[:n_u, :n_u] = 2.0 * (
+            gs.T @ gs + (cfg.w1 + cfg.w2) * gr.T @ gr + cfg.w_du * self._diff.T @ self._diff
+        )
+        hess[n_u:, n_u:] = 2.0 * cfg.w_slack * np.eye(n_u)
+        eye = np.eye(n_u)
+        a = np.zeros((5 * n_u + 1, self.n_z))
+        a[:n_u, :n_u] = eye
+        a[n_u : 2 * n_u, :n_u] = self._diff
+        a[2 * n_u : 3 * n_u, :n_u] = self._gey
+        a[3 * n_u : 4 * n_u, :n_u] = self._gey
+        a[2 * n_u : 3 * n_u, n_u:] = -eye
+        a[3 * n_u : 4 * n_u, n_u:] = eye
+        a[4 * n_u : 5 * n_u, n_u:] = eye
+        a[5 * n_u, :n_u] = gs[-1]
+        px, ax = hess[self._p_rows, self._p_cols], a[self._a_rows, self._a_cols]
+        if self._solver is None:
+            self._p_csc.data[:], self._a_csc.data[:] = px, ax
+            n_c = a.shape[0]
+            self._solver = osqp.OSQP()
+            self._solver.setup(
+                P=self._p_csc,
+                q=np.zeros(self.n_z),
+                A=self._a_csc,
+                l=-np.ones(n_c),
+                u=np.ones(n_c),
+                verbose=False,
+                warm_starting=True,
+                polishing=cfg.osqp_polish,
+                eps_abs=cfg.osqp_eps,
+                eps_rel=cfg.osqp_eps,
+                max_iter=cfg.osqp_max_iter,
+                time_limit=cfg.time_budget_s,
+            )
+        else:
+            self._solver.update(Px=px, Ax=ax)
+
+    def problem(
+        self,
+        *,
+        x0: np.ndarray,
+        speed_mps: float,
+        curvature_1pm: np.ndarray,
+        curvature_end_1pm: np.ndarray,
+        bank_accel_mps2: np.ndarray,
+        previous_command_rad: float,
+    ) -> RhscProblem:
+        """Assemble one horizon; rebuilds the model when the speed moved by > speed_tol."""
+        v = max(float(speed_mps), self.cfg.min_speed_mps)
+        if abs(v - self._speed) > self.cfg.speed_tolerance_mps:
+            self._set_speed(v)
+        assert self._model is not None
+        return RhscProblem(
+            x0=np.asarray(x0, dtype=float),
+            model=self._model,
+            exogenous=np.column_stack([curvature_1pm, bank_accel_mps2]),
+            yaw_rate_ref=self._speed * np.asarray(curvature_end_1pm, dtype=float),
+            previous_command_rad=float(previous_command_rad),
+            eta1_m=self.cfg.eta1_s * self._speed,
+            eta2_per_s=self.cfg.eta2_per_s,
+            course_error=self.cfg.course_error,
+        )
+
+    def solve(self, prob: RhscProblem) -> RhscSolution:
+        """Solve one horizon; `ok` is False on a failed, non-finite or late solve."""
+        t0, c0 = time.perf_counter(), time.thread_time()
+        cfg, n_u = self.cfg, self.cfg.horizon_steps
+        h = self._phi @ prob.x0 + self._psi @ prob.exogenous.ravel()
+        hs, hr, hey = self._ms @ h, h[self._r_rows], h[self._ey_rows]
+        d0 = np.zeros(n_u)
+        d0[0] = prob.previous_command_rad
+        q = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact (L1) plus quadratic penalty
+        q[:n_u] = 2.0 * (
+            self._gs.T @ hs
+            + cfg.w1 * self._gr.T @ (hr - prob.yaw_rate_ref)
+            + cfg.w2 * self._gr.T @ hr
+            - cfg.w_du * self._diff.T @ d0
+        )
+        step = np.full(n_u, self.max_rate * cfg.prediction_step_s)
+        step[0] = self.max_rate * cfg.control_period_s
+        inf = np.inf
+        lo = np.concatenate(
+            [
+                np.full(n_u, -self.max_angle),
+                d0 - step,
+                np.full(n_u, -inf),
+                -cfg.max_offset_m - hey,
+                np.zeros(n_u),
+                [-inf],
+            ]
+        )
+        hi = np.concatenate(
+            [
+                np.full(n_u, self.max_angle),
+                d0 + step,
+                cfg.max_offset_m - hey,
+                np.full(n_u, inf),
+                np.full(n_u, inf),
+                [inf],
+            ]
+        )
+        if cfg.terminal_sliding:
+            lo[-1] = hi[-1] = -hs[-1]
+        assert self._solver is not None
+        self._solver.update(q=q, l=lo, u=hi)
+        shifted = np.concatenate([self._prev_z[1:n_u], self._prev_z[n_u - 1 : n_u], np.zeros(n_u)])
+        self._solver.warm_start(x=shifted)
+        res = self._solver.solve(raise_error=False)
+        elapsed = time.perf_counter() - t0
+        plan = np.asarray(res.x[:n_u], dtype=float)
+        ok = res.info.status_val in _OK and bool(np.all(np.isfinite(plan)))
+        late = elapsed > cfg.time_budget_s
+        late = late or res.info.status_val == osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED
+        status = "late" if late else res.info.status
+        ok = ok and not late
+        if ok:
+            self._prev_z = np.asarray(res.x, dtype=float).copy()
+            states = (self._phi @ prob.x0 + self._gam @ plan).reshape(n_u + 1, -1)
+            states += (self._psi @ prob.exogenous.ravel()).reshape(n_u + 1, -1)
+        else:
+            plan = np.full(n_u, np.nan)
+            states = np.full((n_u + 1, prob.x0.size), np.nan)
+        return RhscSolution(
+            steer_plan_rad=plan,
+            states=states,
+            sliding=sliding_values(prob, states, cfg.rho),
+            status=status,
+            ok=ok,
+            iterations=int(res.info.iter),
+            solve_time_s=time.perf_counter() - t0,
+            cpu_time_s=time.thread_time() - c0,
+        )
+
+    def reset_warm_start(self, plan: np.ndarray) -> None:
+        """Seed the next warm start (after a fallback the shifted plan is the best guess)."""
+        self._prev_z[: self.cfg.horizon_steps] = plan

@@ -1,0 +1,91 @@
+"""RHSC tuning (thesis §3.3-3.4); open values are argued in docs/lane-keeping.md."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True, slots=True)
+class RhscConfig:
+    """Horizon, weights and limits of the lane keeper.
+
+    eta1 = `eta1_s` * V (m/rad): the heading weight as a look-ahead time, so that on s = 0 the
+    offset decays with time constant ~ eta1_s at any speed. With `course_error` (default) the
+    heading term is the course error e_psi + beta (the velocity direction, since
+    e_y' = V (e_psi + beta), eq. 3.17) instead of the thesis's e_psi, which leaves an offset
+    eta1 * beta_ss in any steady curve (see docs/lane-keeping.md). `eta2_per_s` weights the offset
+    integral I = int e_y dt (m s), bounded to |I| <= `integral_limit_ms` and only
+    accumulated while |e_y| <= `integral_zone_m` (anti-windup). Steering limits default
+    to the vehicle's (`None`). `xi_end` is the bank-estimate weight of eq. 3.43 at the end of
+    the horizon (1 at its start, linear in between).
+    """
+
+    horizon_steps: int = 12
+    prediction_step_s: float = 0.2
+    control_period_s: float = 0.1
+    rho: float = 0.75
+    eta1_s: float = 1.0
+    course_error: bool = True
+    eta2_per_s: float = 0.1
+    integral_limit_ms: float = 1.0
+    integral_zone_m: float = 0.3
+    w1: float = 20.0
+    w2: float = 2.0
+    w_du: float = 1.0
+    w_slack: float = 10.0
+    w_slack_linear: float = 100.0
+    max_offset_m: float = 1.5
+    terminal_sliding: bool = False
+    max_road_wheel_angle_rad: float | None = None
+    max_rate_radps: float | None = None
+    xi_end: float = 0.0
+    use_design_table: bool = True
+    design_speed_mps: float = 100.0 / 3.6
+    design_e_max: float = 0.10
+    min_speed_mps: float = 2.0
+    speed_tolerance_mps: float = 0.25
+    time_budget_s: float = 0.05
+    osqp_eps: float = 1.0e-6
+    osqp_max_iter: int = 4000
+    osqp_polish: bool = False
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"RhscConfig.{f.name} must be finite, got {value}")
+        if self.horizon_steps < 2:
+            raise ValueError(f"RhscConfig.horizon_steps must be >= 2, got {self.horizon_steps}")
+        if not 0.0 <= self.rho < 1.0:
+            raise ValueError(f"RhscConfig.rho must lie in [0, 1) (digest §2.7), got {self.rho}")
+        if not 0.0 <= self.xi_end <= 1.0:
+            raise ValueError(f"RhscConfig.xi_end must lie in [0, 1], got {self.xi_end}")
+        positive = (
+            "prediction_step_s",
+            "control_period_s",
+            "max_offset_m",
+            "min_speed_mps",
+            "time_budget_s",
+            "osqp_eps",
+            "w_slack",
+        )
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"RhscConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in (
+            "eta1_s",
+            "eta2_per_s",
+            "integral_limit_ms",
+            "integral_zone_m",
+            "w1",
+            "w2",
+            "w_du",
+        ):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")
+
+    def bank_weights(self) -> list[float]:
+        """xi_i of eq. 3.43 for the N prediction steps: 1 at the start, `xi_end` at the end."""
+        n = self.horizon_steps
+        return [1.0 - (1.0 - self.xi_end) * i / (n - 1) for i in range(n)]

@@ -1,0 +1,217 @@
+"""RHSC: QP vs IPOPT, constraints, fallbacks, bank feed-forward and closed-loop behaviour."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from control.lane_keeping import LaneKeeper
+from control.lateral_models import LateralParams
+from control.lateral_sim import RoadProfile, banked_curve, settling_time_s, simulate_lane_keeping
+from control.rhsc import RhscQp, predict, sliding_values
+from control.rhsc_config import RhscConfig
+from control.rhsc_reference import RhscReference
+from models.params import GRAVITY_MPS2, load_vehicle
+from vehicle.bus import LanePreview, SensorSample
+
+PARAMS = load_vehicle()
+LAT = LateralParams.from_vehicle(PARAMS)
+SPEED = 100.0 / 3.6
+STRAIGHT = RoadProfile.piecewise(stations_m=[0.0, 1e6], curvature_1pm=[0.0, 0.0], bank_rad=[0, 0])
+
+
+def fake_design_bank(curvature_1pm, design_speed_mps: float, e_max: float) -> np.ndarray:
+    """Stand-in for world.superelevation.design_bank_rad: inward bank, 80 % of V^2/(gR)."""
+    k = np.asarray(curvature_1pm, dtype=float)
+    e = np.minimum(e_max, 0.8 * design_speed_mps**2 * np.abs(k) / GRAVITY_MPS2)
+    return -np.sign(k) * np.arctan(e)
+
+
+def _problem(qp: RhscQp, n: int, *, ey=0.8, kappa=1 / 500.0, bank_accel=-0.5, speed=25.0):
+    return qp.problem(
+        x0=np.array([ey, 0.01, 0.002, 0.04, 0.005, 0.2]),
+        speed_mps=speed,
+        curvature_1pm=np.full(n, kappa),
+        curvature_end_1pm=np.full(n, kappa),
+        bank_accel_mps2=np.full(n, bank_accel),
+        previous_command_rad=0.005,
+    )
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"max_rate_radps": 0.02, "max_offset_m": 0.5},
+        {"terminal_sliding": True},
+        {"course_error": False, "w2": 0.0},
+    ],
+)
+def test_osqp_and_ipopt_give_the_same_steering(overrides):
+    cfg = RhscConfig(**overrides)
+    rate = cfg.max_rate_radps or PARAMS.steering.max_rate_radps
+    qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=rate)
+    ref = RhscReference(cfg, max_angle_rad=0.6, max_rate_radps=rate)
+    prob = _problem(qp, cfg.horizon_steps)
+    a, b = qp.solve(prob), ref.solve(prob)
+    assert a.ok and b.ok
+    np.testing.assert_allclose(a.steer_plan_rad, b.steer_plan_rad, atol=2e-5)
+    np.testing.assert_allclose(a.states, b.states, atol=1e-4)
+
+
+def test_solution_respects_angle_rate_and_offset_limits():
+    cfg = RhscConfig(max_rate_radps=0.05, max_road_wheel_angle_rad=0.02, max_offset_m=0.9)
+    qp = RhscQp(LAT, cfg, max_angle_rad=0.02, max_rate_radps=0.05)
+    prob = _problem(qp, cfg.horizon_steps, ey=0.85, kappa=1 / 150.0)
+    sol = qp.solve(prob)
+    assert sol.ok
+    u = sol.steer_plan_rad
+    tol = 1e-5
+    assert np.all(np.abs(u) <= 0.02 + tol)
+    assert abs(u[0] - prob.previous_command_rad) <= 0.05 * cfg.control_period_s + tol
+    assert np.all(np.abs(np.diff(u)) <= 0.05 * cfg.prediction_step_s + tol)
+    assert np.any(np.abs(u) >= 0.02 - tol)  # the angle limit is active on this tight curve
+    # states are the model recursion of the plan, and s follows eq. 3.35
+    np.testing.assert_allclose(sol.states, predict(prob, u), atol=1e-9)
+    np.testing.assert_allclose(sol.sliding, sliding_values(prob, sol.states, cfg.rho), atol=1e-12)
+
+
+def test_soft_offset_limit_pulls_the_plan_inside():
+    loose = RhscQp(LAT, RhscConfig(max_offset_m=3.0), max_angle_rad=0.6, max_rate_radps=1.0)
+    tight = RhscQp(LAT, RhscConfig(max_offset_m=0.5), max_angle_rad=0.6, max_rate_radps=1.0)
+    a = loose.solve(_problem(loose, 12, ey=0.7))
+    b = tight.solve(_problem(tight, 12, ey=0.7))
+    assert np.abs(b.states[1:, 0]).max() < np.abs(a.states[1:, 0]).max()
+
+
+def test_speed_change_updates_matrices_in_place():
+    cfg = RhscConfig()
+    qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=1.0)
+    solver = qp._solver
+    qp.solve(_problem(qp, 12, speed=10.0))
+    sol = qp.solve(_problem(qp, 12, speed=30.0))
+    assert qp._solver is solver
+    fresh = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=1.0)
+    np.testing.assert_allclose(
+        sol.steer_plan_rad, fresh.solve(_problem(fresh, 12, speed=30.0)).steer_plan_rad, atol=1e-6
+    )
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="rho"):
+        RhscConfig(rho=1.0)
+    with pytest.raises(ValueError, match="max_offset_m"):
+        RhscConfig(max_offset_m=0.0)
+
+
+def _inputs(t: float, *, ey: float = 0.3, kappa: float = 0.0):
+    sample = SensorSample(
+        time_s=t,
+        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
+        yaw_rate_radps=0.0,
+        roll_rate_radps=0.0,
+        wheel_speed_mps=np.full(4, SPEED),
+        steering_wheel_angle_rad=0.0,
+        engine_speed_radps=200.0,
+        turbine_speed_radps=200.0,
+        engine_torque_nm=100.0,
+        brake_pressure_bar=0.0,
+        gear=5,
+    )
+    preview = LanePreview(
+        time_s=t,
+        lateral_offset_m=ey,
+        heading_error_rad=0.0,
+        preview_distance_m=np.linspace(0, 150, 31),
+        curvature_1pm=np.full(31, kappa),
+        lane_width_m=3.6,
+    )
+    return dict(
+        sample=sample,
+        preview=preview,
+        bank_estimate_rad=0.0,
+        speed_mps=SPEED,
+        yaw_rate_radps=0.0,
+        sideslip_rad=0.0,
+    )
+
+
+def test_holds_the_command_between_control_periods():
+    lk = LaneKeeper(PARAMS, RhscConfig(), True, design_bank=fake_design_bank)
+    first = lk.step(**_inputs(0.0))
+    held = lk.step(**_inputs(0.05))
+    nxt = lk.step(**_inputs(0.1))
+    assert first.fresh and not held.fresh and nxt.fresh
+    assert held.road_wheel_angle_rad == first.road_wheel_angle_rad
+    assert first.road_wheel_angle_rad < 0  # offset to the left: steer right
+    assert first.predicted_y_m.shape == (13,) and first.sliding.shape == (12,)
+
+
+def test_infeasible_solve_falls_back_to_the_shifted_plan(caplog):
+    lk = LaneKeeper(PARAMS, RhscConfig(terminal_sliding=True), True, design_bank=fake_design_bank)
+    ok = lk.step(**_inputs(0.0, ey=0.2))
+    assert not ok.fallback
+    # a 6 m offset with the terminal constraint s_N = 0 cannot be met within the rate limit
+    lk.qp.max_rate = 1e-4  # the QP only; the fallback's own rate limit stays 1 rad/s
+    with caplog.at_level(logging.WARNING, logger="control.lane_keeping"):
+        out = lk.step(**_inputs(0.2, ey=6.0))
+    assert out.fallback and "shifted previous plan" in caplog.text
+    assert math.isfinite(out.road_wheel_angle_rad)
+    assert out.road_wheel_angle_rad == pytest.approx(ok.steer_plan_rad[1], abs=1e-12)
+
+
+def test_late_solve_falls_back_and_nan_input_never_gives_nan():
+    lk = LaneKeeper(PARAMS, RhscConfig(time_budget_s=1e-9), True, design_bank=fake_design_bank)
+    out = lk.step(**_inputs(0.0))
+    assert out.fallback and out.status == "late" and out.road_wheel_angle_rad == 0.0
+    lk2 = LaneKeeper(PARAMS, RhscConfig(), True, design_bank=fake_design_bank)
+    lk2.step(**_inputs(0.0))
+    bad = _inputs(0.1, ey=math.nan)
+    out2 = lk2.step(**bad)
+    assert out2.fallback and out2.status == "invalid input"
+    assert math.isfinite(out2.road_wheel_angle_rad)
+
+
+def test_bank_blend_eq_3_43():
+    lk = LaneKeeper(PARAMS, RhscConfig(xi_end=0.0), True, design_bank=fake_design_bank)
+    out = lk.step(**{**_inputs(0.0, ey=0.0, kappa=1e-3), "bank_estimate_rad": -0.2})
+    design = fake_design_bank(1e-3, lk.config.design_speed_mps, lk.config.design_e_max)
+    assert out.bank_horizon_rad[0] == pytest.approx(-0.2)
+    assert out.bank_horizon_rad[-1] == pytest.approx(design)
+    flat = LaneKeeper(PARAMS, RhscConfig(), False)
+    assert np.all(flat.step(**_inputs(0.0, kappa=1e-3)).bank_horizon_rad == 0.0)
+
+
+@pytest.mark.parametrize(("speed", "sideslip_given"), [(SPEED, True), (10.0, False)])
+def test_initial_offset_settles_within_5_s(speed, sideslip_given):
+    """Fig. 3.11; without a side-slip input the keeper uses its steady-state lag model."""
+    lk = LaneKeeper(PARAMS, RhscConfig(), True, design_bank=fake_design_bank)
+    res = simulate_lane_keeping(
+        params=PARAMS,
+        controller=lk,
+        road=STRAIGHT,
+        speed_mps=speed,
+        duration_s=8.0,
+        initial_offset_m=1.0,
+        provide_sideslip=sideslip_given,
+    )
+    assert settling_time_s(res, band_m=0.05) < 5.0
+    assert -res.offset_m.min() < 0.05  # overshoot
+    assert not any(o.fallback for o in res.outputs)
+
+
+def test_bank_information_removes_the_steady_offset():
+    """R = 1000 m left curve, 6 deg inward bank, 100 km/h (thesis Fig. 3.15, 3.19); the blend
+    of eq. 3.43 uses the real design table (world.superelevation: 2.9 deg here, not 6)."""
+    offsets = {}
+    for use in (True, False):
+        lk = LaneKeeper(PARAMS, RhscConfig(), use)
+        res = simulate_lane_keeping(
+            params=PARAMS, controller=lk, road=banked_curve(), speed_mps=SPEED, duration_s=30.0
+        )
+        steady = res.station_m > 400.0
+        offsets[use] = float(np.mean(res.offset_m[steady]))
+    assert abs(offsets[True]) <= 0.05
+    assert abs(offsets[False]) >= 0.3
+    assert offsets[False] > 0  # inward bank + flat-road model: the car drifts to the inside
