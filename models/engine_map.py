@@ -42,7 +42,9 @@ def _read_grid(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         speeds = np.array([float(r[0]) for r in rows[1:]])
         values = np.array([[float(v) for v in r[1:]] for r in rows[1:]])
     except (OSError, ValueError, IndexError) as exc:
-        raise EngineMapError(f"{path}: expected a CSV grid (speed rows x torque columns): {exc}") from exc
+        raise EngineMapError(
+            f"{path}: expected a CSV grid (speed rows x torque columns): {exc}"
+        ) from exc
     if values.shape != (speeds.size, columns.size) or not np.all(np.isfinite(values)):
         raise EngineMapError(f"{path}: grid is ragged or holds non-finite values")
     return speeds, columns, values
@@ -52,7 +54,9 @@ def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except (OSError, ValueError) as exc:
-        raise EngineMapError(f"{path}: expected two numeric columns (speed, torque): {exc}") from exc
+        raise EngineMapError(
+            f"{path}: expected two numeric columns (speed, torque): {exc}"
+        ) from exc
     return data[:, 0], data[:, 1]
 
 
@@ -90,10 +94,14 @@ class EngineMap:
         """Closed-throttle (friction and pumping) torque, negative: ADVISOR's correlation,
         scaled like the torque axis."""
         ratio = np.asarray(speed_radps) / _SOURCE_MAX_SPEED_RADPS
-        base = -(4.448 / 3.281) * _SOURCE_DISPLACEMENT_L * 61.02 / 24.0 * (9 * ratio**2 + 14 * ratio)
+        base = (
+            -(4.448 / 3.281) * _SOURCE_DISPLACEMENT_L * 61.02 / 24.0 * (9 * ratio**2 + 14 * ratio)
+        )
         return self.torque_scale * base
 
-    def torque_nm(self, speed_radps: np.ndarray | float, throttle: np.ndarray | float) -> np.ndarray:
+    def torque_nm(
+        self, speed_radps: np.ndarray | float, throttle: np.ndarray | float
+    ) -> np.ndarray:
         """Brake torque at a throttle position in [0, 1]: closed-throttle to full-load, linear."""
         throttle = np.clip(throttle, 0.0, 1.0)
         low = self.motoring_torque_nm(speed_radps)
@@ -117,7 +125,7 @@ class EngineMap:
         lookup_speed = np.clip(speed, self.speed_grid_radps[0], self.speed_grid_radps[-1])
         t_min = self.torque_grid_nm[0]
         lookup_torque = np.clip(torque, t_min, self.torque_grid_nm[-1])
-        bsfc = self._bsfc(np.stack([lookup_speed, lookup_torque], axis=-1))
+        bsfc = self._bsfc(np.stack([lookup_speed, lookup_torque], axis=-1)).reshape(speed.shape)
         mapped = bsfc * np.maximum(torque, t_min) * speed / 3.6e6
         # Willans-line extension below the lowest mapped torque, to zero at closed throttle.
         fuel_at_t_min = bsfc * t_min * speed / 3.6e6

@@ -1,0 +1,174 @@
+"""Low-level longitudinal controller: desired acceleration -> throttle or brake pressure.
+
+A production ACC sends a desired acceleration to the engine and brake ECUs; the thesis models
+the closed loop as a first-order lag (eq. 5.13). This is that loop, reading only the bus:
+
+- feed-forward from the nominal longitudinal model (eq. 2.14-2.17, flat road):
+  F = m a + 1/2 rho C_d A v^2 + F_roll; in drive, the engine torque
+  T = F r / (i_g i_f eta_g) (divided by the converter torque ratio TR(w_t/w_e) while it slips,
+  from the bus's engine and turbine speeds), throttle from the map inverse
+  `throttle_for_torque`; in brake, P = (F_coast - F) / K_b (eq. 2.16), F_coast being the
+  closed-throttle engine-braking force through the gear (the motoring torque when locked,
+  the nominal converter's overrun torque at the bus's engine and turbine speeds when not);
+- PI feedback on acceleration from the wheel speeds (an alpha-beta tracker on their mean): it
+  absorbs grade, mass and efficiency errors without any grade knowledge; conditional
+  integration (anti-windup) freezes the integrator while full throttle or maximum brake
+  saturates against it (at zero throttle or zero pressure it keeps integrating, which is what
+  carries the controller across the coast band into the other actuator), and only while the
+  error is below `INTEGRATION_BAND_MPS2`, so the lag after a large demand step cannot wind it
+  up (the P term closes large errors; grades up to about 14 % stay within the band);
+- throttle/brake hysteresis of +-`MODE_HYSTERESIS_MPS2` around F_coast: never both;
+- standstill hold: below 0.3 m/s with a non-positive demand it holds the car on the brakes.
+
+Steering and the gear request pass through. Non-finite commands give zero outputs
+(`vehicle.bus.finite_or_zero`); a lost wheel-speed sample is bridged by the tracker's
+prediction.
+"""
+
+from __future__ import annotations
+
+import math
+
+from models.engine_map import EngineMap
+from models.params import VehicleParams
+from vehicle.bus import DriverCommand, MotionCommand, SensorSample, finite_or_zero
+from vehicle.engine import ScalarEngine
+from vehicle.torque_converter import TorqueConverter
+
+KP = 0.4
+KI = 1.5  # 1/s
+INTEGRATOR_LIMIT_MPS2 = 3.0
+INTEGRATION_BAND_MPS2 = 1.0  # integrate only small errors; the P term handles large ones
+MODE_HYSTERESIS_MPS2 = 0.05
+TRACKER_DISCOUNT = 0.88  # alpha-beta tracker, critically damped: double pole at ln(0.88)/T
+MAX_BRAKE_BAR = 120.0
+HOLD_BRAKE_BAR = 25.0
+STANDSTILL_MPS = 0.3
+LOCKED_SLIP = 0.03  # |w_e - w_t| / w_t below which the converter is taken as locked
+
+
+class AccelerationTracker:
+    """Tracks `MotionCommand.acceleration_mps2` with throttle or brake; one call per sample."""
+
+    def __init__(self, *, params: VehicleParams, engine_map: EngineMap) -> None:
+        pt = params.powertrain
+        self._engine = ScalarEngine(engine_map)
+        self._mass = params.chassis.mass_kg
+        self._radius = params.tire.radius_m
+        self._k_aero = 0.5 * params.aero.air_density_kgpm3 * params.aero.drag_coefficient
+        self._k_aero *= params.aero.frontal_area_m2
+        self._f_roll = params.tire.rolling_resistance_n
+        self._ratios = (0.0, *pt.gear_ratios)
+        self._final = pt.final_drive_ratio
+        self._eta = (1.0, *pt.efficiency_per_gear)
+        self._k_b = pt.brake_gain_n_per_bar
+        self._converter = TorqueConverter(k_factor=pt.converter_k_factor)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the speed estimate, the integrator and the mode."""
+        self._v: float | None = None
+        self._a = 0.0
+        self._integral = 0.0
+        self._braking = False
+
+    @property
+    def acceleration_estimate_mps2(self) -> float:
+        """The wheel-speed acceleration estimate the feedback uses."""
+        return self._a
+
+    def _track(self, sample: SensorSample, dt: float) -> float:
+        """Alpha-beta tracker on the mean finite wheel speed; returns the speed estimate."""
+        total, count = 0.0, 0
+        for w in sample.wheel_speed_mps:
+            if math.isfinite(w):
+                total += float(w)
+                count += 1
+        if self._v is None:
+            self._v = total / count if count else 0.0
+            return self._v
+        v_pred = self._v + self._a * dt
+        if count:
+            theta = TRACKER_DISCOUNT
+            residual = total / count - v_pred
+            self._v = v_pred + (1.0 - theta * theta) * residual
+            self._a += (1.0 - theta) ** 2 / dt * residual
+        else:
+            self._v = v_pred
+        return self._v
+
+    def _gear(self, sample: SensorSample, v: float) -> int:
+        """The engaged gear from the bus; else from turbine speed / wheel speed; 0 if neither."""
+        if 0 <= sample.gear < len(self._ratios):
+            return int(sample.gear)
+        w_t = sample.turbine_speed_radps
+        if not (math.isfinite(w_t) and v > 1.0):
+            return 0
+        ratio = w_t * self._radius / (v * self._final)
+        return min(range(1, len(self._ratios)), key=lambda g: abs(self._ratios[g] - ratio))
+
+    def command(self, *, motion: MotionCommand, sample: SensorSample, dt_s: float) -> DriverCommand:
+        """Throttle or brake for the desired acceleration; steering and gear pass through."""
+        if not dt_s > 0.0:
+            raise ValueError(f"AccelerationTracker.command: dt_s must be > 0, got {dt_s}")
+        steer = finite_or_zero(motion.road_wheel_angle_rad)
+        a_des = motion.acceleration_mps2
+        if not math.isfinite(a_des):
+            return DriverCommand(road_wheel_angle_rad=steer, gear=motion.gear)
+        v = self._track(sample, dt_s)
+        speed = v if v > 0.0 else 0.0
+
+        if speed < STANDSTILL_MPS and a_des <= 0.0:
+            self._integral, self._braking = 0.0, True
+            return DriverCommand(
+                road_wheel_angle_rad=steer, brake_pressure_bar=HOLD_BRAKE_BAR, gear=motion.gear
+            )
+
+        error = a_des - self._a
+        a_cmd = a_des + KP * error + self._integral
+        force = self._mass * a_cmd + self._k_aero * speed * speed
+        force += self._f_roll if speed > STANDSTILL_MPS else 0.0
+
+        gear = self._gear(sample, speed)
+        n = self._ratios[gear] * self._final
+        w_e = sample.engine_speed_radps
+        w_t = sample.turbine_speed_radps
+        if not math.isfinite(w_e):
+            w_e = max(speed / self._radius * n, self._engine.idle_speed_radps)
+        locked = math.isfinite(w_t) and w_t > 1.0 and abs(w_e - w_t) < LOCKED_SLIP * w_t
+        coast = 0.0  # closed-throttle drive force through the gear (engine braking)
+        if gear and locked:
+            coast = self._engine.motoring_torque_nm(w_e) * n / (self._eta[gear] * self._radius)
+        elif gear and math.isfinite(w_t) and w_t > w_e:
+            overrun, _ = self._converter.pump_torque(w_e, w_t)
+            coast = overrun * n / (self._eta[gear] * self._radius)
+
+        band = MODE_HYSTERESIS_MPS2 * self._mass
+        if self._braking and force > coast + band:
+            self._braking = False
+        elif not self._braking and force < coast - band:
+            self._braking = True
+
+        throttle, pressure = 0.0, 0.0
+        if self._braking:
+            pressure = min(max(coast - force, 0.0) / self._k_b, MAX_BRAKE_BAR)
+            saturated = pressure >= MAX_BRAKE_BAR and error < 0.0
+        elif gear:
+            eta = self._eta[gear]
+            t_turbine = force * self._radius / n * (1.0 / eta if force > 0.0 else eta)
+            if not locked and t_turbine > 0.0 and math.isfinite(w_t):
+                t_turbine /= TorqueConverter.torque_ratio(w_t / max(w_e, 1e-6))
+            throttle = self._engine.throttle_for_torque(w_e, t_turbine)
+            saturated = throttle >= 1.0 and error > 0.0
+        else:
+            saturated = error > 0.0  # neutral: no drive available
+        if not saturated and abs(error) < INTEGRATION_BAND_MPS2:
+            self._integral += KI * error * dt_s
+            lim = INTEGRATOR_LIMIT_MPS2
+            self._integral = -lim if self._integral < -lim else min(self._integral, lim)
+        return DriverCommand(
+            road_wheel_angle_rad=steer,
+            throttle=finite_or_zero(throttle),
+            brake_pressure_bar=finite_or_zero(pressure),
+            gear=motion.gear,
+        )
