@@ -1,0 +1,320 @@
+"""Nine-state UKF for the front vehicle and its driver's aggressivity factors (eq. 4.22-4.48).
+
+State (eq. 4.22), indices 0..8:
+    v_f, a_f, d_rel_f, v_rel_f, a_ff, a_des_f, j_ff, AF_dis, AF_vel
+Measurements (eq. 4.32-4.36) from the radar and the ego speed: v_f = v_e + rr_f, a_f,
+d_rel_f = r_ff - r_f - l_f (l_f, the front car's length, is assumed), v_rel_f = rr_ff - rr_f, a_ff.
+
+Consistent discrete model at tau_s = 0.2 s (docs/car-following.md; corrections to the print):
+  * eq. 4.41 integrates a_ff with x8 (AF_dis); it is x7 (j_ff): a_ff+ = a_ff + tau_s j_ff.
+  * eq. 4.24/4.38 use tau_x and tau_v for one response lag; it is discretised exactly for a
+    command ramping linearly over the step (first-order hold), not by Euler: tau_s / tau_x is
+    not small, and a zero-order hold acts as an extra half-step delay that biased the AF
+    estimates by ~15 % in tests.
+  * a_des_f (x6) is algebraic in the other states through eq. 4.21; it is recomputed from the
+    propagated state ("option A") instead of integrated, so it cannot drift.
+  * The driver's reaction delay (Step D) is also in the filter: the command ramps from eq. 4.21
+    on the stimulus (v_f, d, v_rel, a_ff) of step k - n_d to that of k - n_d + 1, with the
+    current AF sigma points. The delayed stimuli are appended to the state (4 n_d extra
+    entries, shifted each step), so they are smoothed by later measurements and their
+    uncertainty enters the AF estimates; using posterior means as inputs instead biased the
+    AFs by 6-8 % (errors in variables). n_d = 0 gives the thesis's undelayed model.
+The measurement is linear in the state, so the UKF update is the exact Kalman update; the
+unscented transform is used for the nonlinear prediction. AFs are clipped to a band and reset
+to 1 when the front track id changes; without a vehicle ahead of the front one, a_f is a random
+walk and the AFs are frozen (Step B is skipped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from estimation.car_following import CarFollowingParams, desired_acceleration
+from vehicle.bus import RadarSample
+
+N_STATES = 9
+STIM = 4  # delayed-stimulus block: v_f, d_rel_f, v_rel_f, a_ff
+STIM_IDX = [0, 2, 3, 4]
+STATE_NAMES = ("v_f", "a_f", "d_rel_f", "v_rel_f", "a_ff", "a_des_f", "j_ff", "af_dis", "af_vel")
+
+
+@dataclass(frozen=True, slots=True)
+class LeadUkfConfig:
+    """Filter constants. Noise values are per-step standard deviations (SI)."""
+
+    dt_s: float = 0.2
+    response_lag_s: float = 0.3  # tau_x, eq. 4.24 (not printed in the thesis)
+    reaction_delay_s: float = 0.4  # n_d = round(delay / dt)
+    front_length_m: float = 4.8  # assumed l_f
+    accel_min_mps2: float = -6.0
+    accel_max_mps2: float = 2.5
+    af_bounds: tuple[float, float] = (0.2, 3.0)
+    process_std: tuple[float, ...] = (0.01, 0.05, 0.01, 0.01, 0.1, 0.05, 0.2, 0.004, 0.004)
+    measurement_std: tuple[float, ...] = (0.12, 0.15, 0.15, 0.15, 0.15)
+    initial_std: tuple[float, ...] = (0.2, 0.3, 0.3, 0.2, 0.3, 0.5, 0.5, 0.3, 0.3)
+    lost_timeout_s: float = 1.0
+    sigma_alpha: float = 0.7
+    sigma_beta: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (self.dt_s > 0.0 and self.response_lag_s > 0.0 and self.reaction_delay_s >= 0.0):
+            raise ValueError("LeadUkfConfig: dt_s, response_lag_s > 0 and reaction_delay_s >= 0")
+        lengths = {"process_std": 9, "measurement_std": 5, "initial_std": 9}
+        for name, n in lengths.items():
+            if len(getattr(self, name)) != n or min(getattr(self, name)) <= 0.0:
+                raise ValueError(f"LeadUkfConfig.{name} needs {n} positive values")
+
+    @property
+    def delay_steps(self) -> int:
+        return int(round(self.reaction_delay_s / self.dt_s))
+
+
+@dataclass(frozen=True, slots=True)
+class LeadEstimate:
+    """Posterior after one 0.2 s step. `pending_commands_mps2` are eq. 4.21 with the current AF
+    estimates on the stimuli of steps k-n_d .. k: the commands the front driver is already
+    committed to over its reaction delay (the command ramps linearly between them). `state` and
+    `covariance` are the nine states of eq. 4.22 (the delayed-stimulus entries stay internal)."""
+
+    time_s: float
+    front_track_id: int
+    has_front_of_front: bool
+    state: np.ndarray
+    covariance: np.ndarray
+    pending_commands_mps2: np.ndarray
+    reinitialised: bool
+
+    @property
+    def speed_mps(self) -> float:
+        return float(self.state[0])
+
+    @property
+    def accel_mps2(self) -> float:
+        return float(self.state[1])
+
+    @property
+    def gap_m(self) -> float:
+        return float(self.state[2])
+
+    @property
+    def relative_speed_mps(self) -> float:
+        return float(self.state[3])
+
+    @property
+    def lead_accel_mps2(self) -> float:
+        return float(self.state[4])
+
+    @property
+    def desired_accel_mps2(self) -> float:
+        return float(self.state[5])
+
+    @property
+    def af_dis(self) -> float:
+        return float(self.state[7])
+
+    @property
+    def af_vel(self) -> float:
+        return float(self.state[8])
+
+
+@dataclass
+class LeadUkf:
+    """Front-vehicle UKF; call `step` with every radar sample (it acts every `dt_s`)."""
+
+    params: CarFollowingParams = field(default_factory=CarFollowingParams)
+    config: LeadUkfConfig = field(default_factory=LeadUkfConfig)
+
+    def __post_init__(self) -> None:
+        cfg = self.config
+        self.n = n = N_STATES + STIM * cfg.delay_steps
+        self.Q = np.diag(np.concatenate([np.square(cfg.process_std), np.full(n - N_STATES, 1e-12)]))
+        self.R = np.diag(np.square(cfg.measurement_std))
+        self.P0 = self._augment_cov(np.diag(np.square(cfg.initial_std)))
+        lam = cfg.sigma_alpha**2 * n - n
+        self._spread = np.sqrt(n + lam)
+        self.Wm = np.full(2 * n + 1, 0.5 / (n + lam))
+        self.Wc = self.Wm.copy()
+        self.Wm[0] = lam / (n + lam)
+        self.Wc[0] = self.Wm[0] + 1.0 - cfg.sigma_alpha**2 + cfg.sigma_beta
+        self.reset()
+
+    def reset(self) -> None:
+        self.x: np.ndarray | None = None
+        self.P = self.P0.copy()
+        self.estimate: LeadEstimate | None = None
+        self._front_id: int | None = None
+        self._ff_id: int | None = None
+        self._last_step_s = -np.inf
+        self._front_seen_s = -np.inf
+        self._ff_seen_s = -np.inf
+        self._ff_active = False
+
+    def _augment_cov(self, P9: np.ndarray) -> np.ndarray:
+        """Covariance of the augmented state when every delayed stimulus equals the current."""
+        T = np.zeros((self.n, N_STATES))
+        T[:N_STATES] = np.eye(N_STATES)
+        for j in range(self.config.delay_steps):
+            T[N_STATES + STIM * j + np.arange(STIM), STIM_IDX] = 1.0
+        return T @ P9 @ T.T + 1e-9 * np.eye(self.n)
+
+    def _stim(self, X: np.ndarray, lag: int) -> list[np.ndarray]:
+        """Stimulus columns (v_f, d, v_rel, a_ff) of steps k-lag in the augmented state."""
+        if lag == 0:
+            return [X[..., i] for i in STIM_IDX]
+        base = N_STATES + STIM * (lag - 1)
+        return [X[..., base + i] for i in range(STIM)]
+
+    # -- model ---------------------------------------------------------------------------------
+    def _a_des(self, v, d, vr, aff, afd, afv) -> np.ndarray:
+        return desired_acceleration(
+            self.params, speed_mps=v, gap_m=d, relative_speed_mps=vr, lead_accel_mps2=aff,
+            af_dis=afd, af_vel=afv,
+        )  # fmt: skip
+
+    def _lag_step(self, v, a, u0, u1):
+        """Exact response of the lag tau_x a' = u - a to a command ramping u0 -> u1 (FOH)."""
+        Ts, tau = self.config.dt_s, self.config.response_lag_s
+        e = np.exp(-Ts / tau)
+        r = (u1 - u0) / Ts
+        c = a - u0 + r * tau
+        a_n = u1 - r * tau + c * e
+        v_n = v + u0 * Ts + 0.5 * r * Ts**2 - r * tau * Ts + c * tau * (1.0 - e)
+        return np.maximum(v_n, 0.0), a_n
+
+    def propagate(self, X: np.ndarray, *, with_ff: bool) -> np.ndarray:
+        """Process model on rows of X (augmented sigma points), one step of `dt_s`. The command
+        ramps linearly over the step between the delayed stimuli of steps k-n_d and k-n_d+1
+        (first-order hold; with n_d = 0 the end value comes from a ZOH predictor pass)."""
+        cfg, Ts, nd = self.config, self.config.dt_s, self.config.delay_steps
+        v, a, d, vr, aff, _, j, afd, afv = X[:, :N_STATES].T
+        lo, hi = cfg.accel_min_mps2, cfg.accel_max_mps2
+        if not with_ff:
+            v_n, a_n = self._lag_step(v, a, a, a)
+        elif cfg.delay_steps == 0:
+            u0 = np.clip(self._a_des(v, d, vr, aff, afd, afv), lo, hi)
+            v1, _ = self._lag_step(v, a, u0, u0)
+            vr1 = np.maximum(v + vr + Ts * aff, 0.0) - v1
+            u1 = self._a_des(v1, d + 0.5 * Ts * (vr + vr1), vr1, aff + Ts * j, afd, afv)
+            v_n, a_n = self._lag_step(v, a, u0, np.clip(u1, lo, hi))
+        else:
+            u0 = np.clip(self._a_des(*self._stim(X, nd), afd, afv), lo, hi)
+            u1 = np.clip(self._a_des(*self._stim(X, nd - 1), afd, afv), lo, hi)
+            v_n, a_n = self._lag_step(v, a, u0, u1)
+        a_n = np.where(v_n <= 0.0, np.maximum(a_n, 0.0), a_n)
+        Xn = X.copy()
+        if nd:  # shift the delayed stimuli: k-1 <- k, k-j <- k-j+1
+            Xn[:, N_STATES + STIM :] = X[:, N_STATES : self.n - STIM]
+            Xn[:, N_STATES : N_STATES + STIM] = X[:, STIM_IDX]
+        Xn[:, 0], Xn[:, 1] = v_n, a_n
+        if with_ff:
+            v_ff = np.maximum(v + vr + Ts * aff + 0.5 * Ts**2 * j, 0.0)
+            vr_n = v_ff - v_n
+            Xn[:, 2] = d + 0.5 * Ts * (vr + vr_n)
+            Xn[:, 3] = vr_n
+            Xn[:, 4] = aff + Ts * j  # eq. 4.41 corrected: x7, not x8
+            Xn[:, 5] = self._a_des(v_n, Xn[:, 2], vr_n, Xn[:, 4], afd, afv)
+        return Xn
+
+    # -- filter --------------------------------------------------------------------------------
+    def _predict(self, *, with_ff: bool) -> None:
+        S = np.linalg.cholesky(self.P) * self._spread
+        X = np.vstack([self.x, self.x + S.T, self.x - S.T])
+        Y = self.propagate(X, with_ff=with_ff)
+        self.x = self.Wm @ Y
+        dY = Y - self.x
+        self.P = (dY.T * self.Wc) @ dY + self.Q
+
+    def _update(self, z: np.ndarray, idx: np.ndarray, *, frozen: slice | None = None) -> None:
+        """Kalman update on the measured states `idx` (linear measurement). States in `frozen`
+        get no gain (a Schmidt "consider" update, Joseph form keeps P consistent)."""
+        Pz = self.P[np.ix_(idx, idx)] + self.R[np.ix_(idx, idx)]
+        K = np.linalg.solve(Pz, self.P[idx, :]).T
+        if frozen is not None:
+            K[frozen] = 0.0
+        self.x = self.x + K @ (z - self.x[idx])
+        IKH = np.eye(self.n)
+        IKH[:, idx] -= K
+        self.P = IKH @ self.P @ IKH.T + K @ self.R[np.ix_(idx, idx)] @ K.T
+        self.P = 0.5 * (self.P + self.P.T)
+
+    def _init(self, z: np.ndarray, with_ff: bool) -> None:
+        x = np.zeros(self.n)
+        x[[0, 1]] = z[[0, 1]]
+        x[7:9] = 1.0
+        if with_ff:
+            x[2:5] = z[2:5]
+        for j in range(self.config.delay_steps):  # no history yet: delayed stimuli = current
+            x[N_STATES + STIM * j : N_STATES + STIM * (j + 1)] = x[STIM_IDX]
+        self.x, self.P = x, self.P0.copy()
+
+    def _init_ff(self, z: np.ndarray) -> None:
+        """A new vehicle ahead of the front one: restart d, v_rel, a_ff (now and delayed)."""
+        for offset, i in ((1, 2), (2, 3), (3, 4)):
+            group = [i] + [N_STATES + STIM * j + offset for j in range(self.config.delay_steps)]
+            self.x[group] = z[i]
+            self.P[group, :] = 0.0
+            self.P[:, group] = 0.0
+            self.P[np.ix_(group, group)] = self.P0[i, i]
+            self.P[group, group] += 1e-9
+        self.x[6] = 0.0
+        self.P[6, :] = self.P[:, 6] = 0.0
+        self.P[6, 6] = self.P0[6, 6]
+
+    def step(self, radar: RadarSample, *, ego_speed_mps: float) -> LeadEstimate | None:
+        """Process one radar sample; returns the current estimate (None: no front vehicle)."""
+        cfg, t = self.config, radar.time_s
+        if t - self._last_step_s < cfg.dt_s - 1e-6:
+            return self.estimate
+        self._last_step_s = t
+        f, ff = radar.front, radar.front_of_front
+        if f is not None:
+            self._front_seen_s = t
+        if ff is not None:
+            self._ff_seen_s = t
+        if t - self._front_seen_s > cfg.lost_timeout_s:
+            self.x, self.estimate, self._front_id = None, None, None
+            return None
+        with_ff = t - self._ff_seen_s <= cfg.lost_timeout_s
+        reinit = False
+        z = None
+        if f is not None:
+            z = np.full(5, np.nan)
+            z[0], z[1] = ego_speed_mps + f.range_rate_mps, f.acceleration_mps2
+            if ff is not None:
+                z[2] = ff.range_m - f.range_m - cfg.front_length_m
+                z[3], z[4] = ff.range_rate_mps - f.range_rate_mps, ff.acceleration_mps2
+        if self.x is None or (f is not None and f.track_id != self._front_id):
+            if f is None:
+                return None
+            self._init(z, ff is not None)
+            self._front_id, self._ff_id, reinit = f.track_id, (ff.track_id if ff else None), True
+        else:
+            if ff is not None and (ff.track_id != self._ff_id or not self._ff_active):
+                self._init_ff(z)
+                self._ff_id = ff.track_id
+                with_ff = True
+            self._predict(with_ff=with_ff)
+            if z is not None:
+                idx = np.arange(5) if ff is not None else np.arange(2)
+                self._update(z[idx], idx, frozen=None if with_ff else slice(2, self.n))
+        self._ff_active = with_ff
+        lo, hi = cfg.af_bounds
+        self.x[7:9] = np.clip(self.x[7:9], lo, hi)
+        self.x[0] = max(self.x[0], 0.0)
+        x = self.x
+        x[5] = float(self._a_des(x[0], x[2], x[3], x[4], x[7], x[8])) if with_ff else x[1]
+        pending = np.array(
+            [
+                float(self._a_des(*self._stim(x, lag), x[7], x[8]))
+                for lag in range(cfg.delay_steps, -1, -1)
+            ]
+        )
+        self.estimate = LeadEstimate(
+            time_s=t, front_track_id=self._front_id, has_front_of_front=with_ff,
+            state=x[:N_STATES].copy(), covariance=self.P[:N_STATES, :N_STATES].copy(),
+            pending_commands_mps2=pending if with_ff else np.full(len(pending), x[1]),
+            reinitialised=reinit,
+        )  # fmt: skip
+        return self.estimate
