@@ -29,7 +29,7 @@ DEFAULTS: dict[str, Any] = {
     "duration_s": 60.0,
     "seed": 0,
     "physics_step_s": 0.002,
-    "road": {"name": "flat-straight", "file": ""},
+    "road": {"name": "flat-straight", "file": "", "lane": 0},
     "vehicle": {"name": "sedan", "plant_overrides": {}, "nominal_overrides": {}},
     "initial": {
         "station_m": 50.0,
@@ -54,6 +54,7 @@ DEFAULTS: dict[str, Any] = {
         "lookahead_s": 1.0,
         "lane_change": [],  # [[start_station_m, lateral_target_m, length_m], ...]
     },
+    "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "metrics": {"settle_s": 5.0, "steady_start_station_m": -1.0, "steady_end_station_m": -1.0},
     "recording": {"decimate_3d": 5},
 }
@@ -156,7 +157,13 @@ def _nest(key: str, value: Any) -> dict[str, Any]:
 def _apply_override(resolved: dict[str, Any], key: str, value: Any) -> None:
     """Apply one dotted override; keys inside free-form tables (overrides) are allowed."""
     parts = key.split(".")
-    free_tables = ("vehicle.plant_overrides", "vehicle.nominal_overrides", "sensors.overrides")
+    free_tables = (
+        "vehicle.plant_overrides",
+        "vehicle.nominal_overrides",
+        "sensors.overrides",
+        "lane_keeper.rhsc",
+        "lane_keeper.lqr",
+    )
     for table in free_tables:
         if key.startswith(table + "."):
             target = resolved
@@ -245,7 +252,7 @@ def _validate_ranges(s: dict[str, Any]) -> None:
 
 _STACK_CHOICES: dict[str, tuple[str, ...]] = {
     "estimator": ("none", "dual-ukf"),
-    "lateral": ("path-follower",),
+    "lateral": ("path-follower", "rhsc", "lqr"),
     "longitudinal": ("speed",),
 }
 

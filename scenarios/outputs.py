@@ -43,7 +43,7 @@ def prepare_output_folder(folder: Path) -> Path:
 
 
 def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     write(tmp)
     os.replace(tmp, path)
 

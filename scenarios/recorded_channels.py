@@ -66,12 +66,10 @@ def record_row(
         s(f"control/{key}", value)
     _record_pairs(trace, truth, estimate)
     if pose is not None:
-        trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quaternion_wxyz]))
+        trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quat_wxyz]))
         trace.vector(
             "pose/wheels",
-            np.concatenate(
-                [np.ravel(pose.wheel_positions_m), np.ravel(pose.wheel_quaternions_wxyz)]
-            ),
+            np.concatenate([np.ravel(pose.wheel_positions_m), np.ravel(pose.wheel_quats_wxyz)]),
         )
 
 

@@ -61,9 +61,9 @@ def _blueprint(trace: Trace) -> rrb.Blueprint:
 
 def _road_geometry(road, rec: rr.RecordingStream) -> None:
     stations = np.linspace(0.0, road.length_m, max(2, int(road.length_m / 5.0) + 1))
-    half = 0.5 * road.lane_width_m * road.lane_count
-    left = road.point(stations, np.full_like(stations, half))
-    right = road.point(stations, np.full_like(stations, -half))
+    low, high = road.drivable_t_m
+    left = road.point(stations, np.full_like(stations, high))
+    right = road.point(stations, np.full_like(stations, low))
     left_xyz = np.stack([left.x_m, left.y_m, left.z_m], axis=-1)
     right_xyz = np.stack([right.x_m, right.y_m, right.z_m], axis=-1)
     vertices = np.concatenate([left_xyz, right_xyz])
@@ -83,7 +83,7 @@ def _road_geometry(road, rec: rr.RecordingStream) -> None:
     )
     lines = []
     for k in range(road.lane_count + 1):
-        t = -half + k * road.lane_width_m
+        t = road.right_edge_t_m + k * road.lane_width_m
         p = road.point(stations, np.full_like(stations, t))
         lines.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))
     rec.log(
@@ -173,7 +173,7 @@ def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:
 
 def write_recording(path: Path, *, trace: Trace, road, lane, name: str) -> None:
     """Write `path` (.rrd) with its default blueprint; the footer is written on disconnect."""
-    rec = rr.RecordingStream(f"mjdrive/{name}")
+    rec = rr.RecordingStream("mjdrive", recording_id=None)
     rec.save(path, default_blueprint=_blueprint(trace))
     try:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)

@@ -48,7 +48,7 @@ def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, flo
         for name in names:
             values = trace.column(name)
             style = "--" if name.endswith("/estimate") or name.startswith("commands") else "-"
-            ax.plot(time, values, style, lw=1.1, label=name.split("/", 1)[1])
+            ax.plot(time, values, style, lw=1.1, label=name)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")

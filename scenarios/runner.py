@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from world.road_file import load_road
 
 from models.engine_map import load_engine_map
 from models.params import VehicleParams, load_vehicle
@@ -32,6 +31,7 @@ from scenarios.stack import (
 from scenarios.trace import Trace
 from vehicle.bus import MotionCommand, SensorSample, finite_or_zero
 from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry, lane_errors
+from world.road_file import load_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -49,9 +49,14 @@ class RunResult:
     timings: dict[str, list[float]] = field(default_factory=dict)
 
 
-def ego_lane(road) -> LaneGeometry:
-    """The ego drives the first lane right of the reference line (right-hand traffic)."""
-    return LaneGeometry(centre_offset_m=-0.5 * road.lane_width_m, width_m=road.lane_width_m)
+def ego_lane(road, lane: int) -> LaneGeometry:
+    """The ego's lane (0 = rightmost, as in right-hand traffic)."""
+    if not 0 <= lane < road.lane_count:
+        raise ScenarioError(
+            f"scenario: 'road.lane' = {lane} does not exist; "
+            f"the road has lanes 0..{road.lane_count - 1}"
+        )
+    return LaneGeometry(centre_offset_m=road.lane_center_t_m(lane), width_m=road.lane_width_m)
 
 
 def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams]:
@@ -81,13 +86,12 @@ class ScenarioRun:
 
     def __init__(self, scenario: dict[str, Any]) -> None:
         from vehicle.lowlevel import AccelerationTracker
-
         from vehicle.plant import InitialState, Plant
 
         self.scenario = scenario
         seeds = np.random.SeedSequence(scenario["seed"]).spawn(4)
         self.road = load_scenario_road(scenario)
-        self.lane = ego_lane(self.road)
+        self.lane = ego_lane(self.road, scenario["road"]["lane"])
         plant_params, nominal = build_params(scenario)
         self.nominal = nominal
         init = scenario["initial"]
@@ -130,7 +134,9 @@ class ScenarioRun:
         self.plan = DrivingPlan.from_scenario(scenario["driver"])
         stack = scenario["stack"]
         self.estimator = build_estimator(stack["estimator"], params=nominal)
-        self.lateral = build_lateral(stack["lateral"], params=nominal, plan=self.plan)
+        self.lateral = build_lateral(
+            stack["lateral"], params=nominal, plan=self.plan, lane_keeper=scenario["lane_keeper"]
+        )
         self.longitudinal = build_longitudinal(
             stack["longitudinal"], params=nominal, plan=self.plan
         )
@@ -169,6 +175,7 @@ class ScenarioRun:
         steer, accel = 0.0, 0.0
         command = None
         lateral_details: dict[str, float] = {}
+        lateral_vectors: dict[str, np.ndarray] = {}
         timings = result.timings = {"estimator": [], "lateral": [], "longitudinal": []}
         report_every = max(1, ticks // 20)
         for tick in range(ticks):
@@ -203,6 +210,7 @@ class ScenarioRun:
                 timings["lateral"].append(time.perf_counter() - t0)
                 steer = finite_or_zero(out.road_wheel_angle_rad)
                 lateral_details = out.details
+                lateral_vectors = out.vectors
             if sch.due("longitudinal", tick):
                 t0 = time.perf_counter()
                 accel = finite_or_zero(
@@ -227,6 +235,9 @@ class ScenarioRun:
                 )
             if sch.due("record", tick):
                 self._record(trace, tick, sample, estimate, command, accel, lateral_details)
+                if sch.due("lateral", tick):
+                    for name, vector in lateral_vectors.items():
+                        trace.vector(name, vector)
             plant.step(command, n_steps=sch.tick_steps)
             if progress is not None and tick % report_every == 0:
                 progress(plant.time_s, duration)

@@ -18,11 +18,17 @@ from vehicle.bus import LanePreview
 
 @dataclass(frozen=True, slots=True)
 class CameraConfig:
-    """Noise levels are 1-sigma; typical of production lane cameras (offset a few cm)."""
+    """Noise levels are 1-sigma; typical of production lane cameras (offset a few cm).
+
+    A lane camera reports the output of its own lane tracker, so its errors are correlated in
+    time, not white: each error is a first-order Gauss-Markov process with correlation time
+    `noise_correlation_s` (stationary std as given).
+    """
 
     offset_noise_std_m: float = 0.02
     heading_noise_std_rad: float = 0.002
     curvature_noise_std_1pm: float = 2e-5
+    noise_correlation_s: float = 0.5
     preview_time_s: float = 3.0
     min_preview_m: float = 30.0
     preview_points: int = 16
@@ -32,6 +38,7 @@ class CameraConfig:
             offset_noise_std_m=self.offset_noise_std_m * factor,
             heading_noise_std_rad=self.heading_noise_std_rad * factor,
             curvature_noise_std_1pm=self.curvature_noise_std_1pm * factor,
+            noise_correlation_s=self.noise_correlation_s,
             preview_time_s=self.preview_time_s,
             min_preview_m=self.min_preview_m,
             preview_points=self.preview_points,
@@ -50,8 +57,9 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def lane_errors(road, lane: LaneGeometry, *, x_m: float, y_m: float, yaw_rad: float,
-                s_guess: float | None) -> tuple[float, float, float]:
+def lane_errors(
+    road, lane: LaneGeometry, *, x_m: float, y_m: float, yaw_rad: float, s_guess: float | None
+) -> tuple[float, float, float]:
     """True (station, lateral offset from the lane centre, heading error) of a point."""
     frenet = road.project(x_m, y_m, s_guess=s_guess)
     point = road.point(frenet.s_m, 0.0)
@@ -62,16 +70,38 @@ def lane_errors(road, lane: LaneGeometry, *, x_m: float, y_m: float, yaw_rad: fl
 class LaneCamera:
     """Samples the lane relative to the vehicle and adds seeded measurement noise."""
 
-    def __init__(self, *, road, lane: LaneGeometry, config: CameraConfig,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, *, road, lane: LaneGeometry, config: CameraConfig, rng: np.random.Generator
+    ) -> None:
         self._road = road
         self._lane = lane
         self._config = config
         self._rng = rng
         self._station = None
+        self._noise = np.zeros(3)
+        self._last_time: float | None = None
+        self._std = np.array(
+            [
+                config.offset_noise_std_m,
+                config.heading_noise_std_rad,
+                config.curvature_noise_std_1pm,
+            ]
+        )
 
-    def observe(self, *, time_s: float, x_m: float, y_m: float, yaw_rad: float,
-                speed_mps: float) -> LanePreview:
+    def _correlated_noise(self, time_s: float) -> np.ndarray:
+        """Advance the Gauss-Markov errors to `time_s` (exact discretisation)."""
+        if self._last_time is None:
+            self._noise = self._std * self._rng.standard_normal(3)
+        else:
+            decay = np.exp(-(time_s - self._last_time) / self._config.noise_correlation_s)
+            drive = self._std * np.sqrt(1.0 - decay**2) * self._rng.standard_normal(3)
+            self._noise = decay * self._noise + drive
+        self._last_time = time_s
+        return self._noise
+
+    def observe(
+        self, *, time_s: float, x_m: float, y_m: float, yaw_rad: float, speed_mps: float
+    ) -> LanePreview:
         cfg = self._config
         station, offset, heading_error = lane_errors(
             self._road, self._lane, x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, s_guess=self._station
@@ -82,12 +112,12 @@ class LaneCamera:
         stations = np.clip(station + distances, 0.0, self._road.length_m)
         kappa = np.asarray(self._road.point(stations, 0.0).curvature_1pm, dtype=float)
         kappa_lane = kappa / np.maximum(1.0 - kappa * self._lane.centre_offset_m, 1e-3)
-        noise = self._rng.standard_normal(3)
+        noise = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
-            lateral_offset_m=offset + cfg.offset_noise_std_m * noise[0],
-            heading_error_rad=heading_error + cfg.heading_noise_std_rad * noise[1],
+            lateral_offset_m=offset + noise[0],
+            heading_error_rad=heading_error + noise[1],
             preview_distance_m=distances,
-            curvature_1pm=kappa_lane + cfg.curvature_noise_std_1pm * noise[2],
+            curvature_1pm=kappa_lane + noise[2],
             lane_width_m=self._lane.width_m,
         )
