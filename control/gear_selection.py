@@ -1,0 +1,97 @@
+"""Optimal gear selection (thesis section 5.3.3, Figs. 5.4-5.5).
+
+The mixed-integer NLP is replaced, as in the thesis, by three NMPCs per step with the gear held
+over the horizon: keep g, shift up g + 1, shift down g - 1. With J* their optimal costs,
+dJ = J*_cand - J*_keep; the cheapest candidate wins only if dJ < -J_thr (hysteresis against
+hunting). Feasibility: a downshift only if the engine speed after the shift is below 4000 rpm,
+an upshift only if it stays above 800 rpm (the thesis does not say which speed is checked; the
+post-shift speed w = v i_g(g +- 1) i_f / r_w is the one that matters). Only feasible and
+successfully solved candidates compete.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from control.acc_config import GearConfig
+from control.acc_follower import NmpcFollower
+from control.acc_nmpc import FollowState, NmpcPlan
+from control.fuel_model import Driveline
+from models.engine_map import RPM_PER_RADPS
+
+
+@dataclass(frozen=True, slots=True)
+class GearChoice:
+    """The selected gear, the solve whose first move is applied, and the cost differences."""
+
+    gear: int
+    plan: NmpcPlan
+    cost_keep: float
+    delta_up: float  # J*_up - J*_keep (nan if not feasible or not solved)
+    delta_down: float
+    shifted: bool
+    solve_time_s: float  # all candidate solves together
+    solve_cpu_s: float
+
+
+def feasible_gears(
+    *, speed_mps: float, gear: int, driveline: Driveline, config: GearConfig
+) -> tuple[int, ...]:
+    """Candidates among g - 1, g, g + 1 whose post-shift engine speed is within the limits;
+    the current gear is always kept as a candidate (it is engaged already)."""
+    n = len(driveline.gear_ratios)
+    out = []
+    for cand in (gear - 1, gear, gear + 1):
+        if not 1 <= cand <= n:
+            continue
+        rpm = driveline.engine_speed_radps(speed_mps, cand) * RPM_PER_RADPS
+        ok_down = cand < gear and rpm < config.max_engine_speed_rpm
+        ok_up = cand > gear and rpm > config.min_engine_speed_rpm
+        if cand == gear or ok_down or ok_up:
+            out.append(cand)
+    return tuple(out)
+
+
+def select_gear(
+    *,
+    follower: NmpcFollower,
+    state: FollowState,
+    lead_accel_mps2: np.ndarray,
+    set_speed_mps: float,
+    gear: int,
+    config: GearConfig,
+) -> GearChoice:
+    """Solve the keep / up / down problems and pick the gear (section 5.3.3)."""
+    driveline = follower.nmpc.fuel_model.driveline
+    plans: dict[int, NmpcPlan] = {}
+    for cand in feasible_gears(
+        speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
+    ):
+        plans[cand] = follower.solve_gear(
+            state=state, lead_accel_mps2=lead_accel_mps2, set_speed_mps=set_speed_mps, gear=cand
+        )
+    keep = plans[gear]
+
+    def delta(cand: int) -> float:
+        plan = plans.get(cand)
+        if plan is None or not plan.success or not keep.success:
+            return float("nan")
+        return plan.cost - keep.cost
+
+    d_up, d_down = delta(gear + 1), delta(gear - 1)
+    best, best_delta = gear, -config.cost_threshold
+    for cand, d in ((gear + 1, d_up), (gear - 1, d_down)):
+        if np.isfinite(d) and d < best_delta:
+            best, best_delta = cand, d
+    return GearChoice(
+        gear=best,
+        plan=plans[best],
+        cost_keep=keep.cost,
+        delta_up=d_up,
+        delta_down=d_down,
+        shifted=best != gear,
+        solve_time_s=float(sum(p.solve_time_s for p in plans.values())),
+        solve_cpu_s=float(sum(p.solve_cpu_s for p in plans.values())),
+    )

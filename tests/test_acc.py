@@ -1,0 +1,228 @@
+"""Fig. 5.1 ACC on the point-mass bench: Tables 5.1-5.3 (shortened), constraints, fallback."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from control.acc import Acc, lead_accel_sequence
+from control.acc_config import AccConfig, NmpcConfig
+from control.acc_evaluation import FHWA_CSV, evaluate_acc, load_lead_trace
+from control.acc_scenarios import basic_scenario
+from control.acc_sim import simulate_acc
+from models.engine_map import load_engine_map
+from models.params import GRAVITY_MPS2, load_vehicle
+from vehicle.bus import LanePreview, RadarSample, RadarTrack, SensorSample
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    params = load_vehicle("sedan")
+    return params, load_engine_map(params.powertrain)
+
+
+def run(vehicle, number, mode, duration_s, **nmpc):
+    params, engine_map = vehicle
+    basic = basic_scenario(number, duration_s=duration_s)
+    cfg = AccConfig(set_speed_mps=basic.set_speed_mps, nmpc=NmpcConfig(**nmpc))
+    acc = Acc(params, cfg, mode, engine_map=engine_map)
+    return cfg, simulate_acc(acc=acc, scenario=basic.scenario, engine_map=engine_map)
+
+
+def check_constraints(cfg, trace):
+    lim = cfg.limits
+    lead = np.isfinite(trace.gap_m)
+    assert np.all(np.isfinite(trace.accel_cmd_mps2))
+    assert np.all(trace.accel_cmd_mps2 >= lim.accel_min_mps2 - 1e-9)
+    assert np.all(trace.accel_cmd_mps2 <= lim.accel_max_mps2 + 1e-9)
+    cmd = trace.accel_cmd_mps2[:: int(round(0.2 / 0.05))]
+    jerk = np.diff(cmd) / 0.2
+    assert np.all(jerk >= lim.jerk_min_mps3 - 1e-6) and np.all(jerk <= lim.jerk_max_mps3 + 1e-6)
+    assert np.all(trace.speed_mps <= cfg.set_speed_mps + 0.3)
+    floor = cfg.gap.min_gap_m(trace.speed_mps[lead])
+    assert np.all(trace.gap_m[lead] >= floor)
+
+
+def test_scenario_1_closes_a_17_m_gap_error(vehicle):
+    cfg, trace = run(vehicle, 1, "nmpc", 30.0)
+    check_constraints(cfg, trace)
+    d_err = trace.gap_m - trace.desired_gap_m
+    met = np.flatnonzero(trace.time_s >= 2.4 - 1e-9)[0]  # the new front vehicle at 59 m
+    assert d_err[met] == pytest.approx(17.0, abs=0.5)
+    assert abs(d_err[-1]) < 1.5
+    assert trace.speed_mps.max() > 80 / 3.6 + 1.0  # it speeds up to close the gap
+    assert not np.any(trace.fallback)
+
+
+def test_scenario_2_front_vehicle_accelerates_then_brakes(vehicle):
+    cfg, trace = run(vehicle, 2, "nmpc", 30.0)
+    check_constraints(cfg, trace)
+    assert trace.accel_mps2.max() > 0.5 and trace.accel_mps2.min() < -1.5
+    assert abs(trace.gap_m[-1] - trace.desired_gap_m[-1]) < 1.5
+    assert abs(trace.speed_mps[-1] - trace.lead_speed_mps[-1]) < 0.3
+
+
+def test_scenario_3_slow_vehicle_cuts_in(vehicle):
+    cfg, trace = run(vehicle, 3, "nmpc", 25.0)
+    check_constraints(cfg, trace)
+    assert np.isnan(trace.gap_m[0])  # free cruise before the cut-in
+    assert trace.speed_mps[-1] == pytest.approx(70 / 3.6, abs=0.5)
+    assert abs(trace.gap_m[-1] - trace.desired_gap_m[-1]) < 2.0
+
+
+def test_lq_and_gear_modes_handle_scenario_2(vehicle):
+    for mode in ("lq", "nmpc_gear"):
+        cfg, trace = run(vehicle, 2, mode, 25.0)
+        check_constraints(cfg, trace)
+        if mode == "nmpc_gear":
+            assert all(o.gear is not None for o in trace.outputs if o.following == "nmpc")
+            assert np.all((trace.gear >= 1) & (trace.gear <= 6))
+
+
+def test_forced_solver_failure_falls_back_safely(vehicle):
+    # every solve is late (budget 1 us): the follower never has an NMPC move
+    cfg, trace = run(vehicle, 2, "nmpc", 25.0, max_solve_time_s=1e-6)
+    check_constraints(cfg, trace)
+    following = [o.following for o in trace.outputs if o.following != "none"]
+    assert following and set(following) == {"conservative"}
+    assert all(o.fallback for o in trace.outputs if o.following == "conservative")
+
+
+def test_solver_exception_falls_back_to_the_shifted_plan(vehicle):
+    params, engine_map = vehicle
+    acc = Acc(params, AccConfig(), "nmpc", engine_map=engine_map)
+    sample = _sample(0.0, 22.0)
+    radar = RadarSample(0.0, front=RadarTrack(0, 41.6, 0.0, 0.0, 0.0))
+    first = acc.step(sample=sample, radar=radar, prediction=None, preview=None)
+    assert first.following == "nmpc" and first.plan is not None
+
+    def broken(**_kwargs):
+        raise RuntimeError("forced failure")
+
+    acc.nmpc._solver = broken
+    out = acc.step(sample=_sample(0.2, 22.0), radar=radar, prediction=None, preview=None)
+    assert out.fallback and out.following == "shifted" and "forced failure" in out.status
+    assert np.isfinite(out.acceleration_mps2)
+
+
+def _sample(t, v, gear=5):
+    return SensorSample(
+        time_s=t,
+        specific_force_mps2=np.array([0.0, 0.0, GRAVITY_MPS2]),
+        yaw_rate_radps=0.0,
+        roll_rate_radps=0.0,
+        wheel_speed_mps=np.full(4, v),
+        steering_wheel_angle_rad=0.0,
+        engine_speed_radps=np.nan,
+        turbine_speed_radps=np.nan,
+        engine_torque_nm=np.nan,
+        brake_pressure_bar=0.0,
+        gear=gear,
+    )
+
+
+def test_curve_limit_and_free_cruise_and_output_hold(vehicle):
+    params, engine_map = vehicle
+    acc = Acc(params, AccConfig(), "lq", engine_map=engine_map)
+    radar = RadarSample(0.0)
+    free = acc.step(sample=_sample(0.0, 20.0), radar=radar, prediction=None, preview=None)
+    assert free.active == "fcc" and free.acceleration_mps2 > 0.0 and np.isnan(free.desired_gap_m)
+    held = acc.step(sample=_sample(0.05, 20.0), radar=radar, prediction=None, preview=None)
+    assert held is free  # called faster than Ts: the output is held
+    curve = LanePreview(
+        0.2, 0.0, 0.0, np.array([0.0, 50.0, 100.0]), np.array([0.0, 0.0, 1 / 60]), 3.5
+    )  # v_max = sqrt(2 * 60) = 11 m/s at 100 m
+    out = acc.step(sample=_sample(0.2, 20.0), radar=radar, prediction=None, preview=curve)
+    assert out.active == "csl" and out.acceleration_mps2 < free.acceleration_mps2
+
+
+def test_prediction_protocol_is_resampled():
+    @dataclasses.dataclass
+    class Pred:
+        time_s: np.ndarray
+        speed_mps: np.ndarray
+        acceleration_mps2: np.ndarray
+
+    t = 100.0 + 0.2 * np.arange(11)
+    pred = Pred(t, np.full(11, 20.0), np.linspace(0.0, -2.0, 11))
+    seq = lead_accel_sequence(
+        prediction=pred,
+        now_s=100.0,
+        radar_accel_mps2=0.0,
+        lead_speed_mps=20.0,
+        horizon=10,
+        sample_time_s=0.2,
+    )
+    np.testing.assert_allclose(seq, np.linspace(0.0, -2.0, 11)[:10])
+    ch4_module = pytest.importorskip("estimation.lead_prediction")
+    ch4 = ch4_module.LeadPrediction(
+        method="constant_acceleration",
+        time_s=t,
+        speed_mps=np.full(11, 20.0),
+        accel_mps2=np.full(11, -1.0),
+        gap_m=np.full(11, np.nan),
+    )
+    seq4 = lead_accel_sequence(
+        prediction=ch4,
+        now_s=100.0,
+        radar_accel_mps2=0.0,
+        lead_speed_mps=20.0,
+        horizon=10,
+        sample_time_s=0.2,
+    )
+    np.testing.assert_allclose(seq4, -1.0)
+    const = lead_accel_sequence(
+        prediction=None,
+        now_s=0.0,
+        radar_accel_mps2=-5.0,
+        lead_speed_mps=2.0,
+        horizon=10,
+        sample_time_s=0.2,
+    )
+    assert const[0] == -5.0 and const[-1] == 0.0  # a stopped front vehicle does not reverse
+
+
+def test_bad_mode_is_rejected(vehicle):
+    with pytest.raises(ValueError, match="mode"):
+        Acc(vehicle[0], AccConfig(), "pid")
+
+
+@pytest.mark.skipif(not FHWA_CSV.is_file(), reason="FHWA platoon trace not installed")
+def test_traffic_evaluation_reports_every_metric():
+    report = evaluate_acc(
+        lead_speed_trace=load_lead_trace(), duration_s=20.0, start_s=1500.0, modes=("lq", "nmpc")
+    )
+    for m in report.modes.values():
+        assert m.fuel_g > 0 and np.isfinite(m.gap_err_rms_m) and m.min_time_gap_s > 1.0
+    assert np.isfinite(report.fuel_saving_pct) and np.isnan(report.gear_extra_saving_pct)
+    keys = report.contract_metrics()
+    for key in (
+        "fuel_g_lq",
+        "fuel_g_nmpc",
+        "fuel_saving_pct",
+        "gap_err_rms_m_lq",
+        "gap_err_rms_m_nmpc",
+        "braking_lead_s",
+    ):
+        assert key in keys
+    lq, nmpc = report.modes["lq"].fuel_g, report.modes["nmpc"].fuel_g
+    assert keys["fuel_saving_pct"] == pytest.approx(100 * (lq - nmpc) / lq)
+
+
+def test_stop_behind_a_stopping_front_vehicle(vehicle):
+    from control.acc_sim import AccScenario
+
+    params, engine_map = vehicle
+    cfg = AccConfig()
+    scenario = AccScenario(
+        lead_time_s=np.array([0.0, 2.0, 9.5, 100.0]),
+        lead_speed_mps=np.array([15.0, 15.0, 0.0, 0.0]),
+        initial_speed_mps=15.0,
+        initial_gap_m=float(cfg.gap.desired_gap_m(15.0)),
+        duration_s=25.0,
+    )
+    acc = Acc(params, cfg, "nmpc", engine_map=engine_map)
+    trace = simulate_acc(acc=acc, scenario=scenario, engine_map=engine_map)
+    check_constraints(cfg, trace)
+    assert trace.speed_mps[-1] < 0.2
+    assert trace.gap_m[-1] == pytest.approx(cfg.gap.standstill_gap_m, abs=1.5)
