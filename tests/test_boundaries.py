@@ -30,7 +30,13 @@ def _imports(path: Path) -> list[str]:
 
 def _project_module(name: str) -> bool:
     return name.split(".")[0] in {
-        "models", "world", "vehicle", "estimation", "control", "scenarios", "benchmarks"
+        "models",
+        "world",
+        "vehicle",
+        "estimation",
+        "control",
+        "scenarios",
+        "benchmarks",
     }
 
 

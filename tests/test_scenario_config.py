@@ -28,8 +28,12 @@ def test_every_builtin_scenario_resolves() -> None:
 def test_override_types_and_nested_free_tables() -> None:
     scenario = resolve_scenario(
         "banked-curve",
-        ["duration_s=12", "seed=7", "vehicle.plant_overrides.chassis.mass_kg=1800.0",
-         "sensors.overrides.ax.bias=0.1"],
+        [
+            "duration_s=12",
+            "seed=7",
+            "vehicle.plant_overrides.chassis.mass_kg=1800.0",
+            "sensors.overrides.ax.bias=0.1",
+        ],
     )
     assert scenario["duration_s"] == 12.0 and isinstance(scenario["duration_s"], float)
     assert scenario["seed"] == 7
@@ -66,7 +70,9 @@ def test_file_errors_name_the_file(tmp_path: Path) -> None:
         resolve_scenario(str(bad))
     typo = tmp_path / "typo.toml"
     typo.write_text("[intial]\nspeed_kph = 10\n")
-    with pytest.raises(ScenarioError, match="typo.toml: unknown key 'intial'; did you mean 'initial'"):
+    with pytest.raises(
+        ScenarioError, match="typo.toml: unknown key 'intial'; did you mean 'initial'"
+    ):
         resolve_scenario(str(typo))
     wrong = tmp_path / "wrong.toml"
     wrong.write_text("[initial]\nspeed_kph = 'fast'\n")

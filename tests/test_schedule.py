@@ -6,15 +6,27 @@ import pytest
 
 from scenarios.schedule import MultiRateSchedule, ScheduleError
 
-RATES = {"sensor": 100.0, "camera": 20.0, "estimator": 50.0, "lateral": 10.0,
-         "longitudinal": 5.0, "record": 20.0}
+RATES = {
+    "sensor": 100.0,
+    "camera": 20.0,
+    "estimator": 50.0,
+    "lateral": 10.0,
+    "longitudinal": 5.0,
+    "record": 20.0,
+}
 
 
 def test_tick_is_the_greatest_common_period() -> None:
     schedule = MultiRateSchedule.build(physics_step_s=0.002, rates_hz=RATES)
     assert schedule.tick_steps == 5
-    assert schedule.period_steps == {"sensor": 5, "camera": 25, "estimator": 10, "lateral": 50,
-                                     "longitudinal": 100, "record": 25}
+    assert schedule.period_steps == {
+        "sensor": 5,
+        "camera": 25,
+        "estimator": 10,
+        "lateral": 50,
+        "longitudinal": 100,
+        "record": 25,
+    }
 
 
 def test_call_counts_over_ten_seconds() -> None:
