@@ -44,17 +44,25 @@ DEFAULTS: dict[str, Any] = {
         "estimator_hz": 50.0,
         "lateral_hz": 10.0,
         "longitudinal_hz": 5.0,
+        "radar_hz": 20.0,
+        "lead_estimator_hz": 5.0,
         "record_hz": 20.0,
     },
-    "stack": {"estimator": "none", "lateral": "path-follower", "longitudinal": "speed"},
+    "stack": {
+        "estimator": "none",
+        "lead_estimator": "none",
+        "lateral": "path-follower",
+        "longitudinal": "speed",
+    },
     "driver": {
         "set_speed_kph": 100.0,
         "speed_profile": [],  # [[station_m, speed_kph], ...], overrides set_speed_kph
         "brake_events": [],  # [[start_s, decel_mps2, duration_s], ...]
-        "lookahead_s": 1.0,
         "lane_change": [],  # [[start_station_m, lateral_target_m, length_m], ...]
     },
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
+    "acc": {"prediction": "car_following", "config": {}},
+    "traffic": {},  # free-form; validated by scenarios/traffic_runtime.py
     "metrics": {"settle_s": 5.0, "steady_start_station_m": -1.0, "steady_end_station_m": -1.0},
     "recording": {"decimate_3d": 5},
 }
@@ -163,6 +171,8 @@ def _apply_override(resolved: dict[str, Any], key: str, value: Any) -> None:
         "sensors.overrides",
         "lane_keeper.rhsc",
         "lane_keeper.lqr",
+        "acc.config",
+        "traffic",
     )
     for table in free_tables:
         if key.startswith(table + "."):
@@ -252,8 +262,9 @@ def _validate_ranges(s: dict[str, Any]) -> None:
 
 _STACK_CHOICES: dict[str, tuple[str, ...]] = {
     "estimator": ("none", "dual-ukf"),
+    "lead_estimator": ("none", "aggressivity-ukf"),
     "lateral": ("path-follower", "rhsc", "lqr"),
-    "longitudinal": ("speed",),
+    "longitudinal": ("speed", "acc-lq", "acc-nmpc", "acc-nmpc-gear"),
 }
 
 

@@ -1,7 +1,8 @@
 """Runs a resolved scenario: builds road, plant, sensors and stack, and drives the multi-rate loop.
 
-Order within a tick (fixed, so runs are deterministic): sensors, camera, estimator, lateral
-control, longitudinal control, low-level actuation, recording, then the plant advances one tick.
+Order within a tick (fixed, so runs are deterministic): sensors, camera and radar, estimators
+(road, then lead vehicle), lateral control, longitudinal control, low-level actuation,
+recording; then the plant and the traffic advance one tick.
 Ground truth is read only for the sensors that physically see it (camera) and for the trace;
 the stack receives bus types only.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -20,16 +21,29 @@ from models.engine_map import load_engine_map
 from models.params import VehicleParams, load_vehicle
 from scenarios.config import ScenarioError
 from scenarios.driver import KPH, DrivingPlan
+from scenarios.recorded_channels import record_row
 from scenarios.schedule import MultiRateSchedule
 from scenarios.stack import (
+    Estimates,
     LateralInputs,
+    LateralOutput,
     LongitudinalInputs,
+    LongitudinalOutput,
     build_estimator,
     build_lateral,
+    build_lead_estimator,
     build_longitudinal,
 )
 from scenarios.trace import Trace
-from vehicle.bus import MotionCommand, SensorSample, finite_or_zero
+from scenarios.traffic_runtime import build_traffic
+from vehicle.bus import (
+    DriverCommand,
+    LanePreview,
+    MotionCommand,
+    RadarSample,
+    SensorSample,
+    finite_or_zero,
+)
 from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry, lane_errors
 from world.road_file import load_road
 
@@ -128,17 +142,27 @@ class ScenarioRun:
                 "estimator": rates["estimator_hz"],
                 "lateral": rates["lateral_hz"],
                 "longitudinal": rates["longitudinal_hz"],
+                "radar": rates["radar_hz"],
+                "lead_estimator": rates["lead_estimator_hz"],
                 "record": rates["record_hz"],
             },
         )
         self.plan = DrivingPlan.from_scenario(scenario["driver"])
         stack = scenario["stack"]
         self.estimator = build_estimator(stack["estimator"], params=nominal)
+        self.lead_estimator = build_lead_estimator(stack["lead_estimator"])
+        self.traffic = build_traffic(
+            scenario,
+            road=self.road,
+            lane=self.lane,
+            plant=self.plant,
+            rng=np.random.default_rng(seeds[2]),
+        )
         self.lateral = build_lateral(
             stack["lateral"], params=nominal, plan=self.plan, lane_keeper=scenario["lane_keeper"]
         )
         self.longitudinal = build_longitudinal(
-            stack["longitudinal"], params=nominal, plan=self.plan
+            stack["longitudinal"], params=nominal, plan=self.plan, acc=scenario["acc"]
         )
         self.last_result: RunResult | None = None
         self.tracker = AccelerationTracker(
@@ -164,95 +188,102 @@ class ScenarioRun:
         return result
 
     def _loop(self, result: RunResult, progress: ProgressCallback | None) -> None:
-        sch, plant, trace = self.schedule, self.plant, result.trace
+        sch, plant = self.schedule, self.plant
         duration = self.scenario["duration_s"]
         ticks = sch.ticks_for(duration)
-        sensor_dt = sch.period_s("sensor")
-        lon_dt = sch.period_s("longitudinal")
-        station_hint = self.scenario["initial"]["station_m"]
-        sample: SensorSample | None = None
-        preview = estimate = None
-        steer, accel = 0.0, 0.0
-        command = None
-        lateral_details: dict[str, float] = {}
-        lateral_vectors: dict[str, np.ndarray] = {}
-        timings = result.timings = {"estimator": [], "lateral": [], "longitudinal": []}
+        state = LoopState(station_hint_m=self.scenario["initial"]["station_m"])
+        result.timings = {"estimator": [], "lead_estimator": [], "lateral": [], "longitudinal": []}
         report_every = max(1, ticks // 20)
         for tick in range(ticks):
-            now = plant.time_s
-            if sch.due("sensor", tick):
-                sample = plant.sense()
-                speed = np.nanmean(sample.wheel_speed_mps)
-                station_hint += (0.0 if not np.isfinite(speed) else float(speed)) * sensor_dt
-            if sch.due("camera", tick):
-                pose = plant.truth()
-                preview = self.camera.observe(
-                    time_s=now,
-                    x_m=pose.x_m,
-                    y_m=pose.y_m,
-                    yaw_rad=pose.yaw_rad,
-                    speed_mps=pose.speed_mps,
-                )
-            if self.estimator is not None and sch.due("estimator", tick):
-                t0 = time.perf_counter()
-                estimate = self.estimator.step(sample)
-                timings["estimator"].append(time.perf_counter() - t0)
-            if sch.due("lateral", tick):
-                t0 = time.perf_counter()
-                out = self.lateral.step(
-                    LateralInputs(
-                        sample=sample,
-                        estimate=estimate,
-                        preview=preview,
-                        station_hint_m=station_hint,
-                    )
-                )
-                timings["lateral"].append(time.perf_counter() - t0)
-                steer = finite_or_zero(out.road_wheel_angle_rad)
-                lateral_details = out.details
-                lateral_vectors = out.vectors
-            if sch.due("longitudinal", tick):
-                t0 = time.perf_counter()
-                accel = finite_or_zero(
-                    self.longitudinal.step(
-                        LongitudinalInputs(
-                            sample=sample,
-                            estimate=estimate,
-                            preview=preview,
-                            radar=None,
-                            time_s=now,
-                            station_hint_m=station_hint,
-                            dt_s=lon_dt,
-                        )
-                    )
-                )
-                timings["longitudinal"].append(time.perf_counter() - t0)
-            if sch.due("sensor", tick):
-                command = self.tracker.command(
-                    motion=MotionCommand(road_wheel_angle_rad=steer, acceleration_mps2=accel),
-                    sample=sample,
-                    dt_s=sensor_dt,
-                )
-            if sch.due("record", tick):
-                self._record(trace, tick, sample, estimate, command, accel, lateral_details)
-                if sch.due("lateral", tick):
-                    for name, vector in lateral_vectors.items():
-                        trace.vector(name, vector)
-            plant.step(command, n_steps=sch.tick_steps)
+            self._tick(tick, state, result)
+            plant.step(state.command, n_steps=sch.tick_steps)
+            if self.traffic is not None:
+                self.traffic.step(dt_s=sch.tick_s)
             if progress is not None and tick % report_every == 0:
                 progress(plant.time_s, duration)
 
-    def _record(self, trace, tick, sample, estimate, command, accel_cmd, lateral_details) -> None:
-        from scenarios.recorded_channels import record_row
+    def _tick(self, tick: int, state: LoopState, result: RunResult) -> None:
+        """Run every component due at this tick, in the fixed order of the module docstring."""
+        sch, plant, timings = self.schedule, self.plant, result.timings
+        now = plant.time_s
+        due = {name: sch.due(name, tick) for name in sch.period_steps}
+        if due["sensor"]:
+            state.sample = plant.sense()
+            speed = np.nanmean(state.sample.wheel_speed_mps)
+            state.station_hint_m += (float(speed) if np.isfinite(speed) else 0.0) * sch.period_s(
+                "sensor"
+            )
+        if due["camera"] or due["radar"]:
+            truth = plant.truth()
+            if due["camera"]:
+                state.preview = self.camera.observe(
+                    time_s=now,
+                    x_m=truth.x_m,
+                    y_m=truth.y_m,
+                    yaw_rad=truth.yaw_rad,
+                    speed_mps=truth.speed_mps,
+                )
+            if due["radar"] and self.traffic is not None:
+                state.radar = self.traffic.radar(time_s=now, ego=truth)
+        if self.estimator is not None and due["estimator"]:
+            t0 = time.perf_counter()
+            state.estimates = replace(state.estimates, road=self.estimator.step(state.sample))
+            timings["estimator"].append(time.perf_counter() - t0)
+        if self.lead_estimator is not None and due["lead_estimator"] and state.radar is not None:
+            t0 = time.perf_counter()
+            lead, predictions = self.lead_estimator.step(radar=state.radar, sample=state.sample)
+            state.estimates = replace(state.estimates, lead=lead, lead_predictions=predictions)
+            timings["lead_estimator"].append(time.perf_counter() - t0)
+        if due["lateral"]:
+            t0 = time.perf_counter()
+            out = self.lateral.step(
+                LateralInputs(
+                    sample=state.sample,
+                    estimate=state.estimates.road,
+                    preview=state.preview,
+                    station_hint_m=state.station_hint_m,
+                )
+            )
+            timings["lateral"].append(time.perf_counter() - t0)
+            state.steer = finite_or_zero(out.road_wheel_angle_rad)
+            state.lateral = out
+        if due["longitudinal"]:
+            t0 = time.perf_counter()
+            state.longitudinal = self.longitudinal.step(
+                LongitudinalInputs(
+                    sample=state.sample,
+                    estimates=state.estimates,
+                    preview=state.preview,
+                    radar=state.radar,
+                    time_s=now,
+                    station_hint_m=state.station_hint_m,
+                    dt_s=sch.period_s("longitudinal"),
+                )
+            )
+            timings["longitudinal"].append(time.perf_counter() - t0)
+        if due["sensor"]:
+            state.command = self.tracker.command(
+                motion=MotionCommand(
+                    road_wheel_angle_rad=state.steer,
+                    acceleration_mps2=finite_or_zero(state.longitudinal.acceleration_mps2),
+                    gear=state.longitudinal.gear,
+                ),
+                sample=state.sample,
+                dt_s=sch.period_s("sensor"),
+            )
+        if due["record"]:
+            self._record(result.trace, tick, state, fresh_lateral=due["lateral"])
 
+    def _record(self, trace: Trace, tick: int, state: LoopState, *, fresh_lateral: bool) -> None:
+        truth = self.plant.truth()
         record_row(
             trace=trace,
-            truth=self.plant.truth(),
-            sample=sample,
-            estimate=estimate,
-            command=command,
-            accel_cmd_mps2=accel_cmd,
-            lateral_details=lateral_details,
+            truth=truth,
+            sample=state.sample,
+            estimate=state.estimates.road,
+            command=state.command,
+            accel_cmd_mps2=state.longitudinal.acceleration_mps2,
+            lateral_details={**state.lateral.details, **state.longitudinal.details},
             lane_error=lambda t: lane_errors(
                 self.road,
                 self.lane,
@@ -264,7 +295,35 @@ class ScenarioRun:
             pose=self.plant.body_pose() if self._pose_due(tick) else None,
             steering_ratio=self.nominal.steering.ratio,
         )
+        if fresh_lateral:
+            for name, vector in state.lateral.vectors.items():
+                trace.vector(name, vector)
+        for name, vector in state.longitudinal.vectors.items():
+            trace.vector(name, vector)
+        if self.traffic is not None:
+            self.traffic.record(
+                trace=trace,
+                ego=truth,
+                radar=state.radar,
+                estimates=state.estimates,
+                pose_due=self._pose_due(tick),
+            )
 
     def _pose_due(self, tick: int) -> bool:
         period = self.schedule.period_steps["record"] * self.scenario["recording"]["decimate_3d"]
         return (tick * self.schedule.tick_steps) % period == 0
+
+
+@dataclass
+class LoopState:
+    """What the loop carries from tick to tick: the latest output of every component."""
+
+    station_hint_m: float
+    sample: SensorSample | None = None
+    preview: LanePreview | None = None
+    radar: RadarSample | None = None
+    estimates: Estimates = field(default_factory=Estimates)
+    steer: float = 0.0
+    lateral: LateralOutput = field(default_factory=lambda: LateralOutput(0.0, {}))
+    longitudinal: LongitudinalOutput = field(default_factory=lambda: LongitudinalOutput(0.0))
+    command: DriverCommand = field(default_factory=DriverCommand)

@@ -26,9 +26,18 @@ class Estimator(Protocol):
 
 
 @dataclass(frozen=True, slots=True)
+class Estimates:
+    """The latest output of each estimator (None until it has run)."""
+
+    road: Any = None  # estimation.road_state.RoadStateEstimate (dual UKF)
+    lead: Any = None  # estimation.lead_ukf.LeadEstimate
+    lead_predictions: dict[str, Any] | None = None  # method name -> LeadPrediction
+
+
+@dataclass(frozen=True, slots=True)
 class LateralInputs:
     sample: SensorSample
-    estimate: Any
+    estimate: Any  # the road-state estimate (dual UKF) or None
     preview: LanePreview
     station_hint_m: float  # odometry station for the driving plan (from wheel speeds)
 
@@ -41,9 +50,17 @@ class LateralOutput:
 
 
 @dataclass(frozen=True, slots=True)
+class LongitudinalOutput:
+    acceleration_mps2: float
+    gear: int | None = None
+    details: dict[str, float] = field(default_factory=dict)
+    vectors: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
 class LongitudinalInputs:
     sample: SensorSample
-    estimate: Any
+    estimates: Estimates
     preview: LanePreview
     radar: RadarSample | None
     time_s: float
@@ -127,15 +144,67 @@ class SpeedLongitudinal:
         self._controller = SpeedController()
         self._plan = plan
 
-    def step(self, inputs: LongitudinalInputs) -> float:
+    def step(self, inputs: LongitudinalInputs) -> LongitudinalOutput:
         event = self._plan.active_brake(inputs.time_s)
         if event is not None:
-            return -abs(event.decel_mps2)
-        return self._controller.step(
+            return LongitudinalOutput(acceleration_mps2=-abs(event.decel_mps2))
+        accel = self._controller.step(
             sample=inputs.sample,
             set_speed_mps=self._plan.target_speed_mps(inputs.station_hint_m),
             dt_s=inputs.dt_s,
             preview=inputs.preview,
+        )
+        return LongitudinalOutput(acceleration_mps2=accel)
+
+
+class LeadPredictor:
+    """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D."""
+
+    def __init__(self) -> None:
+        from estimation.lead_prediction import PredictionConfig
+        from estimation.lead_ukf import LeadUkf
+
+        self._ukf = LeadUkf()
+        self._prediction_config = PredictionConfig()
+
+    def step(self, *, radar: RadarSample, sample: SensorSample) -> tuple[Any, dict[str, Any]]:
+        from estimation.lead_prediction import predict_all
+
+        speed = float(np.nanmean(sample.wheel_speed_mps))
+        estimate = self._ukf.step(radar, ego_speed_mps=speed)
+        if estimate is None:
+            return None, {}
+        predictions = predict_all(estimate, params=self._ukf.params, config=self._prediction_config)
+        return estimate, predictions
+
+
+class AccLongitudinal:
+    """The ch. 5 ACC (NMPC, NMPC with gear selection, or LQ) fed by the ch. 4 prediction."""
+
+    def __init__(self, *, params: VehicleParams, mode: str, acc: dict[str, Any]) -> None:
+        from control.acc import Acc
+        from control.acc_config import AccConfig
+
+        self._prediction_name = acc["prediction"]
+        config = _config_from(AccConfig, acc["config"], "acc.config")
+        self._acc = Acc(params, config, mode=mode)
+
+    def step(self, inputs: LongitudinalInputs) -> LongitudinalOutput:
+        predictions = inputs.estimates.lead_predictions or {}
+        out = self._acc.step(
+            sample=inputs.sample,
+            radar=inputs.radar,
+            prediction=predictions.get(self._prediction_name),
+            preview=inputs.preview,
+        )
+        details = {
+            "acc_desired_gap_m": out.desired_gap_m,
+            "acc_solve_ms": 1e3 * out.solve_time_s,
+            "acc_fallback": 1.0 if out.fallback else 0.0,
+            "acc_gear_request": float(out.gear) if out.gear is not None else math.nan,
+        }
+        return LongitudinalOutput(
+            acceleration_mps2=out.acceleration_mps2, gear=out.gear, details=details
         )
 
 
@@ -170,7 +239,20 @@ def build_lateral(name: str, *, params: VehicleParams, plan: DrivingPlan, lane_k
     raise ValueError(f"unknown lateral controller '{name}'")
 
 
-def build_longitudinal(name: str, *, params: VehicleParams, plan: DrivingPlan):
+def build_lead_estimator(name: str) -> LeadPredictor | None:
+    if name == "none":
+        return None
+    if name == "aggressivity-ukf":
+        return LeadPredictor()
+    raise ValueError(f"unknown lead estimator '{name}'")
+
+
+ACC_MODES = {"acc-lq": "lq", "acc-nmpc": "nmpc", "acc-nmpc-gear": "nmpc_gear"}
+
+
+def build_longitudinal(name: str, *, params: VehicleParams, plan: DrivingPlan, acc: dict):
     if name == "speed":
         return SpeedLongitudinal(plan=plan)
+    if name in ACC_MODES:
+        return AccLongitudinal(params=params, mode=ACC_MODES[name], acc=acc)
     raise ValueError(f"unknown longitudinal controller '{name}'")
