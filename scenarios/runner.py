@@ -73,6 +73,18 @@ def ego_lane(road, lane: int) -> LaneGeometry:
     return LaneGeometry(centre_offset_m=road.lane_center_t_m(lane), width_m=road.lane_width_m)
 
 
+def reachable_stations(scenario: dict[str, Any], road) -> tuple[float, float]:
+    """The stations a run can reach: its start to start + duration x a speed bound (the larger
+    of the initial, set and profile speeds, plus 30 %), with margins; only these are built as
+    MuJoCo surface, which keeps long roads cheap for short runs."""
+    driver = scenario["driver"]
+    profile = [row[1] for row in driver["speed_profile"]]
+    speed = max([scenario["initial"]["speed_kph"], driver["set_speed_kph"], *profile]) * KPH
+    start = scenario["initial"]["station_m"]
+    end = start + 1.3 * speed * scenario["duration_s"] + 100.0
+    return max(0.0, start - 30.0), min(road.length_m, end)
+
+
 def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams]:
     """(plant parameters, nominal parameters): each an explicit perturbation of the file."""
     base = load_vehicle(scenario["vehicle"]["name"])
@@ -126,6 +138,11 @@ class ScenarioRun:
             sensors=_sensor_config(scenario),
             rng=np.random.default_rng(seeds[0]),
             physics_step_s=scenario["physics_step_s"],
+            surface_options={
+                "s_range": reachable_stations(scenario, self.road),
+                "max_height_error_m": scenario["road"]["surface_height_error_m"],
+                "max_normal_error_rad": math.radians(scenario["road"]["surface_normal_error_deg"]),
+            },
         )
         self.camera = LaneCamera(
             road=self.road,

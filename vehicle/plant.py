@@ -54,7 +54,9 @@ class Plant:
 
     `road` is a `world.road.Road` (its surface is built with `world.surface`). `extra_bodies`
     is a callable, or a sequence of them, each given the dm_control mjcf root before compiling
-    (to add other vehicles, e.g. mocap bodies). `model`/`data` are the MuJoCo handles.
+    (to add other vehicles, e.g. mocap bodies). `surface_options` are passed to
+    `world.surface.add_road_surface` (for example `s_range` to build only the stations a run
+    can reach). `model`/`data` are the MuJoCo handles.
     """
 
     def __init__(
@@ -67,6 +69,7 @@ class Plant:
         rng: np.random.Generator,
         physics_step_s: float = PHYSICS_STEP_S,
         extra_bodies: Callable | Sequence[Callable] | None = None,
+        surface_options: dict | None = None,
     ) -> None:
         if not (math.isfinite(physics_step_s) and 0.0 < physics_step_s <= 0.005):
             raise ValueError(f"physics_step_s must lie in (0, 0.005] s, got {physics_step_s!r}")
@@ -75,7 +78,7 @@ class Plant:
         self.physics_step_s = float(physics_step_s)
         root = build_sedan(params)
         root.option.timestep = self.physics_step_s
-        self.surface = add_road_surface(root, road)
+        self.surface = add_road_surface(root, road, **(surface_options or {}))
         hooks = (
             []
             if extra_bodies is None
