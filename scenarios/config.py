@@ -25,11 +25,18 @@ class ScenarioError(ValueError):
 # The complete schema: every key a scenario may set, with its default value and type.
 DEFAULTS: dict[str, Any] = {
     "name": "",
+    "kind": "drive",  # "drive" (closed-loop run) or "model-check" (scenarios/model_check.py)
     "description": "",
     "duration_s": 60.0,
     "seed": 0,
     "physics_step_s": 0.002,
-    "road": {"name": "flat-straight", "file": "", "lane": 0},
+    "road": {
+        "name": "flat-straight",
+        "file": "",
+        "lane": 0,
+        "surface_height_error_m": 0.002,
+        "surface_normal_error_deg": 0.05,
+    },
     "vehicle": {"name": "sedan", "plant_overrides": {}, "nominal_overrides": {}},
     "initial": {
         "station_m": 50.0,
@@ -63,6 +70,8 @@ DEFAULTS: dict[str, Any] = {
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "acc": {"prediction": "car_following", "config": {}},
     "traffic": {},  # free-form; validated by scenarios/traffic_runtime.py
+    # run once per value of a dotted key (scenarios/comparison.py), e.g. stack.longitudinal
+    "compare": {"key": "", "values": [], "labels": []},
     "metrics": {"settle_s": 5.0, "steady_start_station_m": -1.0, "steady_end_station_m": -1.0},
     "recording": {"decimate_3d": 5},
 }
