@@ -7,7 +7,6 @@ values are converted here, at the edge.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -26,12 +25,13 @@ def record_row(
     command,
     accel_cmd_mps2: float,
     lateral_details: dict[str, float],
-    lane_error: Callable,
+    lane,
     pose,
     steering_ratio: float,
 ) -> None:
     trace.begin_row(truth.time_s)
-    station, offset, heading_error = lane_error(truth)
+    station, heading_error = truth.station_m, truth.heading_error_rad
+    offset = truth.lateral_offset_m - lane.centre_offset_m
     s = trace.scalar
     s("truth/station_m", station)
     s("truth/lateral_offset_m", offset)

@@ -44,7 +44,7 @@ from vehicle.bus import (
     SensorSample,
     finite_or_zero,
 )
-from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry, lane_errors
+from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
 from world.road_file import load_road
 
 ProgressCallback = Callable[[float, float], None]
@@ -233,13 +233,7 @@ class ScenarioRun:
         if due["camera"] or due["radar"]:
             truth = plant.truth()
             if due["camera"]:
-                state.preview = self.camera.observe(
-                    time_s=now,
-                    x_m=truth.x_m,
-                    y_m=truth.y_m,
-                    yaw_rad=truth.yaw_rad,
-                    speed_mps=truth.speed_mps,
-                )
+                state.preview = self.camera.observe(time_s=now, truth=truth)
             if due["radar"] and self.traffic is not None:
                 state.radar = self.traffic.radar(time_s=now, ego=truth)
         if self.estimator is not None and due["estimator"]:
@@ -301,14 +295,7 @@ class ScenarioRun:
             command=state.command,
             accel_cmd_mps2=state.longitudinal.acceleration_mps2,
             lateral_details={**state.lateral.details, **state.longitudinal.details},
-            lane_error=lambda t: lane_errors(
-                self.road,
-                self.lane,
-                x_m=t.x_m,
-                y_m=t.y_m,
-                yaw_rad=t.yaw_rad,
-                s_guess=t.station_m,
-            ),
+            lane=self.lane,
             pose=self.plant.body_pose() if self._pose_due(tick) else None,
             steering_ratio=self.nominal.steering.ratio,
         )

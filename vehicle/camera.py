@@ -8,7 +8,6 @@ sits in `vehicle/` because it reads the true road and pose; what it publishes is
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,20 +52,6 @@ class LaneGeometry:
     width_m: float
 
 
-def wrap_angle(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def lane_errors(
-    road, lane: LaneGeometry, *, x_m: float, y_m: float, yaw_rad: float, s_guess: float | None
-) -> tuple[float, float, float]:
-    """True (station, lateral offset from the lane centre, heading error) of a point."""
-    frenet = road.project(x_m, y_m, s_guess=s_guess)
-    point = road.point(frenet.s_m, 0.0)
-    heading_error = wrap_angle(yaw_rad - float(point.heading_rad))
-    return float(frenet.s_m), float(frenet.t_m) - lane.centre_offset_m, heading_error
-
-
 class LaneCamera:
     """Samples the lane relative to the vehicle and adds seeded measurement noise."""
 
@@ -77,7 +62,6 @@ class LaneCamera:
         self._lane = lane
         self._config = config
         self._rng = rng
-        self._station = None
         self._noise = np.zeros(3)
         self._last_time: float | None = None
         self._std = np.array(
@@ -99,24 +83,22 @@ class LaneCamera:
         self._last_time = time_s
         return self._noise
 
-    def observe(
-        self, *, time_s: float, x_m: float, y_m: float, yaw_rad: float, speed_mps: float
-    ) -> LanePreview:
+    def observe(self, *, time_s: float, truth) -> LanePreview:
+        """Measure the lane from the true pose (`vehicle.truth.GroundTruth`: station, offset from
+        the reference line, heading error, speed)."""
         cfg = self._config
-        station, offset, heading_error = lane_errors(
-            self._road, self._lane, x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, s_guess=self._station
-        )
-        self._station = station
+        offset = truth.lateral_offset_m - self._lane.centre_offset_m
+        speed_mps = truth.speed_mps
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
         distances = np.linspace(0.0, horizon, cfg.preview_points)
-        stations = np.clip(station + distances, 0.0, self._road.length_m)
-        kappa = np.asarray(self._road.point(stations, 0.0).curvature_1pm, dtype=float)
+        stations = np.clip(truth.station_m + distances, 0.0, self._road.length_m)
+        kappa = np.asarray(self._road.plan_view.evaluate(stations).curvature_1pm, dtype=float)
         kappa_lane = kappa / np.maximum(1.0 - kappa * self._lane.centre_offset_m, 1e-3)
         noise = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
             lateral_offset_m=offset + noise[0],
-            heading_error_rad=heading_error + noise[1],
+            heading_error_rad=truth.heading_error_rad + noise[1],
             preview_distance_m=distances,
             curvature_1pm=kappa_lane + noise[2],
             lane_width_m=self._lane.width_m,

@@ -129,6 +129,7 @@ class Plant:
         self._native = bind_kernel(self)
         self._rr_split = self._rr_torque_nm * self.static_load_n / self.static_load_n.sum()
         self._station = float(initial.station_m)
+        self._truth: GroundTruth | None = None
         self.last_output: PowertrainOutput | None = None
         settle_and_place(self, initial)
         self.time_s = 0.0
@@ -274,9 +275,12 @@ class Plant:
         return self.sensor_suite.sample(self.ideal_signals())
 
     def truth(self) -> GroundTruth:
-        """Exact state, for scoring and plots."""
+        """Exact state, for scoring and plots (computed once per physics time)."""
+        if self._truth is not None and self._truth.time_s == self.data.time:
+            return self._truth
         truth = vehicle_truth(self, s_guess=self._station)
         self._station = truth.station_m
+        self._truth = truth
         return truth
 
     def body_pose(self) -> VehiclePose:
