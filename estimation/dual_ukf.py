@@ -1,0 +1,339 @@
+"""The dual UKF of thesis ch. 2 (Fig. 2.2): longitudinal and lateral filters that exchange their
+previous-step estimates every `step_s`, fed only by `vehicle.bus.SensorSample`.
+
+Samples arrive at 100 Hz; every filter step uses the NaN-aware average of the samples received
+since the previous step (a pair at 100 Hz), which halves the white-noise variance and avoids
+aliasing; between steps `step` returns the latest estimate unchanged. Derivation, signs and the
+corrections to eq. 2.24-2.29: docs/dual-ukf.md.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from estimation import road_models as rm
+from estimation.drive_force import DriveForceModel
+from estimation.dual_ukf_config import DualUkfConfig
+from estimation.estimate_builder import build_estimate
+from estimation.gyro_bias import YawRateBiasObserver
+from estimation.road_state import RoadStateEstimate
+from estimation.sample_average import BRAKE, FX, FY, STEER, TORQUE, W0, WE, WT, YAW, SampleAverager
+from estimation.ukf import UpdateResult, VectorisedUkf
+from models.params import VehicleParams
+from vehicle.bus import SensorSample
+
+LOG = logging.getLogger(__name__)
+
+__all__ = ["DualUkf", "DualUkfConfig", "RoadStateEstimate"]
+
+_HELD_INPUTS = {STEER: "steering", TORQUE: "engine_torque", BRAKE: "brake_pressure"}
+
+
+class DualUkf:
+    """`DualUkf(params, config)`; call `step(sample)` with every bus sample (100 Hz: pairs are
+    averaged; called at 50 Hz, every call runs the filters on its single sample)."""
+
+    def __init__(self, params: VehicleParams, config: DualUkfConfig | None = None) -> None:
+        self.config = cfg = config or DualUkfConfig()
+        self.constants = rm.ModelConstants.from_params(
+            params,
+            pitch_gradient_radpmps2=cfg.pitch_gradient_radpmps2,
+            min_speed_mps=cfg.min_speed_mps,
+        )
+        self.drive = DriveForceModel.from_params(params)
+        self.steering_ratio = params.steering.ratio
+        self._gyro_bias = (
+            YawRateBiasObserver(
+                track_rear_m=params.chassis.track_rear_m,
+                time_constant_s=cfg.yaw_rate_bias_time_constant_s,
+                wheel_yaw_rate_std_radps=cfg.r_wheel_yaw_rate_std,
+            )
+            if cfg.estimate_yaw_rate_bias
+            else None
+        )
+        self._wheels = tuple(cfg.speed_wheels)
+        self._window = max(1, round(cfg.divergence_window_s / cfg.step_s))
+        self._samples = SampleAverager()
+        self._held = {k: 0.0 for k in _HELD_INPUTS}
+        self._gear_reported = -1
+        self._long: VectorisedUkf | None = None
+        self._lat: VectorisedUkf | None = None
+        self._last_run_s = -math.inf
+        self._estimate: RoadStateEstimate | None = None
+        self._prev_engine = math.nan
+        self._prev_brake = 0.0
+        self._prev_gear = 0
+        self._prev_rvy = 0.0
+        self._force_ok_since = math.inf
+        self._long_start_s = 0.0
+        self._lat_start_s = 0.0
+        self.reinitialisations = 0
+
+    # --- public ---
+
+    def step(self, sample: SensorSample) -> RoadStateEstimate:
+        """Accumulate a sample; run both filters when `step_s` has elapsed since the last run."""
+        self._samples.add(sample)
+        if sample.gear is not None:
+            self._gear_reported = int(sample.gear)
+        t = float(sample.time_s)
+        if not math.isfinite(t) or t < self._last_run_s - 1e-9:
+            raise ValueError(
+                f"SensorSample.time_s must be finite and not go backwards: got {t} after "
+                f"{self._last_run_s}; use a new DualUkf for a new run"
+            )
+        if self._estimate is not None and t - self._last_run_s < self.config.step_s - 1e-3:
+            return self._estimate
+        self._estimate = self._run(self._samples.take(), t)
+        return self._estimate
+
+    @property
+    def estimate(self) -> RoadStateEstimate | None:
+        """The latest estimate (None before the first sample)."""
+        return self._estimate
+
+    @property
+    def filters(self) -> tuple[VectorisedUkf | None, VectorisedUkf | None]:
+        """(longitudinal, lateral) filters, for inspection (covariances, NIS)."""
+        return self._long, self._lat
+
+    # --- one filter step ---
+
+    def _run(self, averaged: np.ndarray, t: float) -> RoadStateEstimate:
+        cfg = self.config
+        avg = averaged.tolist()  # Python floats: cheaper than numpy scalars below
+        skipped: list[str] = []
+        for k, name in _HELD_INPUTS.items():
+            if math.isfinite(avg[k]):
+                self._held[k] = avg[k]
+            else:
+                skipped.append(name)
+        all_wheels = avg[W0 : W0 + 4]
+        any_wheels = [w for w in all_wheels if w == w]  # w == w: not NaN
+        vx_any = sum(any_wheels) / len(any_wheels) if any_wheels else math.nan
+        gear = self.drive.gear(
+            reported=self._gear_reported, turbine_speed_radps=avg[WT], wheel_speed_mps=vx_any
+        )
+        if gear == 0 and self._gear_reported != 0:
+            skipped.append("gear")
+        engine = self.drive.engine_specific_force(engine_torque_nm=self._held[TORQUE], gear=gear)
+        slip = self.drive.wheel_slip(
+            engine_specific_force=engine, brake_pressure_bar=self._held[BRAKE]
+        )
+        wheels = [all_wheels[i] / (1.0 + slip[i]) for i in self._wheels]
+        wheels = [w for w in wheels if w == w]
+        vx_meas = sum(wheels) / len(wheels) if wheels else math.nan
+        locked = self.drive.locked(engine_speed_radps=avg[WE], turbine_speed_radps=avg[WT])
+        z_long = [vx_meas, avg[FX]]
+        if cfg.estimate_ax_bias:
+            z_long.append(self._force_model(t, gear, engine, locked, vx_meas))
+        z_long = np.array(z_long)
+        yaw = avg[YAW]
+        if self._gyro_bias is not None:
+            first = self._lat is None
+            if first and abs(vx_any) < cfg.standstill_speed_mps:
+                self._gyro_bias.start_at_rest(yaw)
+            elif not first:
+                self._gyro_bias.update(
+                    gyro_radps=yaw,
+                    rear_left_mps=avg[W0 + 2],
+                    rear_right_mps=avg[W0 + 3],
+                    dt=t - self._last_run_s,
+                )
+            yaw = yaw - self._gyro_bias.bias_radps
+        z_lat = np.array([avg[FY], yaw])
+        if self._long is None or self._lat is None:
+            self._start_long(z_long, t)
+            self._start_lat(z_lat, t)
+            self._last_run_s = t
+            self._prev_gear = gear
+            self._prev_engine = engine
+            self._prev_brake = self.drive.brake_specific_force(brake_pressure_bar=self._held[BRAKE])
+            return self._build(t, None, None, tuple(skipped), reinitialised=False)
+
+        dt = min(max(t - self._last_run_s, 1e-3), 10.0 * cfg.step_s)
+        self._last_run_s = t
+        scale = dt / cfg.step_s
+        # previous-step estimates exchanged between the filters (Fig. 2.2)
+        vx, _, grade, grade_rate = self._long.x.tolist()[:4]
+        vy, r = self._lat.x[0], self._lat.x[1]
+        rvy = float(r * vy)
+        long_in = rm.LongitudinalInputs(
+            accel_increment_mps2=self._force_increment(gear, engine, locked)
+            + (rvy - self._prev_rvy),
+            yaw_rate_times_vy=rvy,
+            rotating_mass_ratio=self.drive.rotating_mass_ratio(gear=gear if locked else 0),
+        )
+        self._prev_rvy = rvy
+        lat_in = rm.LateralInputs(
+            road_wheel_angle_rad=self._held[STEER] / self.steering_ratio,
+            vx_mps=float(vx),
+            grade_rad=float(grade) if cfg.couple_grade else 0.0,
+            grade_rate_radps=float(grade_rate) if cfg.couple_grade else 0.0,
+        )
+        self._long.predict(dt=dt, inputs=long_in, noise_scale=scale)
+        self._lat.predict(dt=dt, inputs=lat_in, noise_scale=scale)
+        up_long = self._long.update(z_long, inputs=long_in)
+        up_lat = self._lat.update(z_lat, inputs=lat_in)
+        skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
+        reinit = False
+        bound = cfg.max_road_angle_rad
+        if self._long.diverged or abs(self._long.x[2]) > bound:
+            LOG.warning("dual UKF: longitudinal filter diverged at t=%.2f s; re-initialised", t)
+            self._start_long(z_long, t)
+            reinit = True
+        x_lat = self._lat.x
+        roll_bad = not cfg.lumped_bank_roll and abs(x_lat[4]) > cfg.max_roll_rad
+        if self._lat.diverged or abs(x_lat[2]) > bound or roll_bad:
+            LOG.warning("dual UKF: lateral filter diverged at t=%.2f s; re-initialised", t)
+            self._start_lat(z_lat, t)
+            reinit = True
+        self.reinitialisations += int(reinit)
+        return self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
+
+    def _force_model(self, t: float, gear: int, engine: float, locked: bool, vx: float) -> float:
+        """Absolute force-model specific force (eq. 2.14-2.17 without gravity) as a measurement
+        for the accelerometer bias, or NaN unless the converter has been locked in the same gear
+        for `force_model_settle_s` above `force_model_min_speed_mps`."""
+        cfg = self.config
+        if not (locked and gear >= 1 and gear == self._prev_gear):
+            self._force_ok_since = t
+        steady = t - self._force_ok_since >= cfg.force_model_settle_s - 1e-9
+        if not (steady and vx >= cfg.force_model_min_speed_mps and math.isfinite(engine)):
+            return math.nan
+        brake = self.drive.brake_specific_force(brake_pressure_bar=self._held[BRAKE])
+        return engine + brake + self.drive.resistance_specific_force(vx_mps=vx)
+
+    def _force_increment(self, gear: int, engine: float, locked: bool) -> float:
+        """Step change of the force-model specific force (eq. 2.14-2.16). The engine term is used
+        only with the converter locked and the same gear as in the previous step."""
+        brake = self.drive.brake_specific_force(brake_pressure_bar=self._held[BRAKE])
+        increment = brake - self._prev_brake
+        if locked and gear == self._prev_gear and math.isfinite(engine + self._prev_engine):
+            increment += engine - self._prev_engine
+        self._prev_engine, self._prev_brake, self._prev_gear = engine, brake, gear
+        return increment
+
+    # --- start-up and re-initialisation from the current measurements ---
+
+    def _start_long(self, z_long: np.ndarray, t: float) -> None:
+        cfg, g = self.config, self.constants.gravity_mps2
+        vx = float(z_long[0]) if math.isfinite(z_long[0]) else 0.0
+        fx = float(z_long[1]) if math.isfinite(z_long[1]) else 0.0
+        if abs(vx) < cfg.standstill_speed_mps:  # at rest the accelerometer sees only gravity
+            x0 = [vx, 0.0, math.asin(np.clip(fx / g, -0.3, 0.3)), 0.0]
+        else:
+            x0 = [vx, fx, 0.0, 0.0]
+        p0, q, r = list(cfg.p0_long_std), list(cfg.q_long_std), list(cfg.r_long_std)
+        names = rm.LONG_MEASUREMENTS[:2]
+        if cfg.estimate_ax_bias:
+            x0.append(0.0)
+            p0.append(cfg.p0_ax_bias_std)
+            q.append(cfg.q_ax_bias_std)
+            r.append(cfg.r_force_model_std)
+            names = rm.LONG_MEASUREMENTS
+        P0 = np.diag(np.square(p0))
+        if self._long is None:
+            self._long = VectorisedUkf(
+                fx=self._long_fx,
+                hx=self._long_hx,
+                x0=x0,
+                P0=P0,
+                Q=np.diag(np.square(q)),
+                R=np.diag(np.square(r)),
+                alpha=cfg.alpha,
+                beta=cfg.beta,
+                kappa=cfg.kappa,
+                measurement_names=names,
+                nis_window=self._window,
+                nis_threshold_per_dof=cfg.divergence_nis_per_dof,
+            )
+        else:
+            self._long.reset(x0=x0, P0=P0)
+        self._long_start_s = t
+
+    def _start_lat(self, z_lat: np.ndarray, t: float) -> None:
+        cfg, c = self.config, self.constants
+        vx = float(self._long.x[0]) if self._long is not None else 0.0
+        fy = float(z_lat[0]) if math.isfinite(z_lat[0]) else 0.0
+        r = float(z_lat[1]) if math.isfinite(z_lat[1]) else 0.0
+        # steady state: the roll follows the measured lateral specific force (eq. 2.23 static),
+        # bank + roll from f_y - r vx = g sin(bank + roll)
+        total = math.asin(float(np.clip((fy - r * vx) / c.gravity_mps2, -0.3, 0.3)))
+        if cfg.lumped_bank_roll:
+            x0, n = [0.0, r, total, 0.0], 4
+            fx, hx, q = self._lumped_fx, self._lumped_hx, cfg.q_lumped_std
+        else:
+            k_eff = c.roll_stiffness_nmprad - c.sprung_mass_kg * c.gravity_mps2 * c.roll_arm_m
+            roll = c.sprung_mass_kg * c.roll_arm_m * fy / k_eff
+            x0, n = [0.0, r, total - roll, 0.0, roll, 0.0], 6
+            fx, hx, q = self._lat_fx, self._lat_hx, cfg.q_lat_std
+        P0 = np.diag(np.square(cfg.p0_lat_std[:n]))
+        if self._lat is None:
+            self._lat = VectorisedUkf(
+                fx=fx,
+                hx=hx,
+                x0=x0,
+                P0=P0,
+                Q=np.diag(np.square(q)),
+                R=np.diag(np.square(cfg.r_lat_std)),
+                alpha=cfg.alpha,
+                beta=cfg.beta,
+                kappa=cfg.kappa,
+                measurement_names=rm.LAT_MEASUREMENTS,
+                nis_window=self._window,
+                nis_threshold_per_dof=cfg.divergence_nis_per_dof,
+            )
+        else:
+            self._lat.reset(x0=x0, P0=P0)
+        self._lat_start_s = t
+
+    # model adapters (bound once; the UKF passes dt and inputs by keyword)
+    def _long_fx(self, x, *, dt, inputs):
+        return rm.longitudinal_process(x, dt=dt, inputs=inputs, c=self.constants)
+
+    def _long_hx(self, x, *, inputs):
+        return rm.longitudinal_measurement(x, inputs=inputs, c=self.constants)
+
+    def _lat_fx(self, x, *, dt, inputs):
+        return rm.lateral_process(x, dt=dt, inputs=inputs, c=self.constants)
+
+    def _lat_hx(self, x, *, inputs):
+        return rm.lateral_measurement(x, inputs=inputs, c=self.constants)
+
+    def _lumped_fx(self, x, *, dt, inputs):
+        return rm.lumped_process(x, dt=dt, inputs=inputs, c=self.constants)
+
+    def _lumped_hx(self, x, *, inputs):
+        return rm.lumped_measurement(x, inputs=inputs, c=self.constants)
+
+    # --- result ---
+
+    def _build(
+        self,
+        t: float,
+        up_long: UpdateResult | None,
+        up_lat: UpdateResult | None,
+        skipped: tuple[str, ...],
+        *,
+        reinitialised: bool,
+    ) -> RoadStateEstimate:
+        gyro = self._gyro_bias
+        warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
+        return build_estimate(
+            time_s=t,
+            long_x=self._long.x,
+            long_P=self._long.P,
+            lat_x=self._lat.x,
+            lat_P=self._lat.P,
+            lumped=self.config.lumped_bank_roll,
+            gyro_bias=(gyro.bias_radps, gyro.std_radps) if gyro else (0.0, 0.0),
+            up_long=up_long,
+            up_lat=up_lat,
+            skipped=skipped,
+            valid=t >= warm - 1e-9 and not reinitialised,
+            reinitialised=reinitialised,
+        )
