@@ -1,26 +1,32 @@
-"""Baseline driver: a Stanley-type lane follower and a PI speed controller.
+"""Baseline driver: a pure-pursuit lane follower and a PI speed controller.
 
 This is the reference the thesis controllers are compared with. It sees only the lane camera
 (`LanePreview`) and the sensor bus.
 
-Steering (Hoffmann et al., "Autonomous automobile trajectory tracking for off-road driving",
-ACC 2007, the Stanley law, with a curvature feed-forward):
+Steering: pure pursuit (Coulter, "Implementation of the pure pursuit path tracking
+algorithm", CMU-RI-TR-92-01, 1992) written in lane coordinates, on top of a curvature
+feed-forward through the nominal bicycle model's steady state (digest §2.3):
 
-    delta = (L + K_us V^2) kappa(V t_la) - e_psi - atan(k_y e_y / (V + V_soft))
-            - k_r (r - V kappa)
+    kappa_cmd = kappa(V tau_s) + 2 y_la / L_d^2,    y_la = (e_y,target(L_d) - e_y) - e_psi L_d
+    delta     = (L + K_us V^2) kappa_cmd
 
-where K_us is the understeer gradient of the nominal bicycle model (digest §2.3) and the last
-term is yaw-rate damping. Signs per docs/conventions.md (e_y > 0 left of centre => steer right).
+with look-ahead L_d = max(L_min, V T_la). K_us is the understeer gradient. With the steering
+actuator lag tau_s (0.85 s, thesis §3.3.2.1) the lateral loop tau s^3 + s^2 + (2/T_la) s +
+2/T_la^2 is stable only for T_la > tau_s (Routh), so T_la = T_0 + tau_s (T_0 = 1 s) keeps the
+same margin for any actuator. The curvature feed-forward is previewed by tau_s to offset the
+same lag. Signs per docs/conventions.md
+(e_y > 0 left of centre => steer right).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from models.params import GRAVITY_MPS2, VehicleParams
+from models.params import VehicleParams
 from vehicle.bus import LanePreview, SensorSample, finite_or_zero
 
 
@@ -44,20 +50,23 @@ def speed_from_wheels(sample: SensorSample) -> float:
 
 @dataclass(frozen=True, slots=True)
 class PathFollowerConfig:
-    offset_gain: float = 1.2  # k_y, 1/s-like gain of the Stanley term
-    soft_speed_mps: float = 2.0
-    yaw_damping_s: float = 0.15  # k_r
-    lookahead_s: float = 0.3  # curvature feed-forward preview time
+    lookahead_margin_s: float = 1.0  # T_0: T_la = T_0 + tau_s (module docstring)
+    min_lookahead_m: float = 6.0
 
 
 @dataclass(frozen=True, slots=True)
 class SteeringOutput:
     road_wheel_angle_rad: float
     feedforward_rad: float
+    lookahead_m: float
+
+
+def _no_target(distance_m: float) -> float:
+    return 0.0
 
 
 class PathFollower:
-    """Stanley lane follower with curvature feed-forward (baseline lateral controller)."""
+    """Pure-pursuit lane follower with curvature feed-forward (baseline lateral controller)."""
 
     def __init__(self, *, params: VehicleParams, config: PathFollowerConfig | None = None) -> None:
         self._params = params
@@ -66,28 +75,35 @@ class PathFollower:
         self._last_speed = 0.0
 
     def step(
-        self, *, sample: SensorSample, preview: LanePreview, target_offset_m: float = 0.0
+        self,
+        *,
+        sample: SensorSample,
+        preview: LanePreview,
+        target_offset_at: Callable[[float], float] = _no_target,
     ) -> SteeringOutput:
+        """`target_offset_at(d)` is the wanted offset from the lane centre d metres ahead (for
+        lane changes); 0 follows the centre."""
         cfg = self._config
         speed = speed_from_wheels(sample)
         if not math.isfinite(speed):
             speed = self._last_speed
         self._last_speed = speed
-        kappa = float(preview.curvature_at(speed * cfg.lookahead_s))
-        wheelbase = self._params.chassis.wheelbase_m
-        feedforward = (wheelbase + self._k_us * speed**2) * kappa
-        offset_error = preview.lateral_offset_m - target_offset_m
-        yaw_rate = sample.yaw_rate_radps if math.isfinite(sample.yaw_rate_radps) else speed * kappa
-        delta = (
-            feedforward
-            - preview.heading_error_rad
-            - math.atan(cfg.offset_gain * offset_error / (speed + cfg.soft_speed_mps))
-            - cfg.yaw_damping_s * (yaw_rate - speed * kappa)
+        lag = self._params.steering.actuator_lag_s
+        lookahead = max(cfg.min_lookahead_m, speed * (cfg.lookahead_margin_s + lag))
+        kappa_road = float(preview.curvature_at(speed * lag))
+        lateral_error = (
+            target_offset_at(lookahead)
+            - preview.lateral_offset_m
+            - preview.heading_error_rad * lookahead
         )
+        kappa = kappa_road + 2.0 * lateral_error / lookahead**2
+        gain = self._params.chassis.wheelbase_m + self._k_us * speed**2
         limit = self._params.steering.max_road_wheel_angle_rad
+        delta = float(np.clip(gain * kappa, -limit, limit))
         return SteeringOutput(
-            road_wheel_angle_rad=finite_or_zero(float(np.clip(delta, -limit, limit))),
-            feedforward_rad=feedforward,
+            road_wheel_angle_rad=finite_or_zero(delta),
+            feedforward_rad=gain * kappa_road,
+            lookahead_m=lookahead,
         )
 
 
@@ -140,7 +156,6 @@ class SpeedController:
 
 
 __all__ = [
-    "GRAVITY_MPS2",
     "PathFollower",
     "PathFollowerConfig",
     "SpeedController",

@@ -76,13 +76,18 @@ class PathFollowerLateral:
         self._plan = plan
 
     def step(self, inputs: LateralInputs) -> LateralOutput:
-        target = self._plan.target_offset_m(inputs.station_hint_m)
+        station = inputs.station_hint_m
         out = self._follower.step(
-            sample=inputs.sample, preview=inputs.preview, target_offset_m=target
+            sample=inputs.sample,
+            preview=inputs.preview,
+            target_offset_at=lambda ahead: self._plan.target_offset_m(station + ahead),
         )
         return LateralOutput(
             road_wheel_angle_rad=out.road_wheel_angle_rad,
-            details={"feedforward_rad": out.feedforward_rad, "target_offset_m": target},
+            details={
+                "feedforward_rad": out.feedforward_rad,
+                "target_offset_m": self._plan.target_offset_m(station),
+            },
         )
 
 
@@ -157,6 +162,14 @@ class SpeedLongitudinal:
         return LongitudinalOutput(acceleration_mps2=accel)
 
 
+def lead_radar(radar: RadarSample) -> RadarSample:
+    """The sample the lead UKF gets: a dropout of the front track blanks the vehicle ahead of
+    it too (LeadUkf.step cannot re-initialise the ff states without a front measurement)."""
+    if radar.front is None and radar.front_of_front is not None:
+        return RadarSample(time_s=radar.time_s)
+    return radar
+
+
 class LeadPredictor:
     """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D."""
 
@@ -171,29 +184,79 @@ class LeadPredictor:
         from estimation.lead_prediction import predict_all
 
         speed = float(np.nanmean(sample.wheel_speed_mps))
-        estimate = self._ukf.step(radar, ego_speed_mps=speed)
+        estimate = self._ukf.step(lead_radar(radar), ego_speed_mps=speed)
         if estimate is None:
             return None, {}
         predictions = predict_all(estimate, params=self._ukf.params, config=self._prediction_config)
         return estimate, predictions
 
 
+def _acc_config(overrides: dict[str, Any], *, set_speed_mps: float):
+    """AccConfig from `[acc] config`: top-level fields, and the nested gap / limits / nmpc /
+    lq / gear tables as sub-tables (`config = {nmpc = {weight_fuel = 2.0}}`). The set speed is
+    the driver's (`driver.set_speed_kph`) unless `config.set_speed_mps` is given."""
+    from dataclasses import replace as dc_replace
+
+    from control.acc_config import AccConfig
+
+    flat = {k: v for k, v in overrides.items() if not isinstance(v, dict)}
+    flat = {k: tuple(v) if isinstance(v, list) else v for k, v in flat.items()}
+    flat.setdefault("set_speed_mps", set_speed_mps)
+    config = _config_from(AccConfig, flat, "acc.config")
+    nested = {}
+    for key, table in overrides.items():
+        if isinstance(table, dict):
+            current = getattr(config, key, None)
+            if current is None or not hasattr(current, "__dataclass_fields__"):
+                return _config_from(AccConfig, {key: table}, "acc.config")  # raises: not a table
+            nested[key] = _config_from(
+                type(current), {**_fields_of(current), **table}, f"acc.config.{key}"
+            )
+    return dc_replace(config, **nested) if nested else config
+
+
+def _fields_of(obj) -> dict[str, Any]:
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
 class AccLongitudinal:
     """The ch. 5 ACC (NMPC, NMPC with gear selection, or LQ) fed by the ch. 4 prediction."""
 
-    def __init__(self, *, params: VehicleParams, mode: str, acc: dict[str, Any]) -> None:
+    COAST_S = 0.5
+
+    def __init__(
+        self, *, params: VehicleParams, mode: str, acc: dict[str, Any], set_speed_mps: float
+    ) -> None:
         from control.acc import Acc
-        from control.acc_config import AccConfig
 
         self._prediction_name = acc["prediction"]
-        config = _config_from(AccConfig, acc["config"], "acc.config")
+        config = _acc_config(acc["config"], set_speed_mps=set_speed_mps)
         self._acc = Acc(params, config, mode=mode)
+        self._last_front = None
+
+    def _coasted(self, inputs: LongitudinalInputs) -> RadarSample:
+        """The radar sample with a dropped front track coasted for up to `COAST_S` (range
+        extrapolated with the last range rate), so one missed sample does not switch the
+        ACC to free cruise."""
+        from dataclasses import replace as dc_replace
+
+        radar = inputs.radar if inputs.radar is not None else RadarSample(time_s=inputs.time_s)
+        if radar.front is not None:
+            self._last_front = (radar.time_s, radar.front)
+            return radar
+        if self._last_front is None or radar.time_s - self._last_front[0] > self.COAST_S:
+            return radar
+        seen_s, track = self._last_front
+        dt = radar.time_s - seen_s
+        coasted = dc_replace(track, range_m=track.range_m + track.range_rate_mps * dt)
+        return dc_replace(radar, front=coasted)
 
     def step(self, inputs: LongitudinalInputs) -> LongitudinalOutput:
         predictions = inputs.estimates.lead_predictions or {}
+        radar = self._coasted(inputs)
         out = self._acc.step(
             sample=inputs.sample,
-            radar=inputs.radar,
+            radar=radar,
             prediction=predictions.get(self._prediction_name),
             preview=inputs.preview,
         )
@@ -202,9 +265,16 @@ class AccLongitudinal:
             "acc_solve_ms": 1e3 * out.solve_time_s,
             "acc_fallback": 1.0 if out.fallback else 0.0,
             "acc_gear_request": float(out.gear) if out.gear is not None else math.nan,
+            "acc_active_foc": 1.0 if out.active == "foc" else 0.0,
         }
+        vectors = {}
+        if out.plan is not None:
+            vectors = {
+                "control/acc_predicted_gap_m": np.asarray(out.plan.gap_m, float),
+                "control/acc_predicted_speed_mps": np.asarray(out.plan.speed_mps, float),
+            }
         return LongitudinalOutput(
-            acceleration_mps2=out.acceleration_mps2, gear=out.gear, details=details
+            acceleration_mps2=out.acceleration_mps2, gear=out.gear, details=details, vectors=vectors
         )
 
 
@@ -254,5 +324,7 @@ def build_longitudinal(name: str, *, params: VehicleParams, plan: DrivingPlan, a
     if name == "speed":
         return SpeedLongitudinal(plan=plan)
     if name in ACC_MODES:
-        return AccLongitudinal(params=params, mode=ACC_MODES[name], acc=acc)
+        return AccLongitudinal(
+            params=params, mode=ACC_MODES[name], acc=acc, set_speed_mps=plan.set_speed_mps
+        )
     raise ValueError(f"unknown longitudinal controller '{name}'")
