@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from control.lane_observer import LaneObserver
 from control.lateral_models import LateralParams, lag_step_exact, steady_state
 from control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
 from control.rhsc_config import RhscConfig
@@ -95,6 +96,7 @@ class LaneKeeper:
         self.max_rate = cfg.max_rate_radps or st.max_rate_radps
         self.qp = RhscQp(self.lat, cfg, max_angle_rad=self.max_angle, max_rate_radps=self.max_rate)
         self._xi = np.asarray(cfg.bank_weights())
+        self._observer = LaneObserver() if cfg.lane_filter else None
         self.last_problem: RhscProblem | None = None
         self.reset()
 
@@ -108,6 +110,8 @@ class LaneKeeper:
         self._beta_hat = 0.0
         self._delta_hat = 0.0
         self._last: LaneKeepingOutput | None = None
+        if getattr(self, "_observer", None) is not None:
+            self._observer.reset()
 
     def _bank_horizon(self, bank_estimate_rad: float | None, kappa: np.ndarray) -> np.ndarray:
         """eq. 3.43: phi_i = xi_i phi_est + (1 - xi_i) phi_design(kappa_i)."""
@@ -147,13 +151,17 @@ class LaneKeeper:
         self._last_t = t
         v = max(float(speed_mps), cfg.min_speed_mps) if math.isfinite(speed_mps) else math.nan
         delta = sample.steering_wheel_angle_rad / self.params.steering.ratio
-        self._delta_hat = lag_step_exact(
+        lagged = lag_step_exact(
             value=self._delta_hat,
             target=self._command,
             time_constant_s=self.lat.actuator_lag_s,
             dt_s=dt,
         )
-        if not math.isfinite(delta):
+        step = self.max_rate * dt
+        self._delta_hat = float(np.clip(lagged, self._delta_hat - step, self._delta_hat + step))
+        if math.isfinite(delta) and abs(delta - self._delta_hat) > cfg.steer_resync_rad:
+            self._delta_hat = delta
+        if cfg.steer_state_from_model or not math.isfinite(delta):
             delta = self._delta_hat
         n, tp = cfg.horizon_steps, cfg.prediction_step_s
         dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
@@ -176,10 +184,24 @@ class LaneKeeper:
             if sideslip_rad is not None and math.isfinite(sideslip_rad)
             else (self._beta_hat)
         )
+        r = yaw_rate_radps
+        if self._observer is not None:
+            est = self._observer.step(
+                dt_s=dt,
+                speed_mps=v,
+                sideslip_rad=beta,
+                yaw_rate_radps=r,
+                curvature_1pm=float(preview.curvature_at(0.0)),
+                camera_time_s=float(preview.time_s),
+                offset_m=ey,
+                heading_rad=epsi,
+            )
+            ey, epsi = est.lateral_offset_m, est.heading_error_rad
+            r = r - est.gyro_bias_radps
         if math.isfinite(ey) and abs(ey) <= cfg.integral_zone_m:
             lim = cfg.integral_limit_ms
             self._integral = float(np.clip(self._integral + dt * ey, -lim, lim))
-        x0 = np.array([ey, epsi, beta, yaw_rate_radps, delta, self._integral], dtype=float)
+        x0 = np.array([ey, epsi, beta, r, delta, self._integral], dtype=float)
         valid = bool(
             np.all(np.isfinite(x0))
             and np.all(np.isfinite(kappa_mid))

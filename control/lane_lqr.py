@@ -18,7 +18,8 @@ from scipy.linalg import solve_discrete_are
 
 from control.lane_error_model import discretise_zoh, error_model
 from control.lane_keeping import LaneKeepingOutput
-from control.lateral_models import LateralParams, steady_state, steer_for_yaw_rate
+from control.lane_observer import LaneObserver
+from control.lateral_models import LateralParams, lag_step_exact, steady_state, steer_for_yaw_rate
 from models.params import VehicleParams
 from vehicle.bus import LanePreview, SensorSample, finite_or_zero
 
@@ -38,6 +39,8 @@ class LqrConfig:
     min_speed_mps: float = 2.0
     horizon_steps: int = 12
     prediction_step_s: float = 0.2
+    lane_filter: bool = True  # the same camera/gyro filter as the RHSC (control.lane_observer)
+    steer_state_from_model: bool = True  # the same actuator model as the RHSC (RhscConfig)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -64,6 +67,8 @@ class LaneLqr:
         self._last_t: float | None = None
         self._integral = 0.0
         self._command = 0.0
+        self._delta_hat = 0.0
+        self._observer = LaneObserver() if self.config.lane_filter else None
 
     def gain(self, speed_mps: float) -> tuple[np.ndarray, object]:
         """K (1 x 6) and the discrete model at a speed, cached on a 0.25 m/s grid."""
@@ -100,7 +105,31 @@ class LaneLqr:
         if self.use_bank_estimate and bank_estimate_rad is not None:
             bank = bank_estimate_rad if math.isfinite(bank_estimate_rad) else 0.0
         delta = sample.steering_wheel_angle_rad / self.params.steering.ratio
+        lagged = lag_step_exact(
+            value=self._delta_hat,
+            target=self._command,
+            time_constant_s=self.lat.actuator_lag_s,
+            dt_s=dt,
+        )
+        step = self.max_rate * dt
+        self._delta_hat = float(np.clip(lagged, self._delta_hat - step, self._delta_hat + step))
+        if cfg.steer_state_from_model:
+            delta = self._delta_hat
         ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
+        if self._observer is not None and math.isfinite(v):
+            slip = sideslip_rad if sideslip_rad is not None and math.isfinite(sideslip_rad) else 0.0
+            est = self._observer.step(
+                dt_s=dt,
+                speed_mps=v,
+                sideslip_rad=slip,
+                yaw_rate_radps=yaw_rate_radps,
+                curvature_1pm=float(preview.curvature_at(0.0)),
+                camera_time_s=float(preview.time_s),
+                offset_m=ey,
+                heading_rad=epsi,
+            )
+            ey, epsi = est.lateral_offset_m, est.heading_error_rad
+            yaw_rate_radps = yaw_rate_radps - est.gyro_bias_radps
         fallback, status = False, "solved"
         inputs = (v, delta, ey, epsi, yaw_rate_radps)
         if not all(math.isfinite(z) for z in inputs):

@@ -18,7 +18,15 @@ class RhscConfig:
     integral I = int e_y dt (m s), bounded to |I| <= `integral_limit_ms` and only
     accumulated while |e_y| <= `integral_zone_m` (anti-windup). Steering limits default
     to the vehicle's (`None`). `xi_end` is the bank-estimate weight of eq. 3.43 at the end of
-    the horizon (1 at its start, linear in between).
+    the horizon (1 at its start, linear in between). `steer_state_from_model` starts each
+    prediction from the nominal actuator model driven by the commands (lag tau_s and rate
+    limit, eq. 3.32) instead of the measured steering-wheel angle: the plan's gain on the
+    initial road-wheel angle is large (~ -5 rad/rad at 100 km/h, the slow actuator is
+    over-driven), so a 0.3 deg hand-wheel sensor bias would otherwise hold a ~5 cm offset.
+    The model is re-synchronised to the measurement when they differ by more than
+    `steer_resync_rad` (a driver override, or an actuator that does not follow the model).
+    `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
+    before they enter the prediction, and removes the estimated gyro bias from the yaw rate.
     """
 
     horizon_steps: int = 12
@@ -40,6 +48,9 @@ class RhscConfig:
     max_road_wheel_angle_rad: float | None = None
     max_rate_radps: float | None = None
     xi_end: float = 0.0
+    steer_state_from_model: bool = True
+    steer_resync_rad: float = 0.02
+    lane_filter: bool = True
     use_design_table: bool = True
     design_speed_mps: float = 100.0 / 3.6
     design_e_max: float = 0.10
@@ -81,6 +92,7 @@ class RhscConfig:
             "w1",
             "w2",
             "w_du",
+            "steer_resync_rad",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")

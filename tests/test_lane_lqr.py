@@ -84,11 +84,15 @@ def _inputs(t: float, ey: float) -> dict:
 
 
 def test_nan_input_gives_a_finite_command():
-    lqr = LaneLqr(PARAMS)
+    lqr = LaneLqr(PARAMS, LqrConfig(lane_filter=False))
     first = lqr.step(**_inputs(0.0, ey=0.5))
     assert first.road_wheel_angle_rad < 0 and not first.fallback
     out = lqr.step(**_inputs(0.1, ey=math.nan))
     assert out.fallback and math.isfinite(out.road_wheel_angle_rad)
+    filtered = LaneLqr(PARAMS)  # the lane filter dead-reckons a short camera dropout
+    filtered.step(**_inputs(0.0, ey=0.5))
+    bridged = filtered.step(**_inputs(0.1, ey=math.nan))
+    assert not bridged.fallback and math.isfinite(bridged.road_wheel_angle_rad)
 
 
 def test_config_validation_names_the_field():

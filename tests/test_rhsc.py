@@ -2,6 +2,7 @@
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -165,12 +166,25 @@ def test_late_solve_falls_back_and_nan_input_never_gives_nan():
     lk = LaneKeeper(PARAMS, RhscConfig(time_budget_s=1e-9), True, design_bank=fake_design_bank)
     out = lk.step(**_inputs(0.0))
     assert out.fallback and out.status == "late" and out.road_wheel_angle_rad == 0.0
-    lk2 = LaneKeeper(PARAMS, RhscConfig(), True, design_bank=fake_design_bank)
+    lk2 = LaneKeeper(PARAMS, RhscConfig(lane_filter=False), True, design_bank=fake_design_bank)
     lk2.step(**_inputs(0.0))
     bad = _inputs(0.1, ey=math.nan)
     out2 = lk2.step(**bad)
     assert out2.fallback and out2.status == "invalid input"
     assert math.isfinite(out2.road_wheel_angle_rad)
+
+
+def test_lane_filter_bridges_short_camera_dropouts_then_falls_back():
+    lk = LaneKeeper(PARAMS, RhscConfig(lane_filter=True), True, design_bank=fake_design_bank)
+    lk.step(**_inputs(0.0))
+    outs = [lk.step(**_inputs(0.1 * k, ey=math.nan)) for k in range(1, 10)]
+    bridged = [o for o in outs if not o.fallback]
+    # dead-reckoned for max_camera_gap_s = 0.5 s (steps at 0.1 .. 0.5 s), then "invalid input"
+    assert len(bridged) == 5 and all(o.status == "solved" for o in bridged)
+    assert all(o.fallback and o.status == "invalid input" for o in outs[5:])
+    assert all(math.isfinite(o.road_wheel_angle_rad) for o in outs)
+    back = lk.step(**_inputs(1.0, ey=0.3))
+    assert not back.fallback and back.predicted_y_m[0] == pytest.approx(0.3)
 
 
 def test_bank_blend_eq_3_43():
@@ -215,3 +229,17 @@ def test_bank_information_removes_the_steady_offset():
     assert abs(offsets[True]) <= 0.05
     assert abs(offsets[False]) >= 0.3
     assert offsets[False] > 0  # inward bank + flat-road model: the car drifts to the inside
+
+
+def test_steer_state_from_the_actuator_model_resyncs_on_a_large_mismatch():
+    lk = LaneKeeper(PARAMS, RhscConfig(), True, design_bank=fake_design_bank)
+    biased = _inputs(0.0, ey=0.0)
+    ratio = PARAMS.steering.ratio
+    small = dict(biased, sample=replace(biased["sample"], steering_wheel_angle_rad=0.005))
+    out = lk.step(**small)  # 0.3 deg at the hand wheel: a sensor bias, ignored
+    assert lk.last_problem.x0[4] == pytest.approx(0.0, abs=1e-12)
+    big = _inputs(0.1, ey=0.0)
+    big = dict(big, sample=replace(big["sample"], steering_wheel_angle_rad=0.05 * ratio))
+    lk.step(**big)  # 0.05 rad at the road wheel that the model did not command: resync
+    assert lk.last_problem.x0[4] == pytest.approx(0.05)
+    assert math.isfinite(out.road_wheel_angle_rad)
