@@ -16,20 +16,18 @@ EXIT_INTERRUPTED = 130
 
 
 def _known_errors() -> tuple[type[BaseException], ...]:
-    from world.road_file import RoadFileError
-
     from models.engine_map import EngineMapError
     from models.params import ParameterError
     from scenarios.config import ScenarioError
     from scenarios.schedule import ScheduleError
+    from world.road_file import RoadFileError
 
     return (ScenarioError, ParameterError, RoadFileError, ScheduleError, EngineMapError)
 
 
 def _cmd_list(_: argparse.Namespace) -> int:
-    from world.road_file import builtin_road_names
-
     from scenarios.config import builtin_scenario_names, resolve_scenario
+    from world.road_file import builtin_road_names
 
     print("scenarios:")
     for name in builtin_scenario_names():
@@ -57,6 +55,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args.scenario, overrides)
     folder = Path(args.out) if args.out else Path("runs") / scenario["name"]
     progress = _progress if sys.stderr.isatty() or scenario["duration_s"] > 60 else None
+    if scenario["kind"] == "model-check":
+        from scenarios.model_check import run_model_check_scenario
+
+        print(run_model_check_scenario(scenario, folder).summary)
+        return 0
     try:
         outputs = run_scenario(scenario, folder, progress=progress, record=not args.no_rerun)
     except KeyboardInterrupt:

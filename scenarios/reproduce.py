@@ -46,8 +46,20 @@ _THESIS_PLANT_NOTES = {
     "braking": "K_b = 210 N/bar (§2.6.1, Fig. 2.12)",
 }
 
+def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
+    """A case whose rows come from `module.reproduction_rows(quick)`."""
+
+    def rows(quick: bool) -> list[ResultRow]:
+        import importlib
+
+        return importlib.import_module(module).reproduction_rows(quick)
+
+    return rows
+
+
 CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
+    "lane": _rows_from("scenarios.lane_rows"),
 }
 
 
