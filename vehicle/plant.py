@@ -249,12 +249,16 @@ class Plant:
                 self._rr_split = load * (self._rr_torque_nm / max(float(load.sum()), 1.0))
             m.dof_frictionloss[ix.spin_dofs] = self._brake_torque + self._rr_split
         mujoco.mj_step2(m, d)
-        if slow or self._native is None:
+        if self._native is not None:
+            if slow:
+                self.load_n[:] = d.sensordata[ix.touch_slice]
+                self._native_slow()  # the block below (normals, slow_update), in C
+        else:
             self.load_n[:] = d.sensordata[ix.touch_slice]
-        if slow:
-            self.refresh_normals()
-            vel = d.sensordata[ix.velocimeter_slice]
-            self.tires.slow_update(load_n=self.load_n, speed_x_mps=vel[0::3].copy())
+            if slow:
+                self.refresh_normals()
+                vel = d.sensordata[ix.velocimeter_slice]
+                self.tires.slow_update(load_n=self.load_n, speed_x_mps=vel[0::3].copy())
 
     # ------------------------------------------------------------------------------ reading
     @property

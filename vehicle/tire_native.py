@@ -22,7 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vehicle.tire import MIN_LOAD_N, SHAPE_C, SHAPE_E
+from vehicle.tire import (
+    FADE_SPEED_MPS,
+    LATERAL_DAMPING_S,
+    LOAD_SENSITIVITY,
+    LONGITUDINAL_DAMPING_S,
+    MIN_LOAD_N,
+    SHAPE_C,
+    SHAPE_E,
+)
 
 _SOURCE = r"""
 #include <math.h>
@@ -77,6 +85,63 @@ void tire_step(TireArgs *a) {
     for (int i = 0; i < 3; ++i) a->body_xfrc[i] = drag * bx[3 * i];
     a->speed[0] = vx;
 }
+
+typedef struct {
+    const double *touch; const double *vel; double *load; double *normal; const int *g2w;
+    const char *contact; double *rho; double *decay; double *gain; double *k; double *tau;
+    const double *c0s; const double *nominal;
+    int stride, off_geom, off_frame, off_efc;
+    double dt, sigma, mu, clamp, eps, long_damp, lat_damp, fade_speed, min_load;
+} SlowArgs;
+
+/* Every few steps, after mj_step2: the loads, the load-weighted contact normals (as
+   ChassisIndex.contact_normals + Plant.refresh_normals) and TireModel.slow_update. */
+void tire_slow(SlowArgs *a, int ncon, const double *efc_force) {
+    double acc[12] = {0.0};
+    for (int i = 0; i < ncon; ++i) {
+        const char *c = a->contact + (long)i * a->stride;
+        const int *g = (const int *)(c + a->off_geom);
+        int w1 = a->g2w[g[0]], w2 = a->g2w[g[1]];
+        int w = w1 > w2 ? w1 : w2;
+        int adr = *(const int *)(c + a->off_efc);
+        if (w < 0 || adr < 0) continue;
+        double f = efc_force[adr];
+        double sg = w1 >= 0 ? -f : f;
+        const double *fr = (const double *)(c + a->off_frame);
+        for (int j = 0; j < 3; ++j) acc[3 * w + j] += fr[j] * sg;
+    }
+    for (int w = 0; w < 4; ++w) {
+        double *n = acc + 3 * w;
+        double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        norm = norm > 1e-9 ? norm : 1e-9;
+        for (int j = 0; j < 3; ++j) n[j] /= norm;
+        if (n[2] != 0.0)
+            for (int j = 0; j < 3; ++j) a->normal[3 * w + j] = n[j];
+        a->load[w] = a->touch[w];
+    }
+    double ds = a->dt / a->sigma;
+    for (int w = 0; w < 4; ++w) {
+        double v = fabs(a->vel[3 * w]);
+        double x = v * ds + 1e-9;
+        a->decay[w] = exp(-x);
+        a->gain[w] = (1.0 - a->decay[w]) / x * a->dt;
+        double fz = a->load[w] > a->min_load ? a->load[w] : a->min_load;
+        double r = fz / a->nominal[w];
+        double scale = r * (1.0 + a->eps * (1.0 - r));
+        a->k[w] = a->c0s[w] * scale;
+        a->k[4 + w] = a->c0s[4 + w] * scale;
+        double ux = a->k[w] * a->rho[w], uy = a->k[4 + w] * a->rho[4 + w];
+        double s = sqrt(ux * ux + uy * uy) / (a->mu * fz);
+        double lim = a->clamp / (s + 1e-12);
+        lim = lim < 1.0 ? lim : 1.0;
+        a->rho[w] *= lim;
+        a->rho[4 + w] *= lim;
+        double fade = 1.0 - v / a->fade_speed;
+        fade = fade > 0.0 ? fade : 0.0;
+        a->tau[w] = a->long_damp / a->dt;
+        a->tau[4 + w] = a->lat_damp * fade / a->dt;
+    }
+}
 """
 
 
@@ -112,13 +177,54 @@ class TireArgs(ctypes.Structure):
     ]
 
 
+class SlowArgs(ctypes.Structure):
+    """Mirror of the C `SlowArgs` (the every-few-steps update, `tire_slow`)."""
+
+    _fields_ = (
+        [
+            (name, ctypes.c_void_p)
+            for name in (
+                "touch",
+                "vel",
+                "load",
+                "normal",
+                "g2w",
+                "contact",
+                "rho",
+                "decay",
+                "gain",
+                "k",
+                "tau",
+                "c0s",
+                "nominal",
+            )
+        ]
+        + [(name, ctypes.c_int) for name in ("stride", "off_geom", "off_frame", "off_efc")]
+        + [
+            (name, ctypes.c_double)
+            for name in (
+                "dt",
+                "sigma",
+                "mu",
+                "clamp",
+                "eps",
+                "long_damp",
+                "lat_damp",
+                "fade_speed",
+                "min_load",
+            )
+        ]
+    )
+
+
 def _cache_dir() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "mjdrive"
 
 
 def load_kernel():
-    """The compiled `tire_step`, or None (no compiler, build failure, MJDRIVE_NO_NATIVE=1)."""
+    """The compiled library (`tire_step`, `tire_slow`), or None (no compiler, build failure,
+    MJDRIVE_NO_NATIVE=1)."""
     if os.environ.get("MJDRIVE_NO_NATIVE") == "1":
         return None
     digest = hashlib.sha256(_SOURCE.encode()).hexdigest()[:16]
@@ -146,18 +252,36 @@ def load_kernel():
         lib = ctypes.CDLL(str(lib_path))
     except OSError:
         return None
-    fn = lib.tire_step
-    fn.argtypes = [ctypes.POINTER(TireArgs)]
-    fn.restype = None
-    return fn
+    lib.tire_step.argtypes = [ctypes.POINTER(TireArgs)]
+    lib.tire_step.restype = None
+    lib.tire_slow.argtypes = [ctypes.POINTER(SlowArgs), ctypes.c_int, ctypes.c_void_p]
+    lib.tire_slow.restype = None
+    return lib
+
+
+def _contact_layout(data) -> tuple[int, int, int, int, int]:
+    """(address, stride, geom, frame, efc_address offsets) of MuJoCo's contact array. Once
+    there are contacts the array sits at the start of the data arena, so its address is fixed
+    for an MjData (with none, the bindings return a placeholder address)."""
+    con = data.contact
+    base = con.dist.ctypes.data
+    return (
+        base,
+        int(con.dist.strides[0]),
+        con.geom.ctypes.data - base,
+        con.frame.ctypes.data - base,
+        con.efc_address.ctypes.data - base,
+    )
 
 
 def bind_kernel(plant):
     """The compiled kernel bound to a `Plant`'s buffers as a no-argument callable, or None
-    (numpy path). Sets the plant's `_force` and `_native_speed` output buffers."""
-    kernel = load_kernel()
-    if kernel is None:
+    (numpy path). Sets the plant's `_force` and `_native_speed` output buffers and
+    `_native_slow`, the bound every-few-steps update (call after `mj_step2`)."""
+    lib = load_kernel()
+    if lib is None:
         return None
+    kernel = lib.tire_step
     d, ix, t = plant.data, plant.index, plant.tires
     ints = [
         np.ascontiguousarray(a, dtype=np.int32)
@@ -209,6 +333,45 @@ def bind_kernel(plant):
         shape_e=SHAPE_E,
         min_load=MIN_LOAD_N,
     )
-    plant._native_keepalive = (args, ints)  # the struct and the index arrays it points into
-    pointer = ctypes.byref(args)
+    g2w = np.ascontiguousarray(ix.geom_to_wheel, dtype=np.int32)
+    c0s = np.ascontiguousarray(t._c0_over_sigma, dtype=np.float64)
+    nominal = np.ascontiguousarray(t.nominal_load_n, dtype=np.float64)
+    load = np.zeros(4)  # the kernel's own copy: plant.load_n may be rebound (plant_state)
+    slow = SlowArgs(
+        touch=sd + 8 * ix.touch_slice.start,
+        vel=sd + 8 * ix.velocimeter_slice.start,
+        load=load.ctypes.data,
+        normal=plant.normal.ctypes.data,
+        g2w=g2w.ctypes.data,
+        contact=None,  # set at the first call with contacts (see _contact_layout)
+        rho=t.rho.ctypes.data,
+        decay=t._decay.ctypes.data,
+        gain=t._gain.ctypes.data,
+        k=t._k.ctypes.data,
+        tau=t._tau_over_dt.ctypes.data,
+        c0s=c0s.ctypes.data,
+        nominal=nominal.ctypes.data,
+        dt=t.dt_s,
+        sigma=t.sigma_m,
+        mu=t.mu,
+        clamp=t.clamp_slip,
+        eps=LOAD_SENSITIVITY,
+        long_damp=LONGITUDINAL_DAMPING_S,
+        lat_damp=LATERAL_DAMPING_S,
+        fade_speed=FADE_SPEED_MPS,
+        min_load=MIN_LOAD_N,
+    )
+    # the structs and every array they point into
+    plant._native_keepalive = (args, ints, slow, g2w, c0s, nominal, load)
+    pointer, slow_pointer, slow_fn = ctypes.byref(args), ctypes.byref(slow), lib.tire_slow
+
+    def native_slow() -> None:
+        ncon = d.ncon
+        if ncon and slow.contact is None:
+            slow.contact, slow.stride, slow.off_geom, slow.off_frame, slow.off_efc = (
+                _contact_layout(d)
+            )
+        slow_fn(slow_pointer, ncon, d.efc_force.ctypes.data)
+
+    plant._native_slow = native_slow
     return lambda: kernel(pointer)

@@ -17,7 +17,9 @@ by sqrt(2 depth / radius)), a vertical-acceleration spike of several g at 30 m/s
 has a skirt: its top continues past each edge, under the neighbour, falling to `skirt_depth`
 below the exact surface over the skirt length (the piece length along s, 0.2 m across). A wheel
 then meets the next piece on a slope of depth/length (5e-5 on a flat straight), not on an edge.
-See docs/roads.md for the error analysis.
+The slope must stay small everywhere (a wheel at speed v meets it with a normal velocity
+v x slope): the rear and front skirts are sized separately, deepened at creases, and only they
+are checked against the surface (issue 3). See docs/roads.md for the error analysis.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ MAX_PIECE_M = 20.0
 MIN_PIECE_M = 0.2
 _NS, _NT = 7, 5  # samples per piece along s (incl. ends) and across each strip
 SKIRT_BASE_DEPTH_M = 0.001
+SKIRT_MIN_M = 2.0  # an s-skirt at a crease is deepened (to SKIRT_MAX_DEPTH_M) to keep this length
+SKIRT_MAX_DEPTH_M = 0.01
 LATERAL_SKIRT_M = 0.2
 THICKNESS_M = 0.5
 EDGE_MARGIN_M = 0.3  # paved beyond the drivable width, covers chord bulges on curves
@@ -233,30 +237,36 @@ def _build_pieces(road: Road, intervals: list, *, poke_tol: float) -> list[Piece
     dz = np.array([r[4] for r in rows])
     twist = np.array([r[6] for r in rows])
     curv = np.array([r[7] for r in rows])
-    depth = SKIRT_BASE_DEPTH_M + 2.0 * dz
-    # skirt length: twist (phi' o w / 4) and curvature (c o^2 / 8) pokes within depth / 4
-    w = geo[:, 3] - geo[:, 2]
-    o_twist = np.where(twist > 0, depth / np.maximum(twist * w, 1e-300), np.inf)
-    o_curv = np.where(curv > 0, np.sqrt(2.0 * depth / np.maximum(curv, 1e-300)), np.inf)
+    base = SKIRT_BASE_DEPTH_M + 2.0 * dz
     # a skirt must fall faster than the neighbour's face bends away (the kink at the seam),
-    # else it shows above it: slope depth / o_s >= kink (creases at bank-rate steps included)
-    kink = _edge_kinks(road, geo, np.array([r[8] for r in rows]))
+    # else it shows above it: slope depth / o_s >= kink (creases at bank-rate steps included).
+    # Each s-edge has its own kink, length and depth: at a crease the skirt is deepened so it
+    # keeps SKIRT_MIN_M of length (its slope stays ~1.25 kink; a short steep skirt is an edge
+    # that a wheel at speed hits with a normal velocity v x slope).
+    kink = _edge_kinks(road, geo, np.array([r[8] for r in rows]))  # (n, 2): at s_a, s_b
+    depth = np.maximum(base[:, None], np.minimum(kink * SKIRT_MIN_M / 0.8, SKIRT_MAX_DEPTH_M))
+    # skirt length: twist (phi' o w / 4) and curvature (c o^2 / 8) pokes within depth / 4
+    w = (geo[:, 3] - geo[:, 2])[:, None]
+    o_twist = np.where(twist[:, None] > 0, depth / np.maximum(twist[:, None] * w, 1e-300), np.inf)
+    o_curv = np.where(
+        curv[:, None] > 0, np.sqrt(2.0 * depth / np.maximum(curv[:, None], 1e-300)), np.inf
+    )
     o_kink = np.where(kink > 0, 0.8 * depth / np.maximum(kink, 1e-300), np.inf)
+    length = np.broadcast_to((geo[:, 1] - geo[:, 0])[:, None], kink.shape)
     o_s = np.maximum(
-        np.minimum.reduce(
-            [geo[:, 1] - geo[:, 0], np.full(len(rows), MAX_PIECE_M), o_twist, o_curv, o_kink]
-        ),
+        np.minimum.reduce([length, np.full(kink.shape, MAX_PIECE_M), o_twist, o_curv, o_kink]),
         MIN_PIECE_M,
     )
     todo = np.arange(len(rows))
     verts = np.zeros((len(rows), 20, 3))
     hulls: list = [None] * len(rows)
     while len(todo):
-        verts[todo] = _vertices(road, geo[todo], o_s[todo], depth[todo])
+        verts[todo] = _vertices(road, geo[todo], o_s[todo], depth[todo], base[todo])
         poke = _skirt_poke(road, geo[todo], o_s[todo], verts[todo], hulls, todo)
-        bad = (poke > poke_tol) & (o_s[todo] > MIN_PIECE_M)
-        o_s[todo[bad]] *= 0.5
-        todo = todo[bad]
+        bad = (poke > poke_tol) & (o_s[todo] > MIN_PIECE_M)  # (k, 2): per s-skirt
+        rows_bad, side = np.nonzero(bad)
+        o_s[todo[rows_bad], side] = np.maximum(0.5 * o_s[todo[rows_bad], side], MIN_PIECE_M)
+        todo = todo[bad.any(axis=1)]
     return [
         Piece(
             s_start_m=r[0],
@@ -273,36 +283,50 @@ def _build_pieces(road: Road, intervals: list, *, poke_tol: float) -> list[Piece
 
 
 def _edge_kinks(road: Road, geo: np.ndarray, g_s: np.ndarray) -> np.ndarray:
-    """Largest fold angle at each piece's s-edges: the analytic crease there (normal jump
-    across the station) plus the facet-to-facet kink of a smooth surface (~ g_s * length)."""
+    """Fold angle (n, 2) at each piece's s-edges (s_a, s_b): the analytic crease there (normal
+    jump across the station) plus the facet-to-facet kink of a smooth surface (~ g_s * length)."""
     eps = 1e-6
     s_e = np.concatenate([geo[:, 0], geo[:, 1]])
-    worst = np.zeros(len(geo))
+    worst = np.zeros((2, len(geo)))
     for t_col in (np.concatenate([geo[:, 2], geo[:, 2]]), np.concatenate([geo[:, 3], geo[:, 3]])):
         n0 = road.point(s_e - eps, t_col).normal
         n1 = road.point(s_e + eps, t_col).normal
         ang = np.arccos(np.clip(np.sum(n0 * n1, axis=-1), -1.0, 1.0)).reshape(2, -1)
-        worst = np.maximum(worst, ang.max(axis=0))
-    return worst + g_s * (geo[:, 1] - geo[:, 0])
+        worst = np.maximum(worst, ang)
+    return worst.T + (g_s * (geo[:, 1] - geo[:, 0]))[:, None]
 
 
-def _vertices(road: Road, geo: np.ndarray, o_s: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """(n, 20, 3): 4 top corners on the surface, 8 skirt points `depth` below, 8 bottom."""
+def _vertices(
+    road: Road, geo: np.ndarray, o_s: np.ndarray, depth: np.ndarray, lateral_depth: np.ndarray
+) -> np.ndarray:
+    """(n, 20, 3): 4 top corners on the surface, 8 skirt points below them (rear and front
+    skirts: length `o_s` (n, 2) and `depth` (n, 2); lateral: `lateral_depth`), 8 bottom."""
     s_a, s_b, t0, t1 = geo.T
     o_t = LATERAL_SKIRT_M
+    o_r, o_f = o_s.T
     ss = np.stack(
-        [s_a, s_a, s_b, s_b, s_a - o_s, s_a - o_s, s_b + o_s, s_b + o_s, s_a, s_b, s_a, s_b], axis=1
+        [s_a, s_a, s_b, s_b, s_a - o_r, s_a - o_r, s_b + o_f, s_b + o_f, s_a, s_b, s_a, s_b], axis=1
     )
     tt = np.stack([t0, t1, t0, t1, t0, t1, t0, t1, t0 - o_t, t0 - o_t, t1 + o_t, t1 + o_t], axis=1)
     p = road.point(ss, tt)
     xyz = np.stack([p.x_m, p.y_m, p.z_m], axis=-1)
-    xyz[:, 4:, 2] -= depth[:, None]
+    xyz[:, 4:6, 2] -= depth[:, :1]
+    xyz[:, 6:8, 2] -= depth[:, 1:]
+    xyz[:, 8:12, 2] -= lateral_depth[:, None]
     bottom = xyz[:, 4:] - np.array([0.0, 0.0, THICKNESS_M])
     return np.concatenate([xyz, bottom], axis=1)
 
 
 def _skirt_poke(road, geo, o_s, verts, hulls, index) -> np.ndarray:
-    """Max height of each piece's hull top above the exact surface over its skirts."""
+    """Max height (n, 2) of each piece's hull top above the exact surface over its rear and
+    front skirts (the ones `o_s` shapes).
+
+    The lateral skirts are left out: on a banked curve the piece's long edges are plan chords,
+    so next to them the hull top (shared exactly with the neighbouring strip, or the paved
+    margin at the road edge) sits up to the piece's own height error above the exact surface
+    whatever `o_s` is. Counting them halved `o_s` to nothing on every banked arc (skirt slopes
+    of 2-4 %, i.e. edges a wheel hits at speed: the normal-load and lateral spikes of issue 3).
+    """
     lam = np.array([0.15, 0.4, 0.7, 0.95])
     s_a, s_b, t0, t1 = (c[:, None] for c in geo.T)
     f5 = np.linspace(0.0, 1.0, 5)
@@ -311,8 +335,8 @@ def _skirt_poke(road, geo, o_s, verts, hulls, index) -> np.ndarray:
     lam5 = np.repeat(lam, 5)
     ss = np.concatenate(
         [
-            np.repeat(s_a - lam * o_s[:, None], 5, axis=1),
-            np.repeat(s_b + lam * o_s[:, None], 5, axis=1),
+            np.repeat(s_a - lam * o_s[:, :1], 5, axis=1),
+            np.repeat(s_b + lam * o_s[:, 1:], 5, axis=1),
             np.tile(sl, 8),
         ],
         axis=1,
@@ -337,5 +361,5 @@ def _skirt_poke(road, geo, o_s, verts, hulls, index) -> np.ndarray:
         eqs[k, : len(eq)] = eq
     a, b, c, d = (eqs[:, :, j, None] for j in range(4))
     ztop = np.min(-(a * p.x_m[:, None, :] + b * p.y_m[:, None, :] + d) / c, axis=1)
-    out = np.max(ztop - p.z_m + margin, axis=1)
-    return out
+    poke = ztop - p.z_m + margin  # rear (20 samples), front (20), then the lateral ones
+    return np.stack([poke[:, :20].max(axis=1), poke[:, 20:40].max(axis=1)], axis=1)

@@ -1,0 +1,89 @@
+"""Ground truth cannot leak into the stack, checked at run time.
+
+1. Perturbing the truth that only scoring may see (road bank and grade, body roll, velocities,
+   side-slip) after sensing leaves every estimate and every command bit-identical.
+2. The dual UKF's in-loop estimates equal an offline replay of the recorded sensor samples:
+   the estimator is a function of the bus alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from scenarios.config import resolve_scenario
+from scenarios.runner import ScenarioRun
+
+PERTURBED = {
+    "road_bank_rad": 0.3,
+    "road_grade_rad": -0.2,
+    "roll_rad": 0.1,
+    "vx_mps": 5.0,
+    "vy_mps": 1.0,
+    "sideslip_rad": 0.2,
+    "yaw_rate_radps": 0.5,
+}
+
+
+def _scenario():
+    return resolve_scenario(
+        "lk-bank", ["duration_s=4", "initial.station_m=500.0", "seed=5"]
+    )
+
+
+def _run(perturb: bool):
+    run = ScenarioRun(_scenario())
+    samples, estimates = [], []
+    estimator_step = run.estimator.step
+
+    def spy(sample):
+        samples.append(sample)
+        estimate = estimator_step(sample)
+        estimates.append(estimate)
+        return estimate
+
+    run.estimator.step = spy
+    if perturb:
+        true_truth = run.plant.truth
+
+        def perturbed_truth():
+            truth = true_truth()
+            changes = {k: getattr(truth, k) + v for k, v in PERTURBED.items()}
+            return dataclasses.replace(truth, **changes)
+
+        run.plant.truth = perturbed_truth
+    result = run.run()
+    return result, samples, estimates
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return _run(perturb=False), _run(perturb=True)
+
+
+def test_perturbed_truth_changes_nothing_the_stack_sees(runs) -> None:
+    (clean, _, clean_est), (dirty, _, dirty_est) = runs
+    assert len(clean_est) == len(dirty_est) > 100
+    for a, b in zip(clean_est, dirty_est, strict=True):
+        assert a.bank_rad == b.bank_rad and a.grade_rad == b.grade_rad and a.roll_rad == b.roll_rad
+    for channel in ("commands/steering_wheel_deg", "commands/throttle", "sensors/ay_mps2"):
+        np.testing.assert_array_equal(clean.trace.column(channel), dirty.trace.column(channel))
+    # ...while the scored truth did change, so the perturbation was real.
+    assert not np.array_equal(
+        clean.trace.column("pairs/bank_deg/truth"), dirty.trace.column("pairs/bank_deg/truth")
+    )
+
+
+def test_estimates_are_a_function_of_the_bus_alone(runs) -> None:
+    from estimation.dual_ukf import DualUkf, DualUkfConfig
+    from models.params import load_vehicle
+
+    (_, samples, estimates), _ = runs
+    replay = DualUkf(load_vehicle("sedan"), DualUkfConfig())
+    for sample, online in zip(samples, estimates, strict=True):
+        offline = replay.step(sample)
+        assert offline.bank_rad == online.bank_rad
+        assert offline.grade_rad == online.grade_rad
+        assert offline.roll_rad == online.roll_rad
