@@ -278,13 +278,18 @@ class AccLongitudinal:
         )
 
 
-def build_estimator(name: str, *, params: VehicleParams) -> Estimator | None:
+def build_estimator(
+    name: str, *, params: VehicleParams, config: dict[str, Any] | None = None
+) -> Estimator | None:
+    """The road-state estimator; `config` holds `[estimator] config` DualUkfConfig overrides
+    (lists become tuples)."""
     if name == "none":
         return None
     if name == "dual-ukf":
         from estimation.dual_ukf import DualUkf, DualUkfConfig
 
-        return DualUkf(params, DualUkfConfig())
+        overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in (config or {}).items()}
+        return DualUkf(params, _config_from(DualUkfConfig, overrides, "estimator.config"))
     raise ValueError(f"unknown estimator '{name}'")
 
 

@@ -1,0 +1,258 @@
+"""Metrics of runs with traffic, from the trace: front-vehicle prediction (thesis sec. 4.5) and
+ACC following (sec. 5.4), plus the `mjdrive reproduce` rows of both.
+
+- Prediction (`cf-predict`): the recorded radar samples (at the lead estimator's instants) and
+  the measured ego speed are replayed through `estimation.lead_evaluation.score_predictions`
+  (the same deterministic UKF and predictors the run used), scored against the recorded true
+  speed of the front vehicle. Keys: `PredictionReport.metrics()` (the issue's contract).
+- ACC: gap error against the controller's desired gap (truth gap, rows with a radar front
+  track), relative speed, minimum time gap and gap, peak jerk (of the actual acceleration,
+  0.25 s moving average), speed fluctuation, braking onsets, gear shifts, radar target changes,
+  NMPC solve times. Fuel is `fuel_g` of `scenarios.metrics` (the plant's engine map).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from control.acc_evaluation import braking_onsets, speed_fluctuation_kph
+from estimation.lead_evaluation import score_predictions
+from scenarios.stack import lead_radar
+from scenarios.trace import Trace
+from vehicle.bus import RadarSample, RadarTrack
+
+THESIS_REDUCTION_PCT = 15.0  # I-80: constant acceleration's error 18 % larger (sec. 4.5)
+TARGET_REDUCTION_PCT = 25.0
+THESIS_FUEL_SAVING_PCT = 3.27  # Table 5.4 recomputed (24.79 g vs 23.98 g); 3.67 % quoted
+TARGET_FUEL_SAVING_PCT = 5.0
+THESIS_BRAKING_LEAD_S = 1.8
+THESIS_GEAR_EXTRA_PCT = 0.4
+
+
+def _col(trace: Trace, name: str) -> np.ndarray:
+    return trace.column(name) if name in trace else np.full(len(trace), np.nan)
+
+
+def _on_grid(time_s: np.ndarray, period_s: float) -> np.ndarray:
+    k = np.round(time_s / period_s)
+    return np.abs(k * period_s - time_s) < 1e-6
+
+
+TRACK_FIELDS = ("track_id", "range_m", "range_rate_mps", "acceleration_mps2", "azimuth_rad")
+
+
+def _tracks(trace: Trace, prefix: str, rows: np.ndarray) -> list[RadarTrack | None]:
+    """The recorded radar tracks `radar/<prefix>_*` at `rows` (None where there was none)."""
+    cols = {name: _col(trace, f"radar/{prefix}_{name}")[rows] for name in TRACK_FIELDS}
+    out: list[RadarTrack | None] = []
+    for k in range(rows.size):
+        if not np.isfinite(cols["track_id"][k]):
+            out.append(None)
+            continue
+        values = {name: float(cols[name][k]) for name in TRACK_FIELDS[1:]}
+        out.append(RadarTrack(track_id=int(cols["track_id"][k]), **values))
+    return out
+
+
+def prediction_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
+    """cf-predict contract keys, or {} when the run made no prediction to score."""
+    if scenario["stack"]["lead_estimator"] == "none" or "radar/time_s" not in trace:
+        return {}
+    time = trace.time_s
+    radar_time = trace.column("radar/time_s")
+    rows = np.flatnonzero(
+        _on_grid(time, 1.0 / scenario["rates"]["lead_estimator_hz"]) & (radar_time == time)
+    )
+    samples = [
+        lead_radar(RadarSample(float(time[i]), front, ff))
+        for i, front, ff in zip(
+            rows, _tracks(trace, "front", rows), _tracks(trace, "ff", rows), strict=True
+        )
+    ]
+    ego_speed = _col(trace, "sensors/wheel_speed_mean_kph")[rows] / 3.6
+    truth_v = _col(trace, "traffic/front_speed_mps")
+    ok = np.isfinite(truth_v)
+    duration = float(time[-1] - time[0]) if time.size else 0.0
+    if len(samples) < 20 or np.count_nonzero(ok) < 2:
+        return {}
+    try:
+        report = score_predictions(
+            samples=samples,
+            ego_speed_mps=np.nan_to_num(ego_speed),
+            truth_time_s=time[ok],
+            truth_front_speed_mps=truth_v[ok],
+            af_dis_true=_truth_factor(trace, "af_dis"),
+            af_vel_true=_truth_factor(trace, "af_vel"),
+            warmup_s=min(scenario["metrics"]["settle_s"], 0.3 * duration),
+        )
+    except ValueError:
+        return {}
+    return {k: float(v) for k, v in report.metrics().items()}
+
+
+def _truth_factor(trace: Trace, name: str) -> float:
+    values = _col(trace, f"pairs/{name}/truth")
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else math.nan
+
+
+def _smoothed(values: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1 or values.size < n:
+        return values
+    padded = np.pad(values, (n // 2, n - 1 - n // 2), mode="edge")
+    return np.convolve(padded, np.ones(n) / n, mode="valid")
+
+
+def acc_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
+    """Following metrics of an ACC run ({} without an ACC in the stack)."""
+    if "control/acc_desired_gap_m" not in trace or len(trace) < 3:
+        return {}
+    time = trace.time_s
+    window = time >= time[0] + scenario["metrics"]["settle_s"]
+    gap, d_des = _col(trace, "traffic/front_gap_m"), trace.column("control/acc_desired_gap_m")
+    following = window & np.isfinite(gap) & np.isfinite(d_des)
+    out: dict[str, float] = {}
+    d_err = (gap - d_des)[following]
+    v_rel = _col(trace, "traffic/relative_speed_mps")[following]
+    out["gap_err_rms_m"] = float(np.sqrt(np.mean(d_err**2))) if d_err.size else math.nan
+    out["gap_err_mean_m"] = float(np.mean(d_err)) if d_err.size else math.nan
+    out["rel_speed_rms_mps"] = float(np.sqrt(np.mean(v_rel**2))) if v_rel.size else math.nan
+    out["following_fraction"] = float(np.mean(following[window])) if np.any(window) else 0.0
+    present = np.isfinite(gap)
+    out["min_gap_m"] = float(np.min(gap[present])) if np.any(present) else math.nan
+    ratio = (gap / d_des)[following]
+    out["min_gap_ratio"] = float(np.min(ratio)) if ratio.size else math.nan
+    time_gap = _col(trace, "traffic/time_gap_s")[following]
+    time_gap = time_gap[np.isfinite(time_gap)]
+    out["min_time_gap_s"] = float(np.min(time_gap)) if time_gap.size else math.nan
+    dt = float(np.median(np.diff(time)))
+    ax = _smoothed(np.nan_to_num(trace.column("truth/ax_mps2")), max(1, round(0.25 / dt)))
+    jerk = np.gradient(ax, time)
+    out["peak_jerk_mps3"] = float(np.max(np.abs(jerk[window]))) if np.any(window) else math.nan
+    speed = trace.column("truth/speed_kph") / 3.6
+    out["speed_fluctuation_kph"] = speed_fluctuation_kph(speed[window])
+    onsets = braking_onsets(time, np.nan_to_num(trace.column("commands/acceleration_mps2")))
+    out["braking_onsets"] = float(len(onsets))
+    gear = trace.column("truth/gear")
+    out["gear_shifts"] = float(np.count_nonzero(np.diff(gear[np.isfinite(gear)]) != 0))
+    tracks = _col(trace, "radar/front_track_id")
+    tracks = tracks[np.isfinite(tracks)]
+    out["radar_front_changes"] = float(np.count_nonzero(np.diff(tracks) != 0))
+    steps = _on_grid(time, 1.0 / scenario["rates"]["longitudinal_hz"])
+    solve = trace.column("control/acc_solve_ms")[steps]
+    solve = solve[np.isfinite(solve) & (solve > 0.0)]
+    if solve.size:
+        p50, p99 = np.percentile(solve, [50, 99])
+        out.update(nmpc_solve_ms_p50=p50, nmpc_solve_ms_p99=p99, nmpc_solve_ms_max=solve.max())
+    fallback = _col(trace, "control/acc_fallback")[steps]
+    out["acc_fallback_steps"] = float(np.nansum(fallback))
+    return {k: float(v) for k, v in out.items()}
+
+
+def brake_onsets_s(trace: Trace) -> tuple[float, ...]:
+    """Times the commanded acceleration falls below the braking threshold (sec. 5.4.3)."""
+    return braking_onsets(trace.time_s, np.nan_to_num(trace.column("commands/acceleration_mps2")))
+
+
+def traffic_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
+    """All traffic metrics of one run ({} without traffic)."""
+    if not scenario["traffic"] or len(trace) == 0:
+        return {}
+    return {**acc_metrics(trace, scenario), **prediction_metrics(trace, scenario)}
+
+
+def _reproduce_run(name: str, overrides: list[str]) -> dict[str, float]:
+    from pathlib import Path
+
+    from scenarios.comparison import run_comparison
+    from scenarios.config import resolve_scenario
+
+    scenario = resolve_scenario(name, overrides)
+    folder = Path("runs") / "reproduce" / name
+    return run_comparison(scenario, folder, record=False).metrics
+
+
+def _prediction_rows(name: str, case: str, m: dict[str, float], *, target: bool) -> list:
+    from scenarios.reproduce import ResultRow
+
+    red = m.get("pred_err_2s_reduction_pct", math.nan)
+    rows = [
+        ResultRow(
+            case=case,
+            quantity="2 s speed error, car-following model vs constant acceleration",
+            thesis=f"about {THESIS_REDUCTION_PCT:g} % lower (CA's error 18 % larger, I-80)",
+            ours=f"{red:.1f} % lower ({m.get('pred_err_2s_cfm_mps', math.nan):.3f} vs "
+            f"{m.get('pred_err_2s_const_accel_mps', math.nan):.3f} m/s)",
+            target=f">= {TARGET_REDUCTION_PCT:g} % lower" if target else "reported (mismatch)",
+            met=bool(red >= TARGET_REDUCTION_PCT) if target else None,
+        )
+    ]
+    if target:
+        rows.append(
+            ResultRow(
+                case=case,
+                quantity="AF_dis / AF_vel estimate (truth), mean over the second half",
+                thesis="-",
+                ours=f"{m.get('af_dis_est', math.nan):.2f} / {m.get('af_vel_est', math.nan):.2f} "
+                f"({m.get('af_dis_true', math.nan):g} / {m.get('af_vel_true', math.nan):g})",
+                target="reported",
+                met=None,
+            )
+        )
+    return rows
+
+
+def _acc_rows(case: str, m: dict[str, float]) -> list:
+    from scenarios.reproduce import ResultRow
+
+    saving, lead = m.get("fuel_saving_pct", math.nan), m.get("braking_lead_s", math.nan)
+    gap_lq, gap_nmpc = m.get("gap_err_rms_m_lq", math.nan), m.get("gap_err_rms_m_nmpc", math.nan)
+    gear = m.get("gear_extra_saving_pct", math.nan)
+    return [
+        ResultRow(
+            case=case,
+            quantity="fuel saving, NMPC vs LQ (plant engine map)",
+            thesis=f"{THESIS_FUEL_SAVING_PCT} % (Table 5.4 recomputed; 3.67 % quoted)",
+            ours=f"{saving:.2f} % ({m.get('fuel_g_lq', math.nan):.2f} vs "
+            f"{m.get('fuel_g_nmpc', math.nan):.2f} g; RMS gap error {gap_lq:.2f} vs "
+            f"{gap_nmpc:.2f} m)",
+            target=f">= {TARGET_FUEL_SAVING_PCT:g} % with RMS gap error no worse",
+            met=bool(saving >= TARGET_FUEL_SAVING_PCT and gap_nmpc <= gap_lq),
+        ),
+        ResultRow(
+            case=case,
+            quantity="braking onset lead, NMPC vs LQ",
+            thesis=f"{THESIS_BRAKING_LEAD_S} s",
+            ours=f"{lead:.2f} s",
+            target=f">= {THESIS_BRAKING_LEAD_S} s",
+            met=bool(lead >= THESIS_BRAKING_LEAD_S),
+        ),
+        ResultRow(
+            case=case,
+            quantity="extra fuel saving of gear selection vs NMPC",
+            thesis=f"{THESIS_GEAR_EXTRA_PCT} %",
+            ours=f"{gear:.2f} % ({m.get('fuel_g_nmpc_gear', math.nan):.2f} g)",
+            target="reported",
+            met=None,
+        ),
+    ]
+
+
+def reproduction_rows(quick: bool) -> list:
+    """`mjdrive reproduce` rows of issues 7 and 8 (MuJoCo runs into runs/reproduce/). Quick:
+    cf-predict on a 90 s window of the FHWA trace; full: the whole trace, plus the
+    whole-trace ACC comparison."""
+    window = ["road.name=flat-straight", "traffic.start_s=1500.0", "initial.speed_kph=69.4"]
+    cf_over = [*window, "duration_s=90.0"] if quick else []
+    rows = []
+    for name, target in (("cf-predict", True), ("cf-predict-idm", False)):
+        case = f"{name} (mjdrive run {name}{', 90 s window' if quick else ''})"
+        rows += _prediction_rows(name, case, _reproduce_run(name, cf_over), target=target)
+    rows += _acc_rows("acc-traffic (30 s of FHWA traffic)", _reproduce_run("acc-traffic", []))
+    if not quick:
+        full = _reproduce_run("acc-traffic-full", [])
+        rows += _acc_rows("acc-traffic-full (whole FHWA trace)", full)
+    return rows
