@@ -43,8 +43,8 @@ def _progress(now_s: float, duration_s: float) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from scenarios.comparison import run_comparison
     from scenarios.config import resolve_scenario
-    from scenarios.outputs import run_scenario
     from scenarios.recording import open_viewer
 
     overrides = list(args.set or [])
@@ -61,7 +61,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(run_model_check_scenario(scenario, folder).summary)
         return 0
     try:
-        outputs = run_scenario(scenario, folder, progress=progress, record=not args.no_rerun)
+        outputs = run_comparison(scenario, folder, progress=progress, record=not args.no_rerun)
     except KeyboardInterrupt:
         print(f"\nmjdrive: interrupted; partial outputs in {folder}/", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -69,7 +69,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     print(outputs.summary)
     if args.spawn and not args.no_rerun:
-        open_viewer(folder / "recording.rrd")
+        labels = scenario["compare"]["labels"]
+        open_viewer(folder / (f"{labels[0]}/recording.rrd" if labels else "recording.rrd"))
     return 0
 
 

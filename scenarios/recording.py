@@ -160,6 +160,29 @@ def _send_poses(rec: rr.RecordingStream, trace: Trace) -> None:
             )
 
 
+def _send_traffic(rec: rr.RecordingStream, trace: Trace) -> None:
+    """Other vehicles: `pose/traffic/<id>` vectors (x, y, z, qw, qx, qy, qz) as moving boxes."""
+    for name in trace.vector_names():
+        if not name.startswith("pose/traffic/"):
+            continue
+        times, poses = trace.vectors(name)
+        entity = "world/traffic/" + name.rsplit("/", 1)[1]
+        rec.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+            columns=rr.Transform3D.columns(
+                translation=poses[:, :3], quaternion=poses[:, [4, 5, 6, 3]]
+            ),
+        )
+        rec.log(
+            f"{entity}/body",
+            rr.Boxes3D(
+                half_sizes=[np.array(BODY_SIZE_M) / 2], centers=[[0, 0, 0.6]], colors=[200, 60, 60]
+            ),
+            static=True,
+        )
+
+
 def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:
     if not trace.events:
         return
@@ -180,6 +203,7 @@ def write_recording(path: Path, *, trace: Trace, road, lane, name: str) -> None:
         if road is not None and lane is not None:
             _road_geometry(road, rec)
         _send_poses(rec, trace)
+        _send_traffic(rec, trace)
         _send_series(rec, trace)
         _send_events(rec, trace)
     finally:

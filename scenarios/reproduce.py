@@ -60,6 +60,7 @@ def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
 CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
     "lane": _rows_from("scenarios.lane_rows"),
+    "traffic": _rows_from("scenarios.traffic_metrics"),
 }
 
 
