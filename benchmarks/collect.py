@@ -13,6 +13,10 @@ BENCHMARKS: dict[str, str] = {
     "road": "benchmarks.bench_road:bench_road",
     "plant": "benchmarks.bench_plant:bench_plant",
     "scenario": "benchmarks.bench_scenario:bench_scenario",
+    "dual_ukf": "benchmarks.bench_estimator:bench_dual_ukf",
+    "lane": "benchmarks.bench_lane:bench_lane",
+    "lead": "benchmarks.bench_lead:bench_lead",
+    "acc": "benchmarks.bench_acc:bench_acc",
 }
 
 

@@ -291,10 +291,15 @@ class LeadUkf:
             self._init(z, ff is not None)
             self._front_id, self._ff_id, reinit = f.track_id, (ff.track_id if ff else None), True
         else:
-            if ff is not None and (ff.track_id != self._ff_id or not self._ff_active):
+            # A new vehicle ahead of the front one is (re)initialised from a measurement of
+            # both; while the front track drops out, its gap cannot be formed: wait.
+            new_ff = ff is not None and (ff.track_id != self._ff_id or not self._ff_active)
+            if new_ff and z is not None:
                 self._init_ff(z)
                 self._ff_id = ff.track_id
                 with_ff = True
+            elif new_ff:
+                with_ff = self._ff_active  # keep the old ff states (or none) until then
             self._predict(with_ff=with_ff)
             if z is not None:
                 idx = np.arange(5) if ff is not None else np.arange(2)

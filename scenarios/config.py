@@ -69,6 +69,7 @@ DEFAULTS: dict[str, Any] = {
     },
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "acc": {"prediction": "car_following", "config": {}},
+    "estimator": {"config": {}},  # DualUkfConfig overrides (estimation/dual_ukf_config.py)
     "traffic": {},  # free-form; validated by scenarios/traffic_runtime.py
     # run once per value of a dotted key (scenarios/comparison.py), e.g. stack.longitudinal
     "compare": {"key": "", "values": [], "labels": []},
@@ -181,6 +182,7 @@ def _apply_override(resolved: dict[str, Any], key: str, value: Any) -> None:
         "lane_keeper.rhsc",
         "lane_keeper.lqr",
         "acc.config",
+        "estimator.config",
         "traffic",
     )
     for table in free_tables:

@@ -21,6 +21,7 @@ from scenarios.metrics import compute_metrics
 from scenarios.recording import write_recording
 from scenarios.report import write_report
 from scenarios.runner import RunResult, ScenarioRun
+from scenarios.trace import Trace
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class RunOutputs:
     metrics: dict[str, float]
     completed: bool
     summary: str
+    trace: Trace | None = None
 
 
 def prepare_output_folder(folder: Path) -> Path:
@@ -79,6 +81,7 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
         metrics=metrics,
         completed=result.completed,
         summary=format_summary(scenario, metrics, folder, result),
+        trace=result.trace,
     )
 
 

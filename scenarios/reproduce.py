@@ -46,6 +46,7 @@ _THESIS_PLANT_NOTES = {
     "braking": "K_b = 210 N/bar (§2.6.1, Fig. 2.12)",
 }
 
+
 def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
     """A case whose rows come from `module.reproduction_rows(quick)`."""
 
@@ -60,6 +61,7 @@ def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
 CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
     "lane": _rows_from("scenarios.lane_rows"),
+    "estimation": _rows_from("scenarios.estimation_rows"),
     "traffic": _rows_from("scenarios.traffic_metrics"),
 }
 

@@ -166,7 +166,9 @@ class ScenarioRun:
         )
         self.plan = DrivingPlan.from_scenario(scenario["driver"])
         stack = scenario["stack"]
-        self.estimator = build_estimator(stack["estimator"], params=nominal)
+        self.estimator = build_estimator(
+            stack["estimator"], params=nominal, config=scenario["estimator"]["config"]
+        )
         self.lead_estimator = build_lead_estimator(stack["lead_estimator"])
         self.traffic = build_traffic(
             scenario,

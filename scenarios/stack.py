@@ -162,14 +162,6 @@ class SpeedLongitudinal:
         return LongitudinalOutput(acceleration_mps2=accel)
 
 
-def lead_radar(radar: RadarSample) -> RadarSample:
-    """The sample the lead UKF gets: a dropout of the front track blanks the vehicle ahead of
-    it too (LeadUkf.step cannot re-initialise the ff states without a front measurement)."""
-    if radar.front is None and radar.front_of_front is not None:
-        return RadarSample(time_s=radar.time_s)
-    return radar
-
-
 class LeadPredictor:
     """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D."""
 
@@ -184,7 +176,7 @@ class LeadPredictor:
         from estimation.lead_prediction import predict_all
 
         speed = float(np.nanmean(sample.wheel_speed_mps))
-        estimate = self._ukf.step(lead_radar(radar), ego_speed_mps=speed)
+        estimate = self._ukf.step(radar, ego_speed_mps=speed)
         if estimate is None:
             return None, {}
         predictions = predict_all(estimate, params=self._ukf.params, config=self._prediction_config)

@@ -20,7 +20,6 @@ import numpy as np
 
 from control.acc_evaluation import braking_onsets, speed_fluctuation_kph
 from estimation.lead_evaluation import score_predictions
-from scenarios.stack import lead_radar
 from scenarios.trace import Trace
 from vehicle.bus import RadarSample, RadarTrack
 
@@ -67,7 +66,7 @@ def prediction_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, floa
         _on_grid(time, 1.0 / scenario["rates"]["lead_estimator_hz"]) & (radar_time == time)
     )
     samples = [
-        lead_radar(RadarSample(float(time[i]), front, ff))
+        RadarSample(float(time[i]), front, ff)
         for i, front, ff in zip(
             rows, _tracks(trace, "front", rows), _tracks(trace, "ff", rows), strict=True
         )

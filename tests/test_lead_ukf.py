@@ -128,3 +128,24 @@ def test_cut_in_through_the_radar_reinitialises_the_filter() -> None:
     # the new front (the cutter) is tracked, and the old front is now its front-of-front
     assert final.speed_mps == pytest.approx(truth[0], abs=0.3)
     assert final.has_front_of_front and final.gap_m == pytest.approx(truth[1], abs=0.5)
+
+
+def test_new_vehicle_ahead_during_a_front_dropout_waits_for_the_front() -> None:
+    """A new front-of-front track while the front track drops out must not crash the filter;
+    the ff states start once both are measured."""
+    from estimation.lead_ukf import LeadUkf
+    from vehicle.bus import RadarSample, RadarTrack
+
+    ukf = LeadUkf()
+    front = RadarTrack(
+        track_id=1, range_m=40.0, range_rate_mps=0.0, acceleration_mps2=0.0, azimuth_rad=0.0
+    )
+    ahead = RadarTrack(
+        track_id=2, range_m=80.0, range_rate_mps=0.0, acceleration_mps2=0.0, azimuth_rad=0.0
+    )
+    assert ukf.step(RadarSample(0.0, front, None), ego_speed_mps=20.0) is not None
+    dropout = ukf.step(RadarSample(0.2, None, ahead), ego_speed_mps=20.0)
+    assert dropout is not None and not dropout.has_front_of_front
+    both = ukf.step(RadarSample(0.4, front, ahead), ego_speed_mps=20.0)
+    assert both.has_front_of_front
+    assert np.isfinite(both.state).all()

@@ -28,9 +28,7 @@ PERTURBED = {
 
 
 def _scenario():
-    return resolve_scenario(
-        "lk-bank", ["duration_s=4", "initial.station_m=500.0", "seed=5"]
-    )
+    return resolve_scenario("lk-bank", ["duration_s=4", "initial.station_m=500.0", "seed=5"])
 
 
 def _run(perturb: bool):
