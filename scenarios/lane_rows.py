@@ -148,6 +148,33 @@ def _offset_rows(quick: bool) -> list[ResultRow]:
     ]
 
 
+BASELINES = (("lqr", "LQR on the same error model"), ("path-follower", "baseline path follower"))
+
+
+def _baseline_rows(quick: bool) -> list[ResultRow]:
+    """The same lk-bank and lk-offset runs with the baselines in place of RHSC (reported)."""
+    sets = ["duration_s=45"] if quick else []
+    rows = []
+    for lateral, label in BASELINES:
+        choice = f"stack.lateral={lateral}"
+        with_est = run_lane_scenario("lk-bank", [*sets, choice]).metrics["offset_ss_mean_m"]
+        without = run_lane_scenario("lk-bank-nobank", [*sets, choice]).metrics["offset_ss_mean_m"]
+        offset = run_lane_scenario("lk-offset", [choice])
+        settle = settling_time_s(offset.time_s, offset.offset_m, band_m=SETTLE_BAND_M)
+        rows.append(
+            ResultRow(
+                case=f"baseline: {label} (stack.lateral={lateral})",
+                quantity="lk-bank steady offset with / without bank estimate; lk-offset settling",
+                thesis="-",
+                ours=f"{with_est:.3f} / {without:.3f} m; "
+                + (f"{settle:.2f} s" if math.isfinite(settle) else "never settles"),
+                target="reported beside RHSC",
+                met=None,
+            )
+        )
+    return rows
+
+
 def _model_check_rows(quick: bool) -> list[ResultRow]:
     from scenarios.model_check import run_model_check
 
@@ -191,5 +218,6 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
         *_bank_rows(quick),
         *_road_rows(quick),
         *_offset_rows(quick),
+        *_baseline_rows(quick),
         *_model_check_rows(quick),
     ]

@@ -47,6 +47,13 @@ def _blueprint(trace: Trace) -> rrb.Blueprint:
         rrb.Grid(*pair_views, name="estimates") if pair_views else None,
         rrb.Grid(*innovation_views, name="innovations") if innovation_views else None,
         rrb.TimeSeriesView(origin="sensors", name="sensors"),
+        rrb.TimeSeriesView(
+            name="front-vehicle prediction",
+            origin="lead",
+            contents=["lead/fan/**", "traffic/front_speed_mps"],
+        )
+        if any(n.startswith("lead/prediction/") for n in trace.vector_names())
+        else None,
         rrb.TimeSeriesView(origin="truth", name="truth"),
     ]
     return rrb.Blueprint(
@@ -183,6 +190,27 @@ def _send_traffic(rec: rr.RecordingStream, trace: Trace) -> None:
         )
 
 
+FAN_STEP_S = 0.2  # estimation.lead_prediction.PredictionConfig.dt_s
+
+
+def _send_prediction_fans(rec: rr.RecordingStream, trace: Trace) -> None:
+    """Front-vehicle speed predictions (`lead/prediction/<method>/speed_mps` vectors: the
+    prediction time, then the speed at each 0.2 s step) drawn at the times they predict, one
+    series per horizon step, so the fan lies over the measured speed (`traffic/front_speed_mps`)."""
+    for name in trace.vector_names():
+        if not (name.startswith("lead/prediction/") and name.endswith("/speed_mps")):
+            continue
+        _, fans = trace.vectors(name)
+        made, speeds = fans[:, 0], fans[:, 1:]
+        method = name.split("/")[2]
+        for k in range(1, speeds.shape[1]):
+            rec.send_columns(
+                f"lead/fan/{method}/{k * FAN_STEP_S:.1f}s",
+                indexes=[rr.TimeColumn(TIMELINE, duration=made + k * FAN_STEP_S)],
+                columns=rr.Scalars.columns(scalars=speeds[:, k]),
+            )
+
+
 def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:
     if not trace.events:
         return
@@ -204,6 +232,7 @@ def write_recording(path: Path, *, trace: Trace, road, lane, name: str) -> None:
             _road_geometry(road, rec)
         _send_poses(rec, trace)
         _send_traffic(rec, trace)
+        _send_prediction_fans(rec, trace)
         _send_series(rec, trace)
         _send_events(rec, trace)
     finally:
