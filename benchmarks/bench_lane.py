@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
+from benchmarks.bench_rhsc import resolve_with_ipopt
 from control.lane_keeping import LaneKeeper
-from control.rhsc_reference import RhscReference
 from scenarios.config import resolve_scenario
 from scenarios.runner import ScenarioRun
 
@@ -64,17 +64,7 @@ def bench_lane(duration_s: float = 120.0, ipopt_samples: int = 40) -> dict[str, 
     if not wall_ms:
         raise RuntimeError("bench_lane: the lane keeper made no solve")
     times, cpu = np.array(wall_ms), np.array(cpu_ms)
-    ref = RhscReference(
-        keeper.config, max_angle_rad=keeper.max_angle, max_rate_radps=keeper.max_rate
-    )
-    pick = np.linspace(0, len(problems) - 1, min(ipopt_samples, len(problems))).astype(int)
-    ref_times, diffs = [], []
-    for i in pick:
-        prob, qp_sol = problems[i]
-        sol = ref.solve(prob)
-        ref_times.append(sol.solve_time_s * 1e3)
-        if qp_sol.ok and sol.ok:
-            diffs.append(float(np.max(np.abs(sol.steer_plan_rad - qp_sol.steer_plan_rad))))
+    ref_times, diffs = resolve_with_ipopt(keeper, problems, samples=ipopt_samples)
     return {
         "rhsc_solve_ms_p50": float(np.percentile(times, 50)),
         "rhsc_solve_ms_p99": float(np.percentile(times, 99)),

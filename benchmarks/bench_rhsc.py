@@ -42,6 +42,23 @@ def bench_road() -> RoadProfile:
     )
 
 
+def resolve_with_ipopt(keeper, problems, *, samples: int) -> tuple[list[float], list[float]]:
+    """Re-solve an even sample of (problem, OSQP solution) pairs with the CasADi/IPOPT
+    reference: its solve times (ms) and the largest steering-plan difference of each pair."""
+    ref = RhscReference(
+        keeper.config, max_angle_rad=keeper.max_angle, max_rate_radps=keeper.max_rate
+    )
+    pick = np.linspace(0, len(problems) - 1, min(samples, len(problems))).astype(int)
+    ref_times, diffs = [], []
+    for i in pick:
+        prob, qp_sol = problems[i]
+        sol = ref.solve(prob)
+        ref_times.append(sol.solve_time_s * 1e3)
+        if qp_sol.ok and sol.ok:
+            diffs.append(float(np.max(np.abs(sol.steer_plan_rad - qp_sol.steer_plan_rad))))
+    return ref_times, diffs
+
+
 def bench_rhsc(samples: int = 600, ipopt_samples: int = 40) -> dict[str, float]:
     """Solve times (ms) over `samples` RHSC solves (0.1 s each) and IPOPT on a subset."""
     if samples < 1:
@@ -76,15 +93,7 @@ def bench_rhsc(samples: int = 600, ipopt_samples: int = 40) -> dict[str, float]:
     )
     times = np.array([o.solve_time_s for o in res.outputs if not o.fallback]) * 1e3
     cpu = np.array(cpu_ms)
-    ref = RhscReference(cfg, max_angle_rad=lk.max_angle, max_rate_radps=lk.max_rate)
-    pick = np.linspace(0, len(problems) - 1, min(ipopt_samples, len(problems))).astype(int)
-    ref_times, diffs = [], []
-    for i in pick:
-        prob, qp_sol = problems[i]
-        sol = ref.solve(prob)
-        ref_times.append(sol.solve_time_s * 1e3)
-        if qp_sol.ok and sol.ok:
-            diffs.append(float(np.max(np.abs(sol.steer_plan_rad - qp_sol.steer_plan_rad))))
+    ref_times, diffs = resolve_with_ipopt(lk, problems, samples=ipopt_samples)
     return {
         "rhsc_solve_ms_p50": float(np.percentile(times, 50)),
         "rhsc_solve_ms_p99": float(np.percentile(times, 99)),

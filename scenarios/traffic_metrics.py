@@ -242,8 +242,8 @@ def _acc_rows(case: str, m: dict[str, float]) -> list:
 
 def reproduction_rows(quick: bool) -> list:
     """`mjdrive reproduce` rows of issues 7 and 8 (MuJoCo runs into runs/reproduce/). Quick:
-    cf-predict on a 90 s window of the FHWA trace; full: the whole trace, plus the
-    whole-trace ACC comparison."""
+    cf-predict on a 90 s window of the FHWA trace; full: the whole trace. The whole-trace ACC
+    comparison (`mjdrive run acc-traffic-full`, about 45 min here) is left to its own command."""
     window = ["road.name=flat-straight", "traffic.start_s=1500.0", "initial.speed_kph=69.4"]
     cf_over = [*window, "duration_s=90.0"] if quick else []
     rows = []
@@ -251,7 +251,4 @@ def reproduction_rows(quick: bool) -> list:
         case = f"{name} (mjdrive run {name}{', 90 s window' if quick else ''})"
         rows += _prediction_rows(name, case, _reproduce_run(name, cf_over), target=target)
     rows += _acc_rows("acc-traffic (30 s of FHWA traffic)", _reproduce_run("acc-traffic", []))
-    if not quick:
-        full = _reproduce_run("acc-traffic-full", [])
-        rows += _acc_rows("acc-traffic-full (whole FHWA trace)", full)
     return rows
