@@ -25,9 +25,9 @@ from typing import Any
 
 from control.acc_evaluation import braking_lead_s
 from scenarios.config import ScenarioError, to_toml
-from scenarios.outputs import RunOutputs, format_summary, prepare_output_folder, write_outputs
+from scenarios.outputs import RunOutputs, prepare_output_folder, write_outputs
 from scenarios.runner import ScenarioRun
-from scenarios.traffic_metrics import brake_onsets_s, traffic_metrics
+from scenarios.traffic_metrics import brake_onsets_s
 
 CONTRACT_KEYS = (
     "fuel_g", "gap_err_rms_m", "rel_speed_rms_mps", "min_time_gap_s", "min_gap_m",
@@ -89,19 +89,9 @@ def _plan(scenario: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
 
 
 def _finish(run: ScenarioRun, folder: Path, *, record: bool):
-    """Write the run's outputs with its traffic metrics; returns (outputs, trace)."""
-    result = run.last_result
-    outputs = write_outputs(folder, result, record=record)
-    try:
-        extra = traffic_metrics(result.trace, result.scenario)
-    except (ValueError, KeyError):
-        if result.completed:
-            raise
-        extra = {}  # an interrupted run's partial trace may lack channels
-    metrics = {**outputs.metrics, **{k: v for k, v in extra.items() if k not in outputs.metrics}}
-    _write_json(folder / "metrics.json", metrics)
-    summary = format_summary(result.scenario, metrics, folder, result)
-    return RunOutputs(folder, metrics, result.completed, summary), result.trace
+    """Write the run's outputs (with its traffic metrics); returns (outputs, trace)."""
+    outputs = write_outputs(folder, run.last_result, record=record)
+    return outputs, outputs.trace
 
 
 def _saving_pct(base: float, new: float) -> float:

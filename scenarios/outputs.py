@@ -50,6 +50,19 @@ def _atomic_write(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
+def _traffic_metrics(result: RunResult) -> dict[str, float]:
+    """Prediction and ACC metrics of a run with traffic (empty for an interrupted run whose
+    partial trace lacks their channels)."""
+    from scenarios.traffic_metrics import traffic_metrics
+
+    try:
+        return traffic_metrics(result.trace, result.scenario)
+    except (ValueError, KeyError):
+        if result.completed:
+            raise
+        return {}
+
+
 def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
     scenario = result.scenario
     metrics = compute_metrics(
@@ -59,6 +72,8 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
         wall_time_s=result.wall_time_s,
         simulated_s=result.simulated_s,
     )
+    if scenario["traffic"]:
+        metrics = {**_traffic_metrics(result), **metrics}
     _atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     _atomic_write(
         folder / "metrics.json",
