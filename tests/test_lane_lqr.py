@@ -4,13 +4,14 @@ import math
 
 import numpy as np
 import pytest
+from lane_inputs import lane_keeper_inputs
 
 from control.lane_lqr import LaneLqr, LqrConfig
 from control.lateral_sim import RoadProfile, banked_curve, settling_time_s, simulate_lane_keeping
 from models.params import load_vehicle
-from vehicle.bus import LanePreview, SensorSample
 
 PARAMS = load_vehicle()
+
 SPEED = 100.0 / 3.6
 
 
@@ -52,35 +53,7 @@ def test_offset_settles_and_bank_estimate_helps():
 
 
 def _inputs(t: float, ey: float) -> dict:
-    sample = SensorSample(
-        time_s=t,
-        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
-        yaw_rate_radps=0.0,
-        roll_rate_radps=0.0,
-        wheel_speed_mps=np.full(4, SPEED),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=200.0,
-        turbine_speed_radps=200.0,
-        engine_torque_nm=100.0,
-        brake_pressure_bar=0.0,
-        gear=5,
-    )
-    preview = LanePreview(
-        time_s=t,
-        lateral_offset_m=ey,
-        heading_error_rad=0.0,
-        preview_distance_m=np.linspace(0, 150, 31),
-        curvature_1pm=np.zeros(31),
-        lane_width_m=3.6,
-    )
-    return dict(
-        sample=sample,
-        preview=preview,
-        bank_estimate_rad=0.0,
-        speed_mps=SPEED,
-        yaw_rate_radps=0.0,
-        sideslip_rad=None,
-    )
+    return lane_keeper_inputs(t, ey=ey, speed_mps=SPEED, sideslip_rad=None)
 
 
 def test_nan_input_gives_a_finite_command():

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from lane_inputs import lane_keeper_inputs
 
 from control.lane_keeping import LaneKeeper
 from control.lateral_models import LateralParams
@@ -14,10 +15,10 @@ from control.rhsc import RhscQp, predict, sliding_values
 from control.rhsc_config import RhscConfig
 from control.rhsc_reference import RhscReference
 from models.params import GRAVITY_MPS2, load_vehicle
-from vehicle.bus import LanePreview, SensorSample
 
 PARAMS = load_vehicle()
 LAT = LateralParams.from_vehicle(PARAMS)
+
 SPEED = 100.0 / 3.6
 STRAIGHT = RoadProfile.piecewise(stations_m=[0.0, 1e6], curvature_1pm=[0.0, 0.0], bank_rad=[0, 0])
 
@@ -107,35 +108,7 @@ def test_config_rejects_bad_values():
 
 
 def _inputs(t: float, *, ey: float = 0.3, kappa: float = 0.0):
-    sample = SensorSample(
-        time_s=t,
-        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
-        yaw_rate_radps=0.0,
-        roll_rate_radps=0.0,
-        wheel_speed_mps=np.full(4, SPEED),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=200.0,
-        turbine_speed_radps=200.0,
-        engine_torque_nm=100.0,
-        brake_pressure_bar=0.0,
-        gear=5,
-    )
-    preview = LanePreview(
-        time_s=t,
-        lateral_offset_m=ey,
-        heading_error_rad=0.0,
-        preview_distance_m=np.linspace(0, 150, 31),
-        curvature_1pm=np.full(31, kappa),
-        lane_width_m=3.6,
-    )
-    return dict(
-        sample=sample,
-        preview=preview,
-        bank_estimate_rad=0.0,
-        speed_mps=SPEED,
-        yaw_rate_radps=0.0,
-        sideslip_rad=0.0,
-    )
+    return lane_keeper_inputs(t, ey=ey, speed_mps=SPEED, kappa=kappa, sideslip_rad=0.0)
 
 
 def test_holds_the_command_between_control_periods():

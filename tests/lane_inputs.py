@@ -1,0 +1,43 @@
+"""Keyword arguments for one lane-keeper step on a straight, level lane (shared test helper)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehicle.bus import LanePreview, SensorSample
+
+
+def lane_keeper_inputs(
+    t: float, *, ey: float, speed_mps: float, kappa: float = 0.0, sideslip_rad: float | None
+) -> dict:
+    """`LaneKeeper.step` / `LaneLqr.step` inputs: a car at `speed_mps` driving straight with
+    lateral offset `ey` on a lane of constant curvature `kappa`."""
+    sample = SensorSample(
+        time_s=t,
+        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
+        yaw_rate_radps=0.0,
+        roll_rate_radps=0.0,
+        wheel_speed_mps=np.full(4, speed_mps),
+        steering_wheel_angle_rad=0.0,
+        engine_speed_radps=200.0,
+        turbine_speed_radps=200.0,
+        engine_torque_nm=100.0,
+        brake_pressure_bar=0.0,
+        gear=5,
+    )
+    preview = LanePreview(
+        time_s=t,
+        lateral_offset_m=ey,
+        heading_error_rad=0.0,
+        preview_distance_m=np.linspace(0, 150, 31),
+        curvature_1pm=np.full(31, kappa),
+        lane_width_m=3.6,
+    )
+    return dict(
+        sample=sample,
+        preview=preview,
+        bank_estimate_rad=0.0,
+        speed_mps=speed_mps,
+        yaw_rate_radps=0.0,
+        sideslip_rad=sideslip_rad,
+    )
