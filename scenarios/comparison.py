@@ -25,7 +25,7 @@ from typing import Any
 
 from control.acc_evaluation import braking_lead_s
 from scenarios.config import ScenarioError, to_toml
-from scenarios.outputs import RunOutputs, prepare_output_folder, write_outputs
+from scenarios.outputs import RunOutputs, prepare_output_folder, run_built, write_outputs
 from scenarios.runner import ScenarioRun
 from scenarios.traffic_metrics import brake_onsets_s
 
@@ -146,14 +146,9 @@ def run_comparison(
     folder = Path(folder)
     plan = _plan(scenario)
     runs = [(label, ScenarioRun(sub)) for label, sub in plan]  # validates everything first
-    prepare_output_folder(folder)
     if plan[0][0] == "":
-        run = runs[0][1]
-        try:
-            run.run(progress=progress)
-        finally:
-            outputs, _ = _finish(run, folder, record=record)
-        return outputs
+        return run_built(runs[0][1], folder, progress=progress, record=record)
+    prepare_output_folder(folder)
     (folder / "run.toml").write_text(to_toml(scenario))
     metrics: dict[str, dict[str, float]] = {}
     onsets: dict[str, tuple] = {}

@@ -104,7 +104,11 @@ def run_scenario(
     scenario: dict[str, Any], folder: Path, *, progress=None, record: bool = True
 ) -> RunOutputs:
     """Build (validating everything), run, and write outputs even if the run is interrupted."""
-    run = ScenarioRun(scenario)
+    return run_built(ScenarioRun(scenario), folder, progress=progress, record=record)
+
+
+def run_built(run: ScenarioRun, folder: Path, *, progress=None, record: bool = True) -> RunOutputs:
+    """Run an already built (so validated) run and write its outputs, interrupted or not."""
     prepare_output_folder(folder)
     try:
         run.run(progress=progress)
