@@ -62,7 +62,7 @@ class NmpcConfig:
 
     sample_time_s: float = 0.2
     horizon: int = 10
-    actuator_lag_s: float = 0.4  # tau_a of eq. 5.13 (not stated in the thesis)
+    actuator_lag_s: float = 0.1  # tau_a of eq. 5.13 (not stated): the plant's measured lag
     weight_input: float = 1.0
     weight_gap: float = 0.05
     weight_rel_speed: float = 0.1
@@ -74,7 +74,7 @@ class NmpcConfig:
     fuel_floor_gps: float = 0.0
     fuel_floor_gain_s_per_g: float = 20.0  # thesis: 50 h/kg = 180 s/g (too sharp for IPOPT)
     solver: str = "ipopt"  # or "sqpmethod" (CasADi SQP + qrqp)
-    max_iterations: int = 60
+    max_iterations: int = 100  # cold starts into braking take 50-65 IPOPT iterations
     max_solve_time_s: float = 0.1  # a solve slower than this is "late" and falls back
 
     def __post_init__(self) -> None:

@@ -2,13 +2,14 @@
 
 Model (eq. 5.26-5.36), state x = [v, a, j, d_rel, v_rel], input u (commanded acceleration),
 disturbance a_f (the front vehicle's predicted acceleration). The discretisation is exact for the
-actuator lag (eq. 5.13) and consistent for the kinematics (docs/acc.md), replacing the thesis's
-mix of Euler (v) and constant-acceleration (d) forms:
+actuator lag (eq. 5.13) and the kinematics under a zero-order-hold input (docs/acc.md), replacing
+the thesis's mix of Euler (v) and constant-acceleration (d) forms:
 
     a+ = alpha a + (1 - alpha) u,        alpha = exp(-Ts / tau_a)        (5.14, exact ZOH)
-    v+ = v + Ts (a + a+) / 2                                             (5.32, a linear in step)
-    v_rel+ = v_rel + Ts a_f - Ts (a + a+) / 2                            (5.36)
-    d+ = d + Ts v_rel + Ts^2 a_f / 2 - Ts^2 (a / 3 + a+ / 6)             (5.35)
+    v+ = v + dv,   dv = u Ts + (a - u) c1,       c1 = tau_a (1 - alpha)   (5.32, exact)
+    v_rel+ = v_rel + Ts a_f - dv                                         (5.36)
+    d+ = d + Ts v_rel + Ts^2 a_f / 2 - u Ts^2 / 2 - (a - u) c2,
+                                                 c2 = tau_a (Ts - c1)    (5.35, exact)
     j+ = (a+ - a) / Ts                                                   (5.34 with 5.15)
 
 With Euler (alpha = 1 - Ts/tau) the thesis's (5.33)-(5.34) are recovered; no Ts is missing in
@@ -34,6 +35,9 @@ from control.acc_config import GapPolicy, Limits, NmpcConfig
 from control.acc_lq import lq_gains
 from control.fuel_model import FuelModel, smooth_floor
 from models.engine_map import EngineMap
+
+
+CREDIT_SMOOTHING_MPS = 0.2  # smooth max(x, 0) of the terminal fuel credit
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,13 +89,18 @@ class NmpcPlan:
 
 def _step(cfg: NmpcConfig, x, u, a_f):
     """One step of the discrete model above; works on floats, numpy arrays and CasADi."""
-    ts = cfg.sample_time_s
-    alpha = float(np.exp(-ts / cfg.actuator_lag_s))
+    ts, tau = cfg.sample_time_s, cfg.actuator_lag_s
+    alpha = float(np.exp(-ts / tau))
+    # Exact integrals of a(t) = u + (a - u) exp(-t / tau) over the step: once (speed) and
+    # twice (distance). They hold for any tau, also tau < Ts, where a linear-in-step a is poor.
+    c1 = tau * (1.0 - alpha)
+    c2 = tau * (ts - c1)
     v, a, _, d, vr = x
     a1 = alpha * a + (1.0 - alpha) * u
-    v1 = v + ts * (a + a1) / 2.0
-    vr1 = vr + ts * a_f - ts * (a + a1) / 2.0
-    d1 = d + ts * vr + ts * ts * a_f / 2.0 - ts * ts * (a / 3.0 + a1 / 6.0)
+    dv = u * ts + (a - u) * c1
+    v1 = v + dv
+    vr1 = vr + ts * a_f - dv
+    d1 = d + ts * vr + ts * ts * a_f / 2.0 - (u * ts * ts / 2.0 + (a - u) * c2)
     return (v1, a1, (a1 - a) / ts, d1, vr1)
 
 
@@ -196,9 +205,14 @@ class AccNmpc:
             ).cost_to_go
         )
         cost += pm[0, 0] * d_err**2 + 2.0 * pm[0, 1] * d_err * vr + pm[1, 1] * vr**2
-        # Terminal fuel credit: speed lost over the horizon costs the fuel to regain it at the
-        # marginal rate kappa = df/da of eq. 5.8 (sum of a_k ~ (v_N - v_0) / Ts).
-        cost += w_fuel * kappa * (p[0] - v) / config.sample_time_s
+        # Terminal fuel credit: speed the ego lacks at the horizon's end against the front
+        # vehicle's predicted speed there costs the fuel to regain it at the marginal rate
+        # kappa = df/da of eq. 5.8; speed above it is worth nothing (it is shed anyway).
+        v_lead_end = p[0] + p[3] + config.sample_time_s * ca.sum1(p[10:])
+        lacking = v_lead_end - v
+        width = CREDIT_SMOOTHING_MPS
+        shortfall = 0.5 * (lacking + ca.sqrt(lacking * lacking + width * width))
+        cost += w_fuel * kappa * shortfall / config.sample_time_s
         nlp = {"x": ca.vertcat(u, s_gap, s_v, s_t), "p": p, "f": cost, "g": ca.vertcat(*g)}
         self._solver = ca.nlpsol("acc_nmpc", config.solver, nlp, _solver_options(config))
         lim = limits

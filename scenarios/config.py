@@ -240,6 +240,11 @@ def resolve_scenario(name_or_path: str, overrides: list[str] | None = None) -> d
     return resolved
 
 
+# The ACC's front-vehicle prediction: a ch. 4 predictor (estimation.lead_prediction) or the
+# front vehicle's V2V broadcast of its plan (vehicle.bus.LeadBroadcast, thesis sec. 5.4.2).
+ACC_PREDICTIONS = ("car_following", "constant_acceleration", "constant_speed", "broadcast")
+
+
 def _validate_ranges(s: dict[str, Any]) -> None:
     if s["duration_s"] <= 0.0:
         raise ScenarioError("scenario: 'duration_s' must be > 0")
@@ -253,6 +258,16 @@ def _validate_ranges(s: dict[str, Any]) -> None:
             raise ScenarioError(
                 f"scenario: 'stack.{key}' = '{s['stack'][key]}' is not one of {', '.join(allowed)}"
             )
+    if s["acc"]["prediction"] not in ACC_PREDICTIONS:
+        raise ScenarioError(
+            f"scenario: 'acc.prediction' = '{s['acc']['prediction']}' is not one of "
+            f"{', '.join(ACC_PREDICTIONS)}"
+        )
+    if s["acc"]["prediction"] == "broadcast" and not s["traffic"]:
+        raise ScenarioError(
+            "scenario: 'acc.prediction' = 'broadcast' needs a [traffic] table (the front "
+            "vehicle sends the message)"
+        )
     for entry in s["driver"]["speed_profile"]:
         if not (isinstance(entry, list) and len(entry) == 2):
             raise ScenarioError(

@@ -63,6 +63,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "lane": _rows_from("scenarios.lane_rows"),
     "estimation": _rows_from("scenarios.estimation_rows"),
     "traffic": _rows_from("scenarios.traffic_metrics"),
+    "acc": _rows_from("scenarios.acc_rows"),
 }
 
 

@@ -39,6 +39,7 @@ from scenarios.traffic_runtime import build_traffic
 from vehicle.bus import (
     DriverCommand,
     LanePreview,
+    LeadBroadcast,
     MotionCommand,
     RadarSample,
     SensorSample,
@@ -180,6 +181,7 @@ class ScenarioRun:
         self.lateral = build_lateral(
             stack["lateral"], params=nominal, plan=self.plan, lane_keeper=scenario["lane_keeper"]
         )
+        self._v2v = self.traffic is not None and scenario["acc"]["prediction"] == "broadcast"
         self.longitudinal = build_longitudinal(
             stack["longitudinal"], params=nominal, plan=self.plan, acc=scenario["acc"]
         )
@@ -238,6 +240,8 @@ class ScenarioRun:
                 state.preview = self.camera.observe(time_s=now, truth=truth)
             if due["radar"] and self.traffic is not None:
                 state.radar = self.traffic.radar(time_s=now, ego=truth)
+                if self._v2v:
+                    state.broadcast = self.traffic.broadcast(time_s=now, ego=truth)
         if self.estimator is not None and due["estimator"]:
             t0 = time.perf_counter()
             state.estimates = replace(state.estimates, road=self.estimator.step(state.sample))
@@ -268,6 +272,7 @@ class ScenarioRun:
                     estimates=state.estimates,
                     preview=state.preview,
                     radar=state.radar,
+                    broadcast=state.broadcast,
                     time_s=now,
                     station_hint_m=state.station_hint_m,
                     dt_s=sch.period_s("longitudinal"),
@@ -328,6 +333,7 @@ class LoopState:
     sample: SensorSample | None = None
     preview: LanePreview | None = None
     radar: RadarSample | None = None
+    broadcast: LeadBroadcast | None = None
     estimates: Estimates = field(default_factory=Estimates)
     steer: float = 0.0
     lateral: LateralOutput = field(default_factory=lambda: LateralOutput(0.0, {}))

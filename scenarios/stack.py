@@ -18,7 +18,7 @@ import numpy as np
 from control.path_follower import PathFollower, SpeedController
 from models.params import VehicleParams
 from scenarios.driver import DrivingPlan
-from vehicle.bus import LanePreview, RadarSample, SensorSample
+from vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
 
 class Estimator(Protocol):
@@ -66,6 +66,7 @@ class LongitudinalInputs:
     time_s: float
     station_hint_m: float
     dt_s: float
+    broadcast: LeadBroadcast | None = None  # the front vehicle's V2V plan, if it sends one
 
 
 class PathFollowerLateral:
@@ -211,6 +212,15 @@ def _fields_of(obj) -> dict[str, Any]:
     return {f.name: getattr(obj, f.name) for f in fields(obj)}
 
 
+@dataclass(frozen=True, slots=True)
+class BroadcastPrediction:
+    """A V2V broadcast in the form the ACC takes a prediction (`control.acc.LeadPredictionLike`)."""
+
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+
+
 class AccLongitudinal:
     """The ch. 5 ACC (NMPC, NMPC with gear selection, or LQ) fed by the ch. 4 prediction."""
 
@@ -243,13 +253,26 @@ class AccLongitudinal:
         coasted = dc_replace(track, range_m=track.range_m + track.range_rate_mps * dt)
         return dc_replace(radar, front=coasted)
 
+    def _prediction(self, inputs: LongitudinalInputs):
+        """The configured front-vehicle prediction; None lets the ACC extrapolate the radar's
+        acceleration (no estimate yet, or no broadcast from the front vehicle)."""
+        if self._prediction_name != "broadcast":
+            return (inputs.estimates.lead_predictions or {}).get(self._prediction_name)
+        message = inputs.broadcast
+        if message is None:
+            return None
+        return BroadcastPrediction(
+            time_s=message.time_s + message.horizon_s,
+            speed_mps=message.speed_mps,
+            acceleration_mps2=message.acceleration_mps2,
+        )
+
     def step(self, inputs: LongitudinalInputs) -> LongitudinalOutput:
-        predictions = inputs.estimates.lead_predictions or {}
         radar = self._coasted(inputs)
         out = self._acc.step(
             sample=inputs.sample,
             radar=radar,
-            prediction=predictions.get(self._prediction_name),
+            prediction=self._prediction(inputs),
             preview=inputs.preview,
         )
         details = {

@@ -25,10 +25,6 @@ from vehicle.bus import RadarSample, RadarTrack
 
 THESIS_REDUCTION_PCT = 15.0  # I-80: constant acceleration's error 18 % larger (sec. 4.5)
 TARGET_REDUCTION_PCT = 25.0
-THESIS_FUEL_SAVING_PCT = 3.27  # Table 5.4 recomputed (24.79 g vs 23.98 g); 3.67 % quoted
-TARGET_FUEL_SAVING_PCT = 5.0
-THESIS_BRAKING_LEAD_S = 1.8
-THESIS_GEAR_EXTRA_PCT = 0.4
 
 
 def _col(trace: Trace, name: str) -> np.ndarray:
@@ -163,14 +159,14 @@ def traffic_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
     return {**acc_metrics(trace, scenario), **prediction_metrics(trace, scenario)}
 
 
-def _reproduce_run(name: str, overrides: list[str]) -> dict[str, float]:
+def _reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str, float]:
     from pathlib import Path
 
     from scenarios.comparison import run_comparison
     from scenarios.config import resolve_scenario
 
     scenario = resolve_scenario(name, overrides)
-    folder = Path("runs") / "reproduce" / name
+    folder = Path("runs") / "reproduce" / (f"{name}-{label}" if label else name)
     return run_comparison(scenario, folder, record=False).metrics
 
 
@@ -204,51 +200,14 @@ def _prediction_rows(name: str, case: str, m: dict[str, float], *, target: bool)
     return rows
 
 
-def _acc_rows(case: str, m: dict[str, float]) -> list:
-    from scenarios.reproduce import ResultRow
-
-    saving, lead = m.get("fuel_saving_pct", math.nan), m.get("braking_lead_s", math.nan)
-    gap_lq, gap_nmpc = m.get("gap_err_rms_m_lq", math.nan), m.get("gap_err_rms_m_nmpc", math.nan)
-    gear = m.get("gear_extra_saving_pct", math.nan)
-    return [
-        ResultRow(
-            case=case,
-            quantity="fuel saving, NMPC vs LQ (plant engine map)",
-            thesis=f"{THESIS_FUEL_SAVING_PCT} % (Table 5.4 recomputed; 3.67 % quoted)",
-            ours=f"{saving:.2f} % ({m.get('fuel_g_lq', math.nan):.2f} vs "
-            f"{m.get('fuel_g_nmpc', math.nan):.2f} g; RMS gap error {gap_lq:.2f} vs "
-            f"{gap_nmpc:.2f} m)",
-            target=f">= {TARGET_FUEL_SAVING_PCT:g} % with RMS gap error no worse",
-            met=bool(saving >= TARGET_FUEL_SAVING_PCT and gap_nmpc <= gap_lq),
-        ),
-        ResultRow(
-            case=case,
-            quantity="braking onset lead, NMPC vs LQ",
-            thesis=f"{THESIS_BRAKING_LEAD_S} s",
-            ours=f"{lead:.2f} s",
-            target=f">= {THESIS_BRAKING_LEAD_S} s",
-            met=bool(lead >= THESIS_BRAKING_LEAD_S),
-        ),
-        ResultRow(
-            case=case,
-            quantity="extra fuel saving of gear selection vs NMPC",
-            thesis=f"{THESIS_GEAR_EXTRA_PCT} %",
-            ours=f"{gear:.2f} % ({m.get('fuel_g_nmpc_gear', math.nan):.2f} g)",
-            target="reported",
-            met=None,
-        ),
-    ]
-
-
 def reproduction_rows(quick: bool) -> list:
-    """`mjdrive reproduce` rows of issues 7 and 8 (MuJoCo runs into runs/reproduce/). Quick:
-    cf-predict on a 90 s window of the FHWA trace; full: the whole trace. The whole-trace ACC
-    comparison (`mjdrive run acc-traffic-full`, about 45 min here) is left to its own command."""
+    """`mjdrive reproduce` rows of issue 7 (MuJoCo runs into runs/reproduce/). Quick: cf-predict
+    on a 90 s window of the FHWA trace; full: the whole trace. The ACC rows of issue 8 are
+    `scenarios.acc_rows`."""
     window = ["road.name=flat-straight", "traffic.start_s=1500.0", "initial.speed_kph=69.4"]
     cf_over = [*window, "duration_s=90.0"] if quick else []
     rows = []
     for name, target in (("cf-predict", True), ("cf-predict-idm", False)):
         case = f"{name} (mjdrive run {name}{', 90 s window' if quick else ''})"
         rows += _prediction_rows(name, case, _reproduce_run(name, cf_over), target=target)
-    rows += _acc_rows("acc-traffic (30 s of FHWA traffic)", _reproduce_run("acc-traffic", []))
     return rows

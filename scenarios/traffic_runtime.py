@@ -18,6 +18,11 @@ every traffic vehicle, the radar tracks, the lead estimate against its truth
 truth), the fans themselves (`lead/prediction/<method>/speed_mps`, first entry the prediction
 time), traffic poses (`pose/traffic/<id>`: x, y, z, qw, qx, qy, qz) and events (cut-in,
 cut-out, radar target changes).
+
+`broadcast` is the front vehicle's V2V message (`vehicle.bus.LeadBroadcast`): a trace-driven
+vehicle's plan is its recorded future, which is what the thesis fed its NMPC in sec. 5.4.2; a
+law-driven vehicle has no plan and sends none. The message is assumed associated with the radar
+target without error.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from scenarios.traffic_spec import TrafficPlan, build_plan
-from vehicle.bus import RadarSample, RadarTrack
+from vehicle.bus import LeadBroadcast, RadarSample, RadarTrack
 from vehicle.radar import EgoPose, ForwardRadar, TargetPose
 from vehicle.truth import road_frame_fast
 from world.car_following_laws import ThesisDriverLaw
@@ -37,6 +42,8 @@ from world.traffic import Traffic, TrafficVehicle
 
 PREDICTION_LAGS_S = (1.0, 2.0)
 PATH_FILTER_S = 1.0  # low-pass of the radar's path curvature (yaw rate / speed), as radars do
+BROADCAST_HORIZON_S = 4.0  # twice the NMPC horizon (thesis sec. 5.4: N = 10 at 0.2 s)
+BROADCAST_STEP_S = 0.1
 SHORT = {"car_following": "cfm", "constant_acceleration": "ca", "constant_speed": "cs"}
 
 
@@ -121,6 +128,25 @@ class TrafficRuntime:
                 )  # fmt: skip
             )
         return self.sensor.measure(time_s=time_s, ego=pose, targets=targets)
+
+    def broadcast(self, *, time_s: float, ego) -> LeadBroadcast | None:
+        """The in-path front vehicle's planned motion over `BROADCAST_HORIZON_S`, or None."""
+        front = self.truth_front(ego)
+        if front is None or front.trace is None:
+            return None
+        trace = front.trace
+        count = round(BROADCAST_HORIZON_S / BROADCAST_STEP_S) + 1
+        horizon = BROADCAST_STEP_S * np.arange(count)
+        at = self.traffic.time_s + front.trace_time_offset_s + horizon
+        inside = (at >= trace.time_s[0]) & (at <= trace.time_s[-1])
+        accel = np.where(inside, np.interp(at, trace.time_s, trace.accel_mps2), 0.0)
+        return LeadBroadcast(
+            time_s=time_s,
+            sender_id=front.vehicle_id,
+            horizon_s=horizon,
+            speed_mps=np.interp(at, trace.time_s, trace.speed_mps),
+            acceleration_mps2=accel,
+        )
 
     def truth_front(self, ego) -> TrafficVehicle | None:
         """The in-path vehicle nearest ahead of the ego's front bumper (road coordinates)."""

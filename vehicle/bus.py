@@ -73,6 +73,21 @@ class RadarSample:
 
 
 @dataclass(frozen=True, slots=True)
+class LeadBroadcast:
+    """A V2V message from the front vehicle: its planned motion over the next seconds (the
+    path-prediction part of an SAE J2735 basic safety message, as a connected or cooperative
+    ACC receives it). `time_s` is the send time; `horizon_s` are times after it, with the
+    planned speed and acceleration at each. This is the thesis's sec. 5.4.2 setting: "the
+    front vehicle's future motion using real traffic data was fed in the NMPC logic"."""
+
+    time_s: float
+    sender_id: int
+    horizon_s: np.ndarray
+    speed_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class LanePreview:
     """What a forward lane camera and a map give a controller: no bank, no grade.
 

@@ -1,0 +1,116 @@
+"""`mjdrive reproduce` rows of issue 8 (thesis ch. 5): the ACC comparison in real traffic.
+
+Cases, each LQ against NMPC against NMPC with gear selection on the same traffic and seed:
+- `acc-traffic`: 30 s behind the FHWA platoon leader with the ch. 4 prediction (the issue's
+  contract case), and the same window with the front vehicle's V2V broadcast of its plan,
+  which is what the thesis fed its NMPC (sec. 5.4.2: "the front vehicle's future motion using
+  real traffic data");
+- `acc-traffic-platoon`: 30 s behind platoon car 2, whose leader the radar also sees, so the
+  ch. 4 car-following prediction has a front-of-front to work from;
+- full mode only: the whole FHWA trace (`acc-traffic-full`, 1980 s) and the HWFET drive cycle
+  as the lead (`acc-traffic-cycle`, 765 s), each with both predictions.
+For both 30 s windows a fuel bound (`scenarios.fuel_bound`) says how much any ACC knowing the
+whole window could save at the LQ's RMS gap error.
+"""
+
+from __future__ import annotations
+
+import math
+
+THESIS_FUEL_SAVING_PCT = 3.27  # Table 5.4 recomputed (24.79 g vs 23.98 g); 3.67 % quoted
+TARGET_FUEL_SAVING_PCT = 5.0
+THESIS_BRAKING_LEAD_S = 1.8
+THESIS_GEAR_EXTRA_PCT = 0.4
+PREDICTIONS = {"car_following": "ch. 4 prediction", "broadcast": "V2V plan"}
+
+
+def acc_rows(case: str, m: dict[str, float]) -> list:
+    """Fuel saving, braking lead and gear-selection rows of one comparison's metrics."""
+    from scenarios.reproduce import ResultRow
+
+    saving, lead = m.get("fuel_saving_pct", math.nan), m.get("braking_lead_s", math.nan)
+    gap_lq, gap_nmpc = m.get("gap_err_rms_m_lq", math.nan), m.get("gap_err_rms_m_nmpc", math.nan)
+    gear = m.get("gear_extra_saving_pct", math.nan)
+    return [
+        ResultRow(
+            case=case,
+            quantity="fuel saving, NMPC vs LQ (plant engine map)",
+            thesis=f"{THESIS_FUEL_SAVING_PCT} % (Table 5.4 recomputed; 3.67 % quoted)",
+            ours=f"{saving:.2f} % ({m.get('fuel_g_lq', math.nan):.2f} vs "
+            f"{m.get('fuel_g_nmpc', math.nan):.2f} g; RMS gap error {gap_lq:.2f} vs "
+            f"{gap_nmpc:.2f} m)",
+            target=f">= {TARGET_FUEL_SAVING_PCT:g} % with RMS gap error no worse",
+            met=bool(saving >= TARGET_FUEL_SAVING_PCT and gap_nmpc <= gap_lq),
+        ),
+        ResultRow(
+            case=case,
+            quantity="braking onset lead, NMPC vs LQ",
+            thesis=f"{THESIS_BRAKING_LEAD_S} s",
+            ours=f"{lead:.2f} s",
+            target=f">= {THESIS_BRAKING_LEAD_S} s",
+            met=bool(lead >= THESIS_BRAKING_LEAD_S),
+        ),
+        ResultRow(
+            case=case,
+            quantity="extra fuel saving of gear selection vs NMPC",
+            thesis=f"{THESIS_GEAR_EXTRA_PCT} %",
+            ours=f"{gear:.2f} % ({m.get('fuel_g_nmpc_gear', math.nan):.2f} g)",
+            target="reported",
+            met=None,
+        ),
+    ]
+
+
+def bound_row(name: str, case: str) -> list:
+    """The whole-window fuel bound against this window's LQ run."""
+    from control.acc import Acc
+    from scenarios.comparison import variant
+    from scenarios.config import resolve_scenario
+    from scenarios.fuel_bound import trace_fuel_bound
+    from scenarios.reproduce import ResultRow
+    from scenarios.runner import ScenarioRun, build_params
+    from scenarios.stack import _acc_config
+
+    scenario = variant(resolve_scenario(name), "stack.longitudinal", "acc-lq", "lq")
+    run = ScenarioRun(scenario)
+    result = run.run()
+    set_speed = scenario["driver"]["set_speed_kph"] / 3.6
+    config = _acc_config(scenario["acc"]["config"], set_speed_mps=set_speed)
+    acc = Acc(build_params(scenario)[1], config)  # the nominal model, as the controllers have
+    bound = trace_fuel_bound(
+        result.trace, fuel_model=acc.fuel_model, gap=acc.config.gap, limits=acc.config.limits
+    )
+    return [
+        ResultRow(
+            case=case,
+            quantity="fuel-saving bound: the whole window known, LQ's RMS gap error and end state "
+            "(NMPC fuel model, both sides)",
+            thesis="-",
+            ours=f"{bound.saving_pct:.2f} % ({bound.reference_fuel_g:.2f} vs "
+            f"{bound.optimum_fuel_g:.2f} g model fuel; {bound.solver_status})",
+            target="reported",
+            met=None,
+        )
+    ]
+
+
+def _run(name: str, prediction: str) -> dict[str, float]:
+    from scenarios.traffic_metrics import _reproduce_run
+
+    return _reproduce_run(name, [f"acc.prediction={prediction}"], label=prediction)
+
+
+def reproduction_rows(quick: bool) -> list:
+    rows = []
+    windows = (("acc-traffic", "30 s behind the FHWA leader"),
+               ("acc-traffic-platoon", "30 s behind FHWA car 2"))  # fmt: skip
+    for name, where in windows:
+        for prediction, how in PREDICTIONS.items():
+            rows += acc_rows(f"{name} ({where}, {how})", _run(name, prediction))
+        rows += bound_row(name, f"{name} ({where})")
+    if not quick:
+        for name, where in (("acc-traffic-full", "whole FHWA trace, 1980 s"),
+                            ("acc-traffic-cycle", "HWFET cycle as the lead, 765 s")):  # fmt: skip
+            for prediction, how in PREDICTIONS.items():
+                rows += acc_rows(f"{name} ({where}, {how})", _run(name, prediction))
+    return rows
