@@ -23,6 +23,8 @@ from models.params import VehicleParams, load_vehicle
 REPO = Path(__file__).resolve().parent.parent
 FHWA_CSV = REPO / "data" / "traffic" / "fhwa_acc_platoon_10hz.csv"
 BRAKE_ONSET_MPS2 = -0.3  # a command below this starts "braking" (deceleration)
+BRAKE_RELEASE_MPS2 = -0.1  # ... which ends once the command stays above this
+BRAKE_RELEASE_S = 1.0  # ... for this long
 
 
 def load_lead_trace(path: Path = FHWA_CSV, column: str = "Speed1") -> tuple[np.ndarray, np.ndarray]:
@@ -100,9 +102,26 @@ def speed_fluctuation_kph(speed_mps: np.ndarray, prominence_kph: float = 0.5) ->
 
 
 def braking_onsets(time_s: np.ndarray, accel_cmd: np.ndarray) -> tuple[float, ...]:
-    below = np.asarray(accel_cmd) < BRAKE_ONSET_MPS2
-    starts = np.flatnonzero(below[1:] & ~below[:-1]) + 1
-    return tuple(float(time_s[i]) for i in starts)
+    """Start times of braking episodes (sec. 5.4.3): the command falls below
+    `BRAKE_ONSET_MPS2`; an episode ends only once the command has stayed above
+    `BRAKE_RELEASE_MPS2` for `BRAKE_RELEASE_S`, so a command that dithers around the threshold
+    (radar noise, an NMPC easing off for one step) starts one episode, not several."""
+    t, a = np.asarray(time_s, dtype=float), np.asarray(accel_cmd, dtype=float)
+    onsets: list[float] = []
+    braking, released_at = False, None
+    for time, accel in zip(t, a, strict=True):
+        if not braking:
+            if accel < BRAKE_ONSET_MPS2:
+                braking, released_at = True, None
+                onsets.append(float(time))
+            continue
+        if accel <= BRAKE_RELEASE_MPS2:
+            released_at = None
+        elif released_at is None:
+            released_at = time
+        elif time - released_at >= BRAKE_RELEASE_S:
+            braking = False
+    return tuple(onsets)
 
 
 def braking_lead_s(lq: tuple[float, ...], nmpc: tuple[float, ...], window_s: float = 5.0) -> float:

@@ -36,7 +36,6 @@ from control.acc_lq import lq_gains
 from control.fuel_model import FuelModel, smooth_floor
 from models.engine_map import EngineMap
 
-
 CREDIT_SMOOTHING_MPS = 0.2  # smooth max(x, 0) of the terminal fuel credit
 
 

@@ -1,5 +1,7 @@
 """`report.png`: a multi-panel matplotlib figure of a run, in the spirit of the thesis's figures
-(lane offset and heading error, steering, speed, then every estimate over its truth)."""
+(lane offset and heading error, steering, speed, then every estimate over its truth). A run
+that follows a front vehicle gets the ch. 5 panels instead (Figs. 5.9-5.13): speeds, gap against
+the desired gap, commanded and actual acceleration, fuel rate, gear and engine speed."""
 
 from __future__ import annotations
 
@@ -21,6 +23,22 @@ _BASE_PANELS = (
     ("road grade / bank [deg]", ("truth/grade_deg", "truth/bank_deg")),
 )
 
+_FOLLOWING_PANELS = (
+    ("speed [km/h]", ("truth/speed_kph", "traffic/front_speed_mps")),
+    ("gap [m]", ("traffic/front_gap_m", "control/acc_desired_gap_m")),
+    ("acceleration [m/s²]", ("commands/acceleration_mps2", "truth/ax_mps2")),
+    ("fuel rate [g/s]", ("truth/fuel_rate_gps",)),
+    ("gear", ("truth/gear", "control/acc_gear_request")),
+    ("engine speed [rpm]", ("truth/engine_speed_rpm",)),
+    ("lateral offset [m]", ("truth/lateral_offset_m", "control/target_offset_m")),
+    ("time gap [s]", ("traffic/time_gap_s",)),
+)
+_SCALE = {"traffic/front_speed_mps": 3.6}  # plotted in the panel's unit (km/h)
+_HEADLINE = (
+    "offset_mean_m", "offset_std_m", "grade_err_std_deg", "bankroll_err_std_deg", "fuel_g",
+    "gap_err_rms_m",
+)  # fmt: skip
+
 _PAIR_LABELS = {
     "grade_deg": "road grade [deg]",
     "bank_deg": "road bank [deg]",
@@ -33,20 +51,22 @@ _PAIR_LABELS = {
 
 def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, float]) -> None:
     time = trace.time_s
-    panels = [(label, [n for n in names if n in trace]) for label, names in _BASE_PANELS]
+    following = "traffic/front_gap_m" in trace and "control/acc_desired_gap_m" in trace
+    base = _FOLLOWING_PANELS if following else _BASE_PANELS
+    panels = [(label, [n for n in names if n in trace]) for label, names in base]
     pairs = [
         (label, [f"pairs/{name}/truth", f"pairs/{name}/estimate"])
         for name, label in _PAIR_LABELS.items()
         if f"pairs/{name}/estimate" in trace
     ]
-    if pairs:
+    if pairs and not following:
         panels = [p for p in panels if not p[0].startswith("road grade")] + pairs
     panels = [p for p in panels if p[1]]
     rows = (len(panels) + 1) // 2
     fig, axes = plt.subplots(rows, 2, figsize=(13, 2.4 * rows + 0.8), sharex=True, squeeze=False)
     for ax, (label, names) in zip(axes.flat, panels, strict=False):
         for name in names:
-            values = trace.column(name)
+            values = trace.column(name) * _SCALE.get(name, 1.0)
             style = "--" if name.endswith("/estimate") or name.startswith("commands") else "-"
             ax.plot(time, values, style, lw=1.1, label=name)
         ax.set_ylabel(label)
@@ -56,11 +76,7 @@ def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, flo
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    headline = ", ".join(
-        f"{k} {v:.3g}"
-        for k, v in metrics.items()
-        if k in ("offset_mean_m", "offset_std_m", "grade_err_std_deg", "bankroll_err_std_deg")
-    )
+    headline = ", ".join(f"{k} {v:.3g}" for k, v in metrics.items() if k in _HEADLINE)
     fig.suptitle(f"{title}   {headline}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -8,6 +8,7 @@ numbers and the targets, which are quoted from the thesis (digest §6) and the i
 from __future__ import annotations
 
 import datetime
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,14 +29,16 @@ def _plant_validation(quick: bool) -> list[ResultRow]:
 
     rows = []
     for row in run_validation(quick=quick):
+        reported = not math.isfinite(row.reference)  # a report-only row: nothing to compare
         rows.append(
             ResultRow(
                 case="plant validation (mjdrive validate)",
                 quantity=row.name,
                 thesis=_THESIS_PLANT_NOTES.get(row.name.split(" ")[0], "-"),
-                ours=f"{row.plant:.4g} {row.unit} (reference {row.reference:.4g})",
-                target=f"|error| <= {row.tolerance:.3g} {row.unit}",
-                met=bool(row.passed),
+                ours=f"{row.plant:.4g} {row.unit}"
+                + ("" if reported else f" (reference {row.reference:.4g})"),
+                target="reported" if reported else f"|error| <= {row.tolerance:.3g} {row.unit}",
+                met=None if reported else bool(row.passed),
             )
         )
     return rows

@@ -58,9 +58,10 @@ def test_stack_imports_only_bus_params_and_map(package: str) -> None:
     assert not offences, "truth boundary crossed:\n" + "\n".join(offences)
 
 
-def test_bus_module_imports_numpy_only() -> None:
+def test_bus_module_imports_numpy_and_stdlib_only() -> None:
     names = _imports(ROOT / "vehicle" / "bus.py")
-    assert all(n.split(".")[0] in {"numpy", "dataclasses", "__future__"} for n in names), names
+    allowed = {"numpy", "math", "dataclasses", "__future__"}  # numpy and the standard library
+    assert all(n.split(".")[0] in allowed for n in names), names
 
 
 def test_vehicle_package_init_imports_nothing() -> None:

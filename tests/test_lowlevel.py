@@ -35,6 +35,7 @@ class Run:
     a: np.ndarray
     throttle: np.ndarray
     brake: np.ndarray
+    gear: np.ndarray
 
 
 def simulate(engine_map, demand, *, seconds, v0, grade=0.0, seed=0) -> Run:
@@ -95,9 +96,9 @@ def simulate(engine_map, demand, *, seconds, v0, grade=0.0, seed=0) -> Run:
         a = net / (M + out.driveline_inertia_kgm2 / R**2)
         v = max(v + DT * a, 0.0)
         t += DT
-        log.append((t, v, a, cmd.throttle, cmd.brake_pressure_bar))
+        log.append((t, v, a, cmd.throttle, cmd.brake_pressure_bar, out.gear))
     data = np.array(log)
-    return Run(*(data[:, i] for i in range(5)))
+    return Run(*(data[:, i] for i in range(6)))
 
 
 def _window(run: Run, start: float, end: float) -> np.ndarray:
@@ -108,14 +109,24 @@ def _assert_exclusive(run: Run) -> None:
     assert not np.any((run.throttle > 0.0) & (run.brake > 0.0)), "throttle and brake overlap"
 
 
-def test_step_response_time_constant_and_steady_error_on_flat_ground(engine_map):
-    run = simulate(engine_map, lambda t: 0.0 if t < 2.0 else 1.0, seconds=8.0, v0=20.0)
+@pytest.mark.parametrize(
+    ("step", "tau_max_s", "kickdown"),
+    # At 72 km/h the economy schedule holds 6th; +1 m/s^2 needs about full load there, so the
+    # box kicks down two gears first (two 0.4 s inertia phases, 0.8 s apart), which the lag shows.
+    [(0.5, 0.5, False), (1.0, 0.8, True)],
+)
+def test_step_response_time_constant_and_steady_error_on_flat_ground(
+    engine_map, step, tau_max_s, kickdown
+):
+    run = simulate(engine_map, lambda t: 0.0 if t < 2.0 else step, seconds=8.0, v0=20.0)
     _assert_exclusive(run)
     after = run.t >= 2.0
-    reached = run.t[after & (run.a >= 0.632)]
+    reached = run.t[after & (run.a >= 0.632 * step)]
     tau = reached[0] - 2.0
-    assert 0.05 < tau < 0.5  # the real lag the thesis's eq. 5.13 models as tau_a
-    assert abs(_window(run, 5.0, 8.0).mean() - 1.0) < 0.05
+    assert 0.01 < tau < tau_max_s  # the real lag the thesis's eq. 5.13 models as tau_a
+    if kickdown:
+        assert run.gear[after].min() <= run.gear[0] - 2
+    assert abs(_window(run, 5.0, 8.0).mean() - step) < 0.05
     assert abs(_window(run, 0.5, 2.0).mean()) < 0.05  # cruise before the step
 
 

@@ -10,6 +10,7 @@ Units are SI, angles in radians, axes ISO 8855 (x forward, y left, z up) on the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,7 +139,8 @@ class MotionCommand:
 
 def finite_or_zero(value: float) -> float:
     """Zero a non-finite actuator output (openpilot's rule: never send NaN to an actuator)."""
-    return float(value) if np.isfinite(value) else 0.0
+    value = float(value)
+    return value if math.isfinite(value) else 0.0
 
 
 @dataclass(slots=True)

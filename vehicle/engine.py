@@ -5,6 +5,9 @@ microseconds, too much at the 500 Hz physics step. `ScalarEngine` reads the same
 and evaluates them with plain floats and `bisect`, reproducing `EngineMap` exactly (the tests
 compare the two on random operating points). Nothing here adds physics: the engine's
 dynamics (torque lag, inertia, idle governor) live in `vehicle.powertrain`.
+
+Compiled twin in `vehicle.powertrain_native` (the plant's hot path); change both together
+(tests/test_powertrain_native.py compares them).
 """
 
 from __future__ import annotations

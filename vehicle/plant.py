@@ -8,6 +8,14 @@ both vectorised over the wheels (numpy, or the same arithmetic compiled by
 resistance (191 N, thesis §2.6.1, split by normal load) as friction loss on the wheel spin
 joints, which also holds a parked car without creep -> `mj_step2`. Springs, dampers, bump
 stops and anti-roll bars live in the MJCF. Design and derivations: docs/plant.md.
+
+`_physics_step` is the readable reference (numpy + Python powertrain). When a C compiler is
+available (and `MJDRIVE_NO_NATIVE` is not 1) `step` runs the same arithmetic compiled, all of
+a call's physics steps in one ctypes call (`vehicle.plant_native`, which also calls
+`mj_step1`/`mj_step2`), and `ideal_signals`/`truth` use compiled readers
+(`vehicle.readout_native`). Why: profiled on `mjdrive bench plant` (us per physics step, wall)
+the Python glue, powertrain and readers cost about 50 on top of MuJoCo's 25-28; see
+`vehicle.plant_native` for the breakdown before and after.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from models.params import GRAVITY_MPS2, VehicleParams
 from models.sedan_mjcf import PHYSICS_STEP_S, build_sedan, corner_geometry, sprung_cg_m
 from vehicle import bus
 from vehicle.chassis import ChassisIndex, ackermann_angles_rad
+from vehicle.plant_native import bind_loop
 from vehicle.plant_state import settle_and_place, steps_for_period
 from vehicle.plant_truth import ideal_signals, vehicle_pose, vehicle_truth
 from vehicle.powertrain import Powertrain, PowertrainOutput
@@ -126,12 +135,17 @@ class Plant:
         self._wrench = np.zeros((4, 6))
         self._torque_sign = np.array([1.0, -1.0]) * params.tire.radius_m
         self._normal3 = np.zeros((4, 3, 1))
-        self._native = bind_kernel(self)
         self._rr_split = self._rr_torque_nm * self.static_load_n / self.static_load_n.sum()
+        self._native = None  # the compiled tire kernel, bound by bind_loop or bind_kernel
+        self._loop = None
         self._station = float(initial.station_m)
         self._truth: GroundTruth | None = None
         self.last_output: PowertrainOutput | None = None
         settle_and_place(self, initial)
+        # compiled physics steps and readers (vehicle.plant_native), else numpy/Python
+        self._loop = bind_loop(self, refresh_steps=NORMAL_REFRESH_STEPS)
+        if self._loop is None:
+            self._native = bind_kernel(self)
         self.time_s = 0.0
         self.data.time = 0.0
 
@@ -150,9 +164,30 @@ class Plant:
             brake_pressure_bar=max(0.0, bus.finite_or_zero(command.brake_pressure_bar)),
             gear=command.gear,
         )
-        for _ in range(n_steps):
-            self._physics_step()
+        if self._loop is not None:
+            self._compiled_steps(n_steps)
+        else:
+            for _ in range(n_steps):
+                self._physics_step()
         self.time_s = float(self.data.time)
+
+    def _compiled_steps(self, n_steps: int) -> None:
+        """`n_steps` of `_physics_step`, compiled (`vehicle.plant_native`), then the outputs."""
+        cmd, pt = self._command, self.powertrain
+        brake = pt._brakes.torque_nm(cmd.brake_pressure_bar)
+        self._loop.run(n_steps, request=pt._gearbox.checked_request(cmd.gear), brake=brake)
+        out = self._loop.out
+        self.last_output = PowertrainOutput(
+            drive_torque_nm=out.drive,
+            brake_torque_nm=brake,
+            engine_speed_radps=out.w_e,
+            turbine_speed_radps=out.w_t,
+            engine_torque_nm=out.t_eng,
+            gear=out.gear,
+            fuel_rate_gps=out.fuel,
+            converter_locked=bool(out.locked),
+            driveline_inertia_kgm2=out.j_refl,
+        )
 
     def _steering_step(self) -> None:
         """Road-wheel angle actuator: first-order lag tau_s with a rate limit, then Ackermann."""
@@ -272,6 +307,8 @@ class Plant:
 
     def ideal_signals(self) -> IdealSignals:
         """Noise-free sensor values (the SensorSuite corrupts them)."""
+        if self._loop is not None:
+            return self._loop.reader.ideal_signals()  # plant_truth's arithmetic, compiled
         return ideal_signals(self)
 
     def sense(self) -> bus.SensorSample:
@@ -282,7 +319,10 @@ class Plant:
         """Exact state, for scoring and plots (computed once per physics time)."""
         if self._truth is not None and self._truth.time_s == self.data.time:
             return self._truth
-        truth = vehicle_truth(self, s_guess=self._station)
+        if self._loop is not None:
+            truth = self._loop.reader.truth(s_guess=self._station)  # compiled vehicle_truth
+        else:
+            truth = vehicle_truth(self, s_guess=self._station)
         self._station = truth.station_m
         self._truth = truth
         return truth

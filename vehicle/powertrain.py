@@ -26,6 +26,10 @@ locked, J_t slipping, none in neutral) is reported as `driveline_inertia_kgm2` r
 the driven axle, for the plant to add to the front wheels' rotational inertia (MuJoCo
 armature, half per wheel): adding it implicitly there is stable at any step, while feeding it
 back as an explicit torque -J dw/dt is not (J_e i^2 is 18 x a wheel pair's inertia in 1st).
+
+Compiled twin: `vehicle.powertrain_native` runs `step` (with `Transmission.select`) in C for
+the plant's hot path; a change here must be made there too (tests/test_powertrain_native.py
+compares the two step by step).
 """
 
 from __future__ import annotations
@@ -101,6 +105,7 @@ class Powertrain:
     def reset(self, *, vehicle_speed_mps: float, gear: int | None = None) -> None:
         """Settle at a steady speed on a flat road: the schedule's (or the given) gear, lock-up
         as the schedule would have it, and engine speed and torque holding the road load."""
+        self.revision = getattr(self, "revision", -1) + 1  # compiled copies reload on change
         box = self._gearbox
         v = float(vehicle_speed_mps)
         box.set_gear(box.initial_gear(v) if gear is None else gear)

@@ -8,20 +8,17 @@ with the system C compiler into a per-user cache and calls it with one pointer t
 stable MuJoCo and tire-state buffers, so a call costs about a microsecond. If no compiler is
 available, or `MJDRIVE_NO_NATIVE=1` is set, `load_kernel()` returns None and the plant uses
 the numpy path; `tests/test_plant_basic.py` checks that both give the same trajectory.
+`vehicle.plant_native` compiles `SOURCE` into its whole-step library and binds it with
+`bind_kernel(plant, lib=...)`; the build itself is `vehicle.native_build`.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
+from vehicle.native_build import load_library
 from vehicle.tire import (
     FADE_SPEED_MPS,
     LATERAL_DAMPING_S,
@@ -32,7 +29,7 @@ from vehicle.tire import (
     SHAPE_E,
 )
 
-_SOURCE = r"""
+SOURCE = r"""
 #include <math.h>
 typedef struct {
     const double *vel; const double *site_xmat; const int *sites; const double *qvel;
@@ -217,46 +214,21 @@ class SlowArgs(ctypes.Structure):
     )
 
 
-def _cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "mjdrive"
-
-
 def load_kernel():
     """The compiled library (`tire_step`, `tire_slow`), or None (no compiler, build failure,
     MJDRIVE_NO_NATIVE=1)."""
-    if os.environ.get("MJDRIVE_NO_NATIVE") == "1":
-        return None
-    digest = hashlib.sha256(_SOURCE.encode()).hexdigest()[:16]
-    lib_path = _cache_dir() / f"tire_kernel_{digest}.so"
-    if not lib_path.exists():
-        compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-        if compiler is None:
-            return None
-        try:
-            lib_path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory() as tmp:
-                src = Path(tmp) / "tire_kernel.c"
-                src.write_text(_SOURCE)
-                out = Path(tmp) / lib_path.name
-                subprocess.run(
-                    [compiler, "-O2", "-shared", "-fPIC", "-o", str(out), str(src), "-lm"],
-                    check=True,
-                    capture_output=True,
-                    timeout=60,
-                )
-                os.replace(out, lib_path)
-        except (OSError, subprocess.SubprocessError):
-            return None
-    try:
-        lib = ctypes.CDLL(str(lib_path))
-    except OSError:
-        return None
+    lib = load_library(source=SOURCE, stem="tire_kernel")
+    if lib is not None:
+        declare(lib)
+    return lib
+
+
+def declare(lib) -> None:
+    """Set the ctypes signatures of `tire_step` and `tire_slow` on a loaded library."""
     lib.tire_step.argtypes = [ctypes.POINTER(TireArgs)]
     lib.tire_step.restype = None
     lib.tire_slow.argtypes = [ctypes.POINTER(SlowArgs), ctypes.c_int, ctypes.c_void_p]
     lib.tire_slow.restype = None
-    return lib
 
 
 def _contact_layout(data) -> tuple[int, int, int, int, int]:
@@ -274,11 +246,13 @@ def _contact_layout(data) -> tuple[int, int, int, int, int]:
     )
 
 
-def bind_kernel(plant):
+def bind_kernel(plant, lib=None):
     """The compiled kernel bound to a `Plant`'s buffers as a no-argument callable, or None
-    (numpy path). Sets the plant's `_force` and `_native_speed` output buffers and
-    `_native_slow`, the bound every-few-steps update (call after `mj_step2`)."""
-    lib = load_kernel()
+    (numpy path). Sets the plant's `_force` and `_native_speed` output buffers,
+    `_tire_args` (the bound `TireArgs`) and `_native_slow`, the bound every-few-steps update
+    (call after `mj_step2`). `lib` is a loaded library holding `SOURCE` (default: build
+    the tire kernel alone)."""
+    lib = load_kernel() if lib is None else lib
     if lib is None:
         return None
     kernel = lib.tire_step
@@ -374,4 +348,5 @@ def bind_kernel(plant):
         slow_fn(slow_pointer, ncon, d.efc_force.ctypes.data)
 
     plant._native_slow = native_slow
+    plant._tire_args = args
     return lambda: kernel(pointer)

@@ -21,6 +21,9 @@ Vehicle Dynamics*, §2):
 TR_0 = 2.0, SR_c = 0.85 and the overrun ratio are typical of passenger-car converters
 (Kotwicki; Gillespie Fig. 2.15); they are module constants because the parameter set has no
 fields for them.
+
+Compiled twin in `vehicle.powertrain_native` (the plant's hot path); change both together
+(tests/test_powertrain_native.py compares them).
 """
 
 from __future__ import annotations

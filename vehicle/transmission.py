@@ -6,8 +6,9 @@ g -> g+1 above `upshift_speed_mps[g-1]` and g+1 -> g below `downshift_speed_mps[
 so a shift's own torque transient cannot trigger the next one. Like a production TCU's map,
 both thresholds rise with the (low-pass filtered) driver demand -- the demanded engine torque
 as a fraction of full-load torque, what a torque-based ECU passes to the TCU -- above
-`SHIFT_DEMAND_KNEE`, by up to a factor 1 + `SHIFT_DEMAND_GAIN` at full load: the engine revs
-higher before an upshift, and flooring the pedal kicks the box down a gear; a scheduled
+`SHIFT_DEMAND_KNEE` (upshifts) or `KICKDOWN_DEMAND_KNEE` (downshifts), by up to a factor
+1 + `SHIFT_DEMAND_GAIN` at full load: the engine revs higher before an upshift, and flooring the
+pedal kicks the box down a gear; a scheduled
 downshift never takes the turbine above `MAX_SCHEDULED_RPM`.
 
 A driver/controller request (`gear_request`) is honoured if the turbine speed in the
@@ -21,6 +22,9 @@ clutch-to-clutch 6-speed automatic) the ratio between turbine and wheels moves l
 the old to the new gear, so the engine and turbine are accelerated through the shift rather
 than by a step (a step would put a torque spike through the converter). The published gear is
 the new one from the start of the shift, as a TCU reports its target gear.
+
+Compiled twin in `vehicle.powertrain_native` (the plant's hot path); change both together
+(tests/test_powertrain_native.py compares them).
 """
 
 from __future__ import annotations
@@ -35,7 +39,10 @@ MAX_SHIFT_RPM = 4000.0  # thesis §5.3.3
 SHIFT_DWELL_S = 0.8
 SHIFT_TIME_S = 0.4
 SHIFT_DEMAND_KNEE = 0.3
-SHIFT_DEMAND_GAIN = 0.8
+# Downshifts wait for a larger demand than upshifts are delayed by: with one knee, the demand
+# jitter of steady 70 km/h following (0.2-0.4) made the economy schedule hunt 6-5-6.
+KICKDOWN_DEMAND_KNEE = 0.5
+SHIFT_DEMAND_GAIN = 1.8  # full-load shift speeds 2.8x light-load: WOT upshifts near 5,200 rpm
 SHIFT_DEMAND_FILTER_S = 0.3
 MAX_SCHEDULED_RPM = 5500.0
 
@@ -101,9 +108,10 @@ class Transmission:
         return (self.overall_ratio(self.gear) - self._ratio_from) / SHIFT_TIME_S
 
     @staticmethod
-    def demand_factor(demand: float) -> float:
-        """Multiplier on the shift speeds at a (filtered) driver demand in [0, 1]."""
-        excess = max(demand - SHIFT_DEMAND_KNEE, 0.0) / (1.0 - SHIFT_DEMAND_KNEE)
+    def demand_factor(demand: float, knee: float = SHIFT_DEMAND_KNEE) -> float:
+        """Multiplier on the shift speeds at a (filtered) driver demand in [0, 1]: upshifts
+        from `SHIFT_DEMAND_KNEE`, downshifts (kickdown) from `KICKDOWN_DEMAND_KNEE`."""
+        excess = max(demand - knee, 0.0) / (1.0 - knee)
         return 1.0 + SHIFT_DEMAND_GAIN * min(excess, 1.0)
 
     def scheduled_gear(
@@ -116,10 +124,11 @@ class Transmission:
     ) -> int:
         """The schedule's gear at a speed and demand, from the current gear (hysteresis)."""
         g = max(current, 1)
-        f = self.demand_factor(demand)
-        if g < self.top_gear and speed_mps > self._up[g - 1] * f:
+        if g < self.top_gear and speed_mps > self._up[g - 1] * self.demand_factor(demand):
             return g + 1
-        if g > 1 and speed_mps < self._down[g - 2] * f:
+        if g > 1 and speed_mps < self._down[g - 2] * self.demand_factor(
+            demand, KICKDOWN_DEMAND_KNEE
+        ):
             w_t = abs(wheel_speed_radps) * self.overall_ratio(g - 1)
             if w_t * RPM_PER_RADPS <= MAX_SCHEDULED_RPM:
                 return g - 1
@@ -141,6 +150,20 @@ class Transmission:
             return False
         return gear == 1 or w_t >= self._min_w
 
+    def checked_request(self, gear_request: int | None) -> int:
+        """A gear request as an int in 0..top gear (-1 for None); a ValueError otherwise."""
+        if gear_request is None:
+            return -1
+        try:
+            requested = operator.index(gear_request)
+        except TypeError:
+            requested = -1
+        if not 0 <= requested <= self.top_gear:
+            raise ValueError(
+                f"gear_request must be None or an int in 0..{self.top_gear}, got {gear_request!r}"
+            )
+        return requested
+
     def select(
         self,
         *,
@@ -154,15 +177,7 @@ class Transmission:
         self.time_since_shift_s += dt_s
         self._demand += (demand - self._demand) * dt_s / (SHIFT_DEMAND_FILTER_S + dt_s)
         if gear_request is not None:
-            try:
-                requested = operator.index(gear_request)
-            except TypeError:
-                requested = -1
-            if not 0 <= requested <= self.top_gear:
-                raise ValueError(
-                    f"gear_request must be None or an int in 0..{self.top_gear}, "
-                    f"got {gear_request!r}"
-                )
+            requested = self.checked_request(gear_request)
             if self.request_allowed(gear=requested, wheel_speed_radps=wheel_speed_radps):
                 return self._engage(requested)
         if self.time_since_shift_s < SHIFT_DWELL_S and self.gear != 0:

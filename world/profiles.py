@@ -24,6 +24,7 @@ class CubicProfile:
     def __post_init__(self) -> None:
         object.__setattr__(self, "_s_list", [float(v) for v in self.s_m])
         object.__setattr__(self, "_rows", [tuple(map(float, r)) for r in self.coefficients])
+        object.__setattr__(self, "_is_zero", not np.any(self.coefficients))  # a hot-path test
 
     @staticmethod
     def zero() -> CubicProfile:
@@ -52,7 +53,7 @@ class CubicProfile:
 
     @property
     def is_zero(self) -> bool:
-        return not np.any(self.coefficients)
+        return self._is_zero
 
 
 def elevation_from_grades(

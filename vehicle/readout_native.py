@@ -1,0 +1,240 @@
+"""Compiled readers for `Plant.ideal_signals` and `Plant.truth` (the vehicle-side arithmetic).
+
+Why: at the 100 Hz bus rate `vehicle.plant_truth.ideal_signals` cost about 25 us a call
+(14 us of it the IMU's small numpy products) and `vehicle_truth` about 56 us (22 us road
+projection, 11 us road frame, the rest body-frame arithmetic and list conversions); spread
+over the 5 physics steps of a tick that was more than the whole per-step budget of issue 3.
+`plant_readout` below computes, from `mjData` in one ctypes call, what `plant_truth` computes
+in Python: the IMU specific force at the sprung CG (a_o + alpha x r + omega x (omega x r) - g
+in body axes), rates, wheel speeds, road-wheel angle, and, given the road normal under the
+car, the road-plane kinematics of `GroundTruth` (same formulas, same operation order, the
+body rotation from MuJoCo's own `mju_quat2Mat`). The road projection stays in Python
+(`world.road`); of the road frame only the normal and angles are evaluated (the formula of
+`vehicle.truth.road_frame_fast`, which remains the path for other road types).
+`vehicle.plant_truth` remains the reference and the path with `MJDRIVE_NO_NATIVE=1`;
+tests/test_powertrain_native.py checks that both give the same signals and truth.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+
+from vehicle.plant_truth import _powertrain_values
+from vehicle.sensors import IdealSignals
+from vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
+
+READ_SOURCE = r"""
+typedef void (*quat2mat_fn)(double *, const double *);
+typedef struct {
+    const mjData *d; quat2mat_fn quat2mat;
+    double imu[3]; double normal[3]; double g, radius;
+    double out[24]; double tout[12];
+    int q0, v0, steer_a, steer_b, spin[4];
+} ReadArgs;
+
+int read_struct_size(void) { return (int)sizeof(ReadArgs); }
+
+/* out: 0 time, 1-3 specific force (body), 4 yaw rate, 5 roll rate, 6-9 wheel speeds,
+   10 road-wheel angle, 11-13 position, 14-22 body rotation (row major). */
+void plant_readout(ReadArgs *a) {
+    const mjData *d = a->d;
+    const double *qpos = d->qpos, *qvel = d->qvel, *qacc = d->qacc;
+    int v0 = a->v0;
+    double *o = a->out, *r = o + 14;
+    a->quat2mat(r, qpos + a->q0 + 3);
+    const double *w = qvel + v0 + 3, *al = qacc + v0 + 3, *p = a->imu;
+    double acc[3] = {qacc[v0], qacc[v0 + 1], qacc[v0 + 2]};
+    acc[2] += a->g;
+    double wr[3] = {w[1] * p[2] - w[2] * p[1], w[2] * p[0] - w[0] * p[2],
+                    w[0] * p[1] - w[1] * p[0]};
+    double ar[3] = {al[1] * p[2] - al[2] * p[1], al[2] * p[0] - al[0] * p[2],
+                    al[0] * p[1] - al[1] * p[0]};
+    double wwr[3] = {w[1] * wr[2] - w[2] * wr[1], w[2] * wr[0] - w[0] * wr[2],
+                     w[0] * wr[1] - w[1] * wr[0]};
+    for (int j = 0; j < 3; ++j) {
+        double rt = r[j] * acc[0] + r[3 + j] * acc[1] + r[6 + j] * acc[2];
+        o[1 + j] = rt + ar[j] + wwr[j];
+    }
+    o[0] = d->time;
+    o[4] = qvel[v0 + 5];
+    o[5] = qvel[v0 + 3];
+    for (int k = 0; k < 4; ++k) o[6 + k] = qvel[a->spin[k]] * a->radius;
+    o[10] = 0.5 * (qpos[a->steer_a] + qpos[a->steer_b]);
+    for (int k = 0; k < 3; ++k) o[11 + k] = qpos[a->q0 + k];
+}
+
+static double dot3(const double *a, const double *b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* After plant_readout, with normal[] the road normal: tout = vx, vy, speed, yaw rate,
+   sideslip, ax, ay, roll, roll rate, yaw (vehicle.plant_truth.vehicle_truth). */
+void plant_truth_fill(ReadArgs *a) {
+    const double *r = a->out + 14, *n = a->normal;
+    const double *qvel = a->d->qvel, *qacc = a->d->qacc;
+    int v0 = a->v0;
+    double bx[3] = {r[0], r[3], r[6]}, by[3] = {r[1], r[4], r[7]}, bz[3] = {r[2], r[5], r[8]};
+    double c = dot3(bx, n);
+    double ex[3];
+    for (int i = 0; i < 3; ++i) ex[i] = bx[i] - c * n[i];
+    double norm = sqrt(dot3(ex, ex));
+    for (int i = 0; i < 3; ++i) ex[i] = ex[i] / norm;
+    double ey[3] = {n[1] * ex[2] - n[2] * ex[1], n[2] * ex[0] - n[0] * ex[2],
+                    n[0] * ex[1] - n[1] * ex[0]};
+    const double *vel = qvel + v0, *w = qvel + v0 + 3, *acc = qacc + v0;
+    double omega[3];
+    for (int i = 0; i < 3; ++i)
+        omega[i] = r[3 * i] * w[0] + r[3 * i + 1] * w[1] + r[3 * i + 2] * w[2];
+    double *t = a->tout;
+    t[0] = dot3(vel, ex);
+    t[1] = dot3(vel, ey);
+    t[2] = sqrt(dot3(vel, vel));
+    t[3] = dot3(omega, n);
+    t[4] = fabs(t[0]) > 0.1 ? atan2(t[1], t[0]) : 0.0;
+    t[5] = dot3(acc, ex);
+    t[6] = dot3(acc, ey);
+    t[7] = atan2(dot3(by, n), dot3(bz, n));
+    t[8] = dot3(omega, ex);
+    t[9] = atan2(bx[1], bx[0]);
+}
+"""
+
+
+class ReadArgs(ctypes.Structure):
+    """Mirror of the C `ReadArgs`."""
+
+    _fields_ = [
+        ("d", ctypes.c_void_p),
+        ("quat2mat", ctypes.c_void_p),
+        ("imu", ctypes.c_double * 3),
+        ("normal", ctypes.c_double * 3),
+        ("g", ctypes.c_double),
+        ("radius", ctypes.c_double),
+        ("out", ctypes.c_double * 24),
+        ("tout", ctypes.c_double * 12),
+        ("q0", ctypes.c_int),
+        ("v0", ctypes.c_int),
+        ("steer_a", ctypes.c_int),
+        ("steer_b", ctypes.c_int),
+        ("spin", ctypes.c_int * 4),
+    ]
+
+
+class NativeReader:
+    """`plant_readout`/`plant_truth_fill` bound to one `Plant`."""
+
+    def __init__(self, *, plant, lib, quat2mat: int) -> None:
+        ix = plant.index
+        a, b = (int(i) for i in ix.steer_qpos)
+        self._plant = plant
+        self.args = ReadArgs(
+            d=plant.data._address,
+            quat2mat=quat2mat,
+            imu=(ctypes.c_double * 3)(*plant.imu_offset_m),
+            g=plant.gravity_mps2,
+            radius=ix.radius_m,
+            q0=ix.root_qpos,
+            v0=ix.root_dof,
+            steer_a=a,
+            steer_b=b,
+            spin=(ctypes.c_int * 4)(*(int(i) for i in ix.spin_dofs)),
+        )
+        pointer = ctypes.byref(self.args)
+        read, fill = lib.plant_readout, lib.plant_truth_fill
+        self._read = lambda: read(pointer)
+        self._fill = lambda: fill(pointer)
+        self._out = np.ctypeslib.as_array(self.args.out)
+        self._tout = np.ctypeslib.as_array(self.args.tout)
+        self._normal = np.ctypeslib.as_array(self.args.normal)
+        self._touch = plant.data.sensordata[ix.touch_slice]  # a view: loads after mj_step2
+        self._steer_ratio = plant.params.steering.ratio
+        pv = getattr(plant.road, "plan_view", None)  # as road_frame_fast decides
+        self._scalar_road = (
+            pv is not None and hasattr(pv, "pose") and hasattr(plant.road, "elevation")
+        )
+
+    def _road_angles(self, road, station: float) -> tuple[float, float, float]:
+        """(heading, bank, grade) at a station; writes the road normal for `plant_truth_fill`.
+        The normal of `vehicle.truth.road_frame_fast` (same scalar evaluators and formula),
+        without building the whole `RoadFrame`."""
+        _, _, heading, _ = road.plan_view.pose(station)
+        _, dz = road.elevation.value_and_slope(station)
+        bank, _ = road.superelevation.value_and_slope(station)
+        grade = math.atan(dz)
+        ch, sh = math.cos(heading), math.sin(heading)
+        cg, sg = math.cos(grade), math.sin(grade)
+        cb, sb = math.cos(bank), math.sin(bank)
+        n = self._normal
+        n[0], n[1], n[2] = sh * sb - sg * cb * ch, -sg * cb * sh - ch * sb, cg * cb
+        return heading, bank, grade
+
+    def ideal_signals(self) -> IdealSignals:
+        """`vehicle.plant_truth.ideal_signals`, the arithmetic compiled."""
+        plant = self._plant
+        self._read()
+        o = self._out
+        v = o[:11].tolist()
+        engine_speed, turbine_speed, engine_torque, gear, _ = _powertrain_values(plant)
+        return IdealSignals(
+            time_s=v[0],
+            specific_force_mps2=o[1:4].copy(),
+            yaw_rate_radps=v[4],
+            roll_rate_radps=v[5],
+            wheel_speed_mps=o[6:10].copy(),
+            steering_wheel_angle_rad=v[10] * self._steer_ratio,
+            engine_speed_radps=engine_speed,
+            turbine_speed_radps=turbine_speed,
+            engine_torque_nm=engine_torque,
+            brake_pressure_bar=float(plant.command.brake_pressure_bar),
+            gear=gear,
+        )
+
+    def truth(self, *, s_guess: float | None) -> GroundTruth:
+        """`vehicle.plant_truth.vehicle_truth`, the body-frame arithmetic compiled."""
+        plant = self._plant
+        self._read()
+        time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
+        road = plant.road
+        proj = road.project(x, y, s_guess=s_guess)
+        station, offset = float(proj.s_m), float(proj.t_m)
+        if self._scalar_road:
+            heading, bank, grade = self._road_angles(road, station)
+        else:
+            frame = road_frame_fast(road, station_m=station, offset_m=offset)
+            self._normal[:] = frame.normal
+            heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
+        self._fill()
+        vx, vy, speed, yaw_rate, sideslip, ax, ay, roll, roll_rate, yaw = self._tout[:10].tolist()
+        engine_speed, _, _, gear, fuel = _powertrain_values(plant)
+        return GroundTruth(
+            time_s=time_s,
+            x_m=x,
+            y_m=y,
+            z_m=z,
+            yaw_rad=yaw,
+            vx_mps=vx,
+            vy_mps=vy,
+            speed_mps=speed,
+            yaw_rate_radps=yaw_rate,
+            sideslip_rad=sideslip,
+            ax_mps2=ax,
+            ay_mps2=ay,
+            roll_rad=roll,
+            roll_rate_radps=roll_rate,
+            road_bank_rad=bank,
+            road_grade_rad=grade,
+            station_m=station,
+            lateral_offset_m=offset,
+            heading_error_rad=wrap_angle(yaw - heading),
+            road_wheel_angle_rad=rwa,
+            engine_speed_radps=engine_speed,
+            gear=gear,
+            fuel_rate_gps=fuel,
+            wheel_normal_load_n=self._touch.copy(),
+        )
+
+
+__all__ = ["READ_SOURCE", "NativeReader", "ReadArgs"]
