@@ -12,6 +12,7 @@ import time
 BENCHMARKS: dict[str, str] = {
     "road": "benchmarks.bench_road:bench_road",
     "plant": "benchmarks.bench_plant:bench_plant",
+    "robustness": "benchmarks.bench_robustness:bench_robustness",
     "scenario": "benchmarks.bench_scenario:bench_scenario",
     "dual_ukf": "benchmarks.bench_estimator:bench_dual_ukf",
     "lane": "benchmarks.bench_lane:bench_lane",

@@ -70,6 +70,10 @@ class ValidationDriver:
         self._prev_delta: float | None = None
         self._integral = 0.0
 
+    def set_speed(self, speed_mps: float) -> None:
+        """A new target speed for the speed loop."""
+        self._speed = float(speed_mps)
+
     def _road_curvature(self, s: float) -> float:
         pv = getattr(self._road, "plan_view", None)
         if pv is not None and hasattr(pv, "pose"):
