@@ -42,7 +42,6 @@ from world.traffic import Traffic, TrafficVehicle
 
 PREDICTION_LAGS_S = (1.0, 2.0)
 PATH_FILTER_S = 1.0  # low-pass of the radar's path curvature (yaw rate / speed), as radars do
-BROADCAST_HORIZON_S = 4.0  # twice the NMPC horizon (thesis sec. 5.4: N = 10 at 0.2 s)
 BROADCAST_STEP_S = 0.1
 SHORT = {"car_following": "cfm", "constant_acceleration": "ca", "constant_speed": "cs"}
 
@@ -130,12 +129,13 @@ class TrafficRuntime:
         return self.sensor.measure(time_s=time_s, ego=pose, targets=targets)
 
     def broadcast(self, *, time_s: float, ego) -> LeadBroadcast | None:
-        """The in-path front vehicle's planned motion over `BROADCAST_HORIZON_S`, or None."""
+        """The in-path front vehicle's planned motion over the plan's `broadcast_horizon_s`
+        (default 4 s, twice the thesis's NMPC horizon of N = 10 at 0.2 s), or None."""
         front = self.truth_front(ego)
         if front is None or front.trace is None:
             return None
         trace = front.trace
-        count = round(BROADCAST_HORIZON_S / BROADCAST_STEP_S) + 1
+        count = round(self.plan.broadcast_horizon_s / BROADCAST_STEP_S) + 1
         horizon = BROADCAST_STEP_S * np.arange(count)
         at = self.traffic.time_s + front.trace_time_offset_s + horizon
         inside = (at >= trace.time_s[0]) & (at <= trace.time_s[-1])

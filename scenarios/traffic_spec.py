@@ -10,6 +10,7 @@ Schema (all optional except `vehicles`; speeds in km/h, lanes counted from the e
     start_s = 0.0              # trace time at the run start (a window of the trace)
     smoothing_s = 1.0          # moving-average smoothing of the trace
     radar = {}                 # vehicle.radar.RadarConfig overrides (half_fov_deg allowed)
+    broadcast_horizon_s = 4.0  # length of a trace-driven vehicle's V2V plan (acc.prediction)
     vehicles = [               # nearest first
       {driver = "trace", gap_m = 42.0},
       {driver = "thesis", law = {af_dis = 1.4, af_vel = 0.7}, gap_m = 4.0, time_gap_s = 1.4},
@@ -49,6 +50,7 @@ TOP_KEYS = (
     "start_s",
     "smoothing_s",
     "radar",
+    "broadcast_horizon_s",
     "vehicles",
 )
 VEHICLE_KEYS = (
@@ -66,6 +68,7 @@ class TrafficPlan:
     vehicles: tuple[TrafficVehicle, ...]
     radar: RadarConfig
     lead_trace: SpeedTrace | None
+    broadcast_horizon_s: float = 4.0  # length of a trace-driven vehicle's V2V plan
 
 
 def _err(key: str, expected: str, got: Any) -> ScenarioError:
@@ -189,6 +192,9 @@ def build_plan(
     table = _check_keys(table, TOP_KEYS, "")
     start = _number(table, "start_s", "", 0.0)
     smoothing = _number(table, "smoothing_s", "", 1.0)
+    horizon = _number(table, "broadcast_horizon_s", "", 4.0)
+    if not 0.1 <= horizon <= 60.0:
+        raise _err("broadcast_horizon_s", "in 0.1..60 s", horizon)
     lead = None
     if table.get("lead_trace", ""):
         if not isinstance(table["lead_trace"], str):
@@ -268,4 +274,5 @@ def build_plan(
         vehicles=tuple(vehicles),
         radar=radar_config(table.get("radar", {}), mount_offset_m=ego_front_m),
         lead_trace=lead,
+        broadcast_horizon_s=horizon,
     )

@@ -12,7 +12,7 @@ import pytest
 from scenarios.config import ScenarioError, resolve_scenario
 from scenarios.runner import ScenarioRun
 from scenarios.stack import BroadcastPrediction
-from scenarios.traffic_runtime import BROADCAST_HORIZON_S, TrafficRuntime
+from scenarios.traffic_runtime import TrafficRuntime
 from scenarios.traffic_spec import build_plan
 from vehicle.camera import LaneGeometry
 from world.road_file import load_road
@@ -27,11 +27,11 @@ class _Ego:
     lateral_offset_m: float
 
 
-def _runtime(vehicles):
+def _runtime(vehicles, **table):
     road = load_road("flat-straight")
     lane = LaneGeometry(centre_offset_m=road.lane_center_t_m(1), width_m=road.lane_width_m)
     plan = build_plan(
-        {"lead_trace": FHWA, "start_s": 1500.0, "vehicles": vehicles},
+        {"lead_trace": FHWA, "start_s": 1500.0, "vehicles": vehicles, **table},
         ego_station_m=100.0,
         ego_speed_mps=19.0,
         ego_front_m=2.0,
@@ -49,9 +49,7 @@ def test_trace_vehicle_broadcasts_its_recorded_future():
     message = runtime.broadcast(time_s=2.0, ego=_Ego(2.0, 100.0, lane.centre_offset_m))
     trace = runtime.vehicles[0].trace
     assert message is not None and message.sender_id == runtime.vehicles[0].vehicle_id
-    assert message.horizon_s[0] == 0.0 and message.horizon_s[-1] == pytest.approx(
-        BROADCAST_HORIZON_S
-    )
+    assert message.horizon_s[0] == 0.0 and message.horizon_s[-1] == pytest.approx(4.0)
     at = 1502.0 + message.horizon_s
     np.testing.assert_allclose(message.speed_mps, np.interp(at, trace.time_s, trace.speed_mps))
     assert message.speed_mps[0] == pytest.approx(runtime.vehicles[0].speed_mps)
@@ -84,7 +82,7 @@ def test_acc_receives_the_broadcast_as_its_prediction():
     time_s, prediction = seen[-1]
     assert isinstance(prediction, BroadcastPrediction)
     assert prediction.time_s[0] == pytest.approx(time_s, abs=0.05)
-    assert prediction.time_s[-1] - prediction.time_s[0] == pytest.approx(BROADCAST_HORIZON_S)
+    assert prediction.time_s[-1] - prediction.time_s[0] == pytest.approx(4.0)
 
 
 @pytest.mark.parametrize(
@@ -99,3 +97,11 @@ def test_bad_prediction_names_the_field(name, override, words):
         resolve_scenario(name, [override])
     for word in words:
         assert word in str(error.value)
+
+
+def test_broadcast_horizon_is_configurable_and_checked():
+    runtime, lane = _runtime([{"driver": "trace", "gap_m": 30.0}], broadcast_horizon_s=8.0)
+    message = runtime.broadcast(time_s=0.0, ego=_Ego(0.0, 100.0, lane.centre_offset_m))
+    assert message.horizon_s[-1] == pytest.approx(8.0) and message.horizon_s.size == 81
+    with pytest.raises(ScenarioError, match="broadcast_horizon_s"):
+        _runtime([{"driver": "trace", "gap_m": 30.0}], broadcast_horizon_s=0.0)

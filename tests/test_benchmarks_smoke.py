@@ -1,0 +1,23 @@
+"""The benchmarks run end to end on shortened inputs and report their keys (no timing asserts:
+timing belongs in `mjdrive bench`)."""
+
+from __future__ import annotations
+
+import math
+
+from benchmarks.bench_acc import bench_acc
+from benchmarks.bench_robustness import bench_robustness
+
+
+def test_robustness_run_stays_finite():
+    out = bench_robustness(duration_s=5.0)
+    assert out["robustness_non_finite_ticks"] == 0.0
+    assert abs(out["robustness_simulated_s"] - 5.0) < 1e-6 and out["robustness_distance_m"] > 50.0
+
+
+def test_acc_bench_reports_the_contract_keys():
+    out = bench_acc(window_s=4.0)
+    for key in ("nmpc_solve_ms_p50", "nmpc_solve_ms_p99", "nmpc_solve_ms_max"):
+        assert math.isfinite(out[key]) and out[key] > 0.0
+    assert out["nmpc_solves"] >= 15 and out["nmpc_fallbacks"] == 0.0
+    assert out["nmpc_gear_step_solves"] >= 15
