@@ -29,7 +29,7 @@ def _cpu_s(output) -> float:
 
 def _record_outputs(run: ScenarioRun) -> list:
     """Every `Acc.step` output of the run, in order (the stack's ACC is wrapped, not changed)."""
-    acc = run.longitudinal._acc
+    acc = run.longitudinal.acc
     outputs, step = [], acc.step
 
     def recording_step(**kwargs):

@@ -63,23 +63,16 @@ def acc_rows(case: str, m: dict[str, float]) -> list:
 
 def bound_row(name: str, case: str) -> list:
     """The whole-window fuel bound against this window's LQ run."""
-    from control.acc import Acc
     from scenarios.comparison import variant
     from scenarios.config import resolve_scenario
     from scenarios.fuel_bound import trace_fuel_bound
     from scenarios.reproduce import ResultRow
-    from scenarios.runner import ScenarioRun, build_params
-    from scenarios.stack import _acc_config
+    from scenarios.runner import ScenarioRun
 
-    scenario = variant(resolve_scenario(name), "stack.longitudinal", "acc-lq", "lq")
-    run = ScenarioRun(scenario)
+    run = ScenarioRun(variant(resolve_scenario(name), "stack.longitudinal", "acc-lq", "lq"))
     result = run.run()
-    set_speed = scenario["driver"]["set_speed_kph"] / 3.6
-    config = _acc_config(scenario["acc"]["config"], set_speed_mps=set_speed)
-    acc = Acc(build_params(scenario)[1], config)  # the nominal model, as the controllers have
-    bound = trace_fuel_bound(
-        result.trace, fuel_model=acc.fuel_model, gap=acc.config.gap, limits=acc.config.limits
-    )
+    acc = run.longitudinal.acc  # the run's own ACC: its config and nominal fuel model
+    bound = trace_fuel_bound(result.trace, fuel_model=acc.fuel_model, config=acc.config)
     return [
         ResultRow(
             case=case,

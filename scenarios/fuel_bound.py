@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from control.acc_config import GapPolicy, Limits
+from control.acc_config import AccConfig, GapPolicy, Limits, NmpcConfig
 from control.fuel_model import FuelModel, smooth_floor
 from scenarios.trace import Trace
 
@@ -46,8 +46,10 @@ class FuelBound:
     solver_status: str
 
 
-def _fuel(model: FuelModel, speed, accel, gear: int, gain_s_per_g: float):
-    return smooth_floor(model.unadjusted_rate_gps(speed, accel, gear), 0.0, gain_s_per_g)
+def _fuel(model: FuelModel, nmpc: NmpcConfig, speed, accel, gear: int):
+    """The fuel rate exactly as the NMPC's cost sees it (its floor and floor sharpness)."""
+    rate = model.unadjusted_rate_gps(speed, accel, gear)
+    return smooth_floor(rate, nmpc.fuel_floor_gps, nmpc.fuel_floor_gain_s_per_g)
 
 
 def fuel_bound(
@@ -60,9 +62,11 @@ def fuel_bound(
     gap: GapPolicy,
     limits: Limits,
     sample_time_s: float,
-    floor_gain_s_per_g: float = 20.0,
+    nmpc: NmpcConfig | None = None,
 ) -> FuelBound:
-    """The bound for a reference run sampled every `sample_time_s` (arrays of length N + 1)."""
+    """The bound for a reference run sampled every `sample_time_s` (arrays of length N + 1);
+    `nmpc` supplies the fuel floor of the controller whose model is used (default settings)."""
+    nmpc = nmpc or NmpcConfig()
     v_ref, d_ref, v_lead = (np.asarray(x, dtype=float) for x in (speed_mps, gap_m, lead_speed_mps))
     gears = np.maximum(np.asarray(gear, dtype=int), 1)
     n = v_ref.size - 1
@@ -75,15 +79,14 @@ def fuel_bound(
     err_ref = d_ref - gap.desired_gap_m(v_ref)
     rms_ref = float(np.sqrt(np.mean(err_ref[1:] ** 2)))
     ref_fuel = float(
-        sum(ts * _fuel(fuel_model, v_ref[k], a_ref[k], int(gears[k]), floor_gain_s_per_g)
-            for k in range(n))
+        sum(ts * _fuel(fuel_model, nmpc, v_ref[k], a_ref[k], int(gears[k])) for k in range(n))
     )  # fmt: skip
 
     opti = ca.Opti()
     u = opti.variable(n)
     v, d, cost, err2 = [float(v_ref[0])], [float(d_ref[0])], 0.0, 0.0
     for k in range(n):
-        cost += ts * _fuel(fuel_model, v[k], u[k], int(gears[k]), floor_gain_s_per_g)
+        cost += ts * _fuel(fuel_model, nmpc, v[k], u[k], int(gears[k]))
         v.append(v[k] + ts * u[k])
         d.append(d[k] + ts * 0.5 * (v_lead[k] + v_lead[k + 1]) - ts * v[k] - 0.5 * ts * ts * u[k])
         err2 += (d[k + 1] - gap.desired_gap_m(v[k + 1])) ** 2
@@ -118,11 +121,11 @@ def fuel_bound(
     )
 
 
-def trace_fuel_bound(
-    trace: Trace, *, fuel_model: FuelModel, gap: GapPolicy, limits: Limits, sample_time_s=0.2
-) -> FuelBound:
-    """`fuel_bound` for a recorded run (the scenario runner's trace), resampled to Ts."""
+def trace_fuel_bound(trace: Trace, *, fuel_model: FuelModel, config: AccConfig) -> FuelBound:
+    """`fuel_bound` for a recorded run (the scenario runner's trace), resampled to the NMPC's
+    Ts, with the ACC's gap policy, bounds and fuel floor."""
     t = trace.time_s
+    sample_time_s = config.nmpc.sample_time_s
     grid = np.arange(t[0], t[-1] + 1e-9, sample_time_s)
 
     def column(name: str) -> np.ndarray:
@@ -140,7 +143,8 @@ def trace_fuel_bound(
         lead_speed_mps=column("traffic/front_speed_mps"),
         gear=gears[gear_index],
         fuel_model=fuel_model,
-        gap=gap,
-        limits=limits,
+        gap=config.gap,
+        limits=config.limits,
         sample_time_s=sample_time_s,
+        nmpc=config.nmpc,
     )

@@ -253,6 +253,11 @@ class AccLongitudinal:
         coasted = dc_replace(track, range_m=track.range_m + track.range_rate_mps * dt)
         return dc_replace(radar, front=coasted)
 
+    @property
+    def acc(self):
+        """The `control.acc.Acc` this wrapper drives (its config and nominal fuel model)."""
+        return self._acc
+
     def _prediction(self, inputs: LongitudinalInputs):
         """The configured front-vehicle prediction; None lets the ACC extrapolate the radar's
         acceleration (no estimate yet, or no broadcast from the front vehicle)."""

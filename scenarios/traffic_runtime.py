@@ -138,14 +138,12 @@ class TrafficRuntime:
         count = round(self.plan.broadcast_horizon_s / BROADCAST_STEP_S) + 1
         horizon = BROADCAST_STEP_S * np.arange(count)
         at = self.traffic.time_s + front.trace_time_offset_s + horizon
-        inside = (at >= trace.time_s[0]) & (at <= trace.time_s[-1])
-        accel = np.where(inside, np.interp(at, trace.time_s, trace.accel_mps2), 0.0)
         return LeadBroadcast(
             time_s=time_s,
             sender_id=front.vehicle_id,
             horizon_s=horizon,
             speed_mps=np.interp(at, trace.time_s, trace.speed_mps),
-            acceleration_mps2=accel,
+            acceleration_mps2=trace.accels_at(at),
         )
 
     def truth_front(self, ego) -> TrafficVehicle | None:

@@ -96,6 +96,7 @@ class Powertrain:
         aero = params.aero
         self._k_aero = 0.5 * aero.air_density_kgpm3 * aero.drag_coefficient * aero.frontal_area_m2
         self._f_roll = params.tire.rolling_resistance_n
+        self.revision = -1  # counts resets: compiled copies reload the state on a change
         self.reset(vehicle_speed_mps=0.0)
 
     @property
@@ -105,7 +106,7 @@ class Powertrain:
     def reset(self, *, vehicle_speed_mps: float, gear: int | None = None) -> None:
         """Settle at a steady speed on a flat road: the schedule's (or the given) gear, lock-up
         as the schedule would have it, and engine speed and torque holding the road load."""
-        self.revision = getattr(self, "revision", -1) + 1  # compiled copies reload on change
+        self.revision += 1
         box = self._gearbox
         v = float(vehicle_speed_mps)
         box.set_gear(box.initial_gear(v) if gear is None else gear)

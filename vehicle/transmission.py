@@ -8,8 +8,8 @@ both thresholds rise with the (low-pass filtered) driver demand -- the demanded 
 as a fraction of full-load torque, what a torque-based ECU passes to the TCU -- above
 `SHIFT_DEMAND_KNEE` (upshifts) or `KICKDOWN_DEMAND_KNEE` (downshifts), by up to a factor
 1 + `SHIFT_DEMAND_GAIN` at full load: the engine revs higher before an upshift, and flooring the
-pedal kicks the box down a gear; a scheduled
-downshift never takes the turbine above `MAX_SCHEDULED_RPM`.
+pedal kicks the box down a gear; a scheduled downshift never takes the turbine above
+`MAX_SCHEDULED_RPM`.
 
 A driver/controller request (`gear_request`) is honoured if the turbine speed in the
 requested gear lies within the thesis's gear-change limits (§5.3.3: upshift only above

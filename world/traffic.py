@@ -64,9 +64,13 @@ class SpeedTrace:
         return float(np.interp(time_s, self.time_s, self.speed_mps))
 
     def accel_at(self, time_s: float) -> float:
-        if time_s < self.time_s[0] or time_s > self.time_s[-1]:
-            return 0.0
-        return float(np.interp(time_s, self.time_s, self.accel_mps2))
+        return float(self.accels_at(time_s))
+
+    def accels_at(self, time_s) -> np.ndarray:
+        """Acceleration at each of `time_s`: zero beyond the ends, where the speed is held."""
+        t = np.asarray(time_s, dtype=float)
+        inside = (t >= self.time_s[0]) & (t <= self.time_s[-1])
+        return np.where(inside, np.interp(t, self.time_s, self.accel_mps2), 0.0)
 
 
 def _pick(header: list[str], wanted: str | None, options: tuple[str, ...], path, kind: str) -> int:
