@@ -61,11 +61,17 @@ def acc_rows(case: str, m: dict[str, float]) -> list:
     ]
 
 
-def bound_row(name: str, case: str) -> list:
-    """The whole-window fuel bound against this window's LQ run."""
+LAG_CANDIDATES_S = (0.05, 0.1, 0.2, 0.4)
+
+
+def lq_window_rows(name: str, case: str) -> list:
+    """From one LQ run of the window: the whole-window fuel bound against it, and the plant's
+    closed-loop actuator lag (the NMPC's tau_a) fitted to its commands."""
+    from scenarios.actuator_lag import lag_fit_residuals
     from scenarios.comparison import variant
     from scenarios.config import resolve_scenario
     from scenarios.fuel_bound import trace_fuel_bound
+    from scenarios.metrics import compute_metrics
     from scenarios.reproduce import ResultRow
     from scenarios.runner import ScenarioRun
 
@@ -73,6 +79,14 @@ def bound_row(name: str, case: str) -> list:
     result = run.run()
     acc = run.longitudinal.acc  # the run's own ACC: its config and nominal fuel model
     bound = trace_fuel_bound(result.trace, fuel_model=acc.fuel_model, config=acc.config)
+    lag = lag_fit_residuals(result.trace, taus_s=LAG_CANDIDATES_S)
+    plant_fuel_g = compute_metrics(
+        result.trace,
+        result.scenario,
+        completed=result.completed,
+        wall_time_s=result.wall_time_s,
+        simulated_s=result.simulated_s,
+    )["fuel_g"]
     return [
         ResultRow(
             case=case,
@@ -80,10 +94,21 @@ def bound_row(name: str, case: str) -> list:
             "(NMPC fuel model, both sides)",
             thesis="-",
             ours=f"{bound.saving_pct:.2f} % ({bound.reference_fuel_g:.2f} vs "
-            f"{bound.optimum_fuel_g:.2f} g model fuel; {bound.solver_status})",
+            f"{bound.optimum_fuel_g:.2f} g model fuel; lifts off {bound.lift_off_lead_s:.1f} s "
+            f"before the LQ; the LQ run's plant fuel {plant_fuel_g:.2f} g; {bound.solver_status})",
             target="reported",
             met=None,
-        )
+        ),
+        ResultRow(
+            case=case,
+            quantity="closed-loop actuator lag (eq. 5.13): RMS of truth ax minus the LQ command "
+            "through a first-order lag tau",
+            thesis="not stated",
+            ours="; ".join(f"tau {tau:g} s: {rms:.3f} m/s^2" for tau, rms in lag.items())
+            + f" (NMPC uses {acc.config.nmpc.actuator_lag_s:g} s)",
+            target="reported",
+            met=None,
+        ),
     ]
 
 
@@ -100,7 +125,7 @@ def reproduction_rows(quick: bool) -> list:
     for name, where in windows:
         for prediction, how in PREDICTIONS.items():
             rows += acc_rows(f"{name} ({where}, {how})", _run(name, prediction))
-        rows += bound_row(name, f"{name} ({where})")
+        rows += lq_window_rows(name, f"{name} ({where})")
     if not quick:
         for name, where in (("acc-traffic-full", "whole FHWA trace, 1980 s"),
                             ("acc-traffic-cycle", "HWFET cycle as the lead, 765 s")):  # fmt: skip

@@ -29,6 +29,12 @@ from control.fuel_model import FuelModel, smooth_floor
 from scenarios.trace import Trace
 
 INPUT_REGULARISATION = 1e-3  # (m/s^2)^-2 g: keeps the optimum unique where fuel is flat
+LIFT_OFF_MPS2 = -0.2  # a deceleration beyond this counts as having lifted off
+
+
+def _first_below(accel: np.ndarray, ts: float) -> float:
+    below = np.flatnonzero(accel < LIFT_OFF_MPS2)
+    return ts * float(below[0]) if below.size else float("nan")
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +49,7 @@ class FuelBound:
     sample_time_s: float
     optimum_speed_mps: np.ndarray
     optimum_accel_mps2: np.ndarray
+    lift_off_lead_s: float  # first a < LIFT_OFF_MPS2: reference time minus optimum time
     solver_status: str
 
 
@@ -117,6 +124,7 @@ def fuel_bound(
         sample_time_s=ts,
         optimum_speed_mps=speed,
         optimum_accel_mps2=accel,
+        lift_off_lead_s=_first_below(a_ref, ts) - _first_below(accel, ts),
         solver_status=status,
     )
 
