@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenarios.comparison import variant
-from scenarios.config import resolve_scenario
-from scenarios.runner import ScenarioRun
+from mjdrive.scenarios.comparison import variant
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.runner import ScenarioRun
 
 WINDOW_S = 120.0
 MODES = (("acc-nmpc", "nmpc"), ("acc-nmpc-gear", "nmpc_gear_step"))

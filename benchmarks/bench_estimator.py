@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from estimation.dual_ukf import DualUkf, DualUkfConfig
-from models.params import VehicleParams, load_vehicle
-from vehicle.bus import SensorSample
+from mjdrive.estimation.dual_ukf import DualUkf, DualUkfConfig
+from mjdrive.models.params import VehicleParams, load_vehicle
+from mjdrive.vehicle.bus import SensorSample
 
 
 def _samples(params: VehicleParams, n: int, rng: np.random.Generator) -> list[SensorSample]:

@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from benchmarks.bench_rhsc import resolve_with_ipopt
-from control.lane_keeping import LaneKeeper
-from scenarios.config import resolve_scenario
-from scenarios.runner import ScenarioRun
+from mjdrive.benchmarks.bench_rhsc import resolve_with_ipopt
+from mjdrive.control.lane_keeping import LaneKeeper
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.runner import ScenarioRun
 
 
 def _keeper(run: ScenarioRun) -> LaneKeeper:

@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from estimation.car_following import CarFollowingParams
-from estimation.lead_prediction import PredictionConfig, predict_all
-from estimation.lead_ukf import LeadUkf, LeadUkfConfig
-from vehicle.bus import RadarSample, RadarTrack
+from mjdrive.estimation.car_following import CarFollowingParams
+from mjdrive.estimation.lead_prediction import PredictionConfig, predict_all
+from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 
 def _samples(n: int, rng: np.random.Generator) -> list[RadarSample]:

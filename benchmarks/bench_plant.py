@@ -35,11 +35,11 @@ import time
 import mujoco
 import numpy as np
 
-from models.params import load_vehicle
-from vehicle.plant import InitialState, Plant
-from vehicle.sensors import SensorConfig
-from vehicle.validation_driver import ValidationDriver, straight_offset_path
-from world.road_file import load_road
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle.plant import InitialState, Plant
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
+from mjdrive.world.road_file import load_road
 
 CONTROL_DT_S = 0.01  # plant step and sensor period (the runner's 100 Hz)
 DRIVER_DT_S = 0.05  # truth and steering period (the runner's 20 Hz camera / recording rate)

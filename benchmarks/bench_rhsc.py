@@ -14,17 +14,17 @@ import time
 
 import numpy as np
 
-from control.lane_keeping import LaneKeeper
-from control.lateral_sim import RoadProfile, simulate_lane_keeping
-from control.rhsc_config import RhscConfig
-from control.rhsc_reference import RhscReference
-from models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.control.lane_keeping import LaneKeeper
+from mjdrive.control.lateral_sim import RoadProfile, simulate_lane_keeping
+from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_reference import RhscReference
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 
 
 def _design_bank(curvature_1pm, design_speed_mps: float, e_max: float) -> np.ndarray:
     """The design table if it is installed, else inward bank at 80 % of V^2 / (g R)."""
     try:
-        from world.superelevation import design_bank_rad
+        from mjdrive.world.superelevation import design_bank_rad
     except ImportError:
         e = min(e_max, 0.8 * design_speed_mps**2 * abs(curvature_1pm) / GRAVITY_MPS2)
         return -math.copysign(math.atan(e), curvature_1pm) if curvature_1pm else 0.0

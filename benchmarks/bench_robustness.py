@@ -15,12 +15,12 @@ import time
 
 import numpy as np
 
-from models.params import load_vehicle
-from vehicle import bus
-from vehicle.plant import InitialState, Plant
-from vehicle.sensors import SensorConfig
-from vehicle.validation_cases import make_road
-from vehicle.validation_driver import ValidationDriver, straight_offset_path
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle import bus
+from mjdrive.vehicle.plant import InitialState, Plant
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.validation_cases import make_road
+from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
 
 DURATION_S = 600.0
 TICK_S = 0.01

@@ -6,8 +6,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from scenarios.config import resolve_scenario
-from scenarios.outputs import run_scenario
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.outputs import run_scenario
 
 
 def _timed_run(record: bool) -> tuple[float, float]:

@@ -10,14 +10,14 @@ import importlib
 import time
 
 BENCHMARKS: dict[str, str] = {
-    "road": "benchmarks.bench_road:bench_road",
-    "plant": "benchmarks.bench_plant:bench_plant",
-    "robustness": "benchmarks.bench_robustness:bench_robustness",
-    "scenario": "benchmarks.bench_scenario:bench_scenario",
-    "dual_ukf": "benchmarks.bench_estimator:bench_dual_ukf",
-    "lane": "benchmarks.bench_lane:bench_lane",
-    "lead": "benchmarks.bench_lead:bench_lead",
-    "acc": "benchmarks.bench_acc:bench_acc",
+    "road": "mjdrive.benchmarks.bench_road:bench_road",
+    "plant": "mjdrive.benchmarks.bench_plant:bench_plant",
+    "robustness": "mjdrive.benchmarks.bench_robustness:bench_robustness",
+    "scenario": "mjdrive.benchmarks.bench_scenario:bench_scenario",
+    "dual_ukf": "mjdrive.benchmarks.bench_estimator:bench_dual_ukf",
+    "lane": "mjdrive.benchmarks.bench_lane:bench_lane",
+    "lead": "mjdrive.benchmarks.bench_lead:bench_lead",
+    "acc": "mjdrive.benchmarks.bench_acc:bench_acc",
 }
 
 
@@ -30,7 +30,7 @@ def run_benchmarks(only: list[str] | None = None) -> dict[str, float]:
     names = only or list(BENCHMARKS)
     unknown = [n for n in names if n not in BENCHMARKS]
     if unknown:
-        from scenarios.config import ScenarioError
+        from mjdrive.scenarios.config import ScenarioError
 
         raise ScenarioError(
             f"unknown benchmark(s) {', '.join(unknown)}; known: {', '.join(BENCHMARKS)}"

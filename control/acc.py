@@ -23,15 +23,15 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from control.acc_config import AccConfig
-from control.acc_follower import NmpcFollower
-from control.acc_lq import LqAcc
-from control.acc_nmpc import AccNmpc, FollowState, NmpcPlan
-from control.fuel_model import FuelModel
-from control.gear_selection import GearChoice, select_gear
-from models.engine_map import EngineMap, load_engine_map
-from models.params import VehicleParams
-from vehicle.bus import LanePreview, RadarSample, SensorSample, finite_or_zero
+from mjdrive.control.acc_config import AccConfig
+from mjdrive.control.acc_follower import NmpcFollower
+from mjdrive.control.acc_lq import LqAcc
+from mjdrive.control.acc_nmpc import AccNmpc, FollowState, NmpcPlan
+from mjdrive.control.fuel_model import FuelModel
+from mjdrive.control.gear_selection import GearChoice, select_gear
+from mjdrive.models.engine_map import EngineMap, load_engine_map
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import LanePreview, RadarSample, SensorSample, finite_or_zero
 
 Mode = Literal["nmpc", "lq", "nmpc_gear"]
 MODES: tuple[str, ...] = ("lq", "nmpc", "nmpc_gear")

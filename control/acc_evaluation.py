@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import find_peaks
 
-from control.acc import Acc
-from control.acc_config import AccConfig
-from control.acc_sim import AccScenario, AccTrace, Predictor, simulate_acc
-from models.engine_map import load_engine_map
-from models.params import VehicleParams, load_vehicle
+from mjdrive.control.acc import Acc
+from mjdrive.control.acc_config import AccConfig
+from mjdrive.control.acc_sim import AccScenario, AccTrace, Predictor, simulate_acc
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import VehicleParams, load_vehicle
 
 REPO = Path(__file__).resolve().parent.parent
 FHWA_CSV = REPO / "data" / "traffic" / "fhwa_acc_platoon_10hz.csv"

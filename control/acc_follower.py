@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.acc_config import GapPolicy, Limits
-from control.acc_nmpc import AccNmpc, FollowState, NmpcPlan, WarmStart
+from mjdrive.control.acc_config import GapPolicy, Limits
+from mjdrive.control.acc_nmpc import AccNmpc, FollowState, NmpcPlan, WarmStart
 
 LOG = logging.getLogger(__name__)
 

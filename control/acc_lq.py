@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from control.acc_config import GapPolicy, Limits, LqConfig
+from mjdrive.control.acc_config import GapPolicy, Limits, LqConfig
 
 
 @dataclass(frozen=True, slots=True)

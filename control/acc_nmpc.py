@@ -31,10 +31,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from control.acc_config import GapPolicy, Limits, NmpcConfig
-from control.acc_lq import lq_gains
-from control.fuel_model import FuelModel, smooth_floor
-from models.engine_map import EngineMap
+from mjdrive.control.acc_config import GapPolicy, Limits, NmpcConfig
+from mjdrive.control.acc_lq import lq_gains
+from mjdrive.control.fuel_model import FuelModel, smooth_floor
+from mjdrive.models.engine_map import EngineMap
 
 CREDIT_SMOOTHING_MPS = 0.2  # smooth max(x, 0) of the terminal fuel credit
 

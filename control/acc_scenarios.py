@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.acc_sim import AccScenario, LeadEvent
+from mjdrive.control.acc_sim import AccScenario, LeadEvent
 
 KPH = 1.0 / 3.6
 

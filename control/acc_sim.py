@@ -17,10 +17,10 @@ from typing import Literal
 
 import numpy as np
 
-from control.acc import Acc, AccOutput
-from models.engine_map import EngineMap
-from models.params import GRAVITY_MPS2, VehicleParams
-from vehicle.bus import RadarSample, RadarTrack, SensorSample
+from mjdrive.control.acc import Acc, AccOutput
+from mjdrive.models.engine_map import EngineMap
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.vehicle.bus import RadarSample, RadarTrack, SensorSample
 
 Predictor = Literal["constant_acceleration", "oracle"]
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from models.engine_map import RPM_PER_RADPS, EngineMap
-from models.params import VehicleParams
+from mjdrive.models.engine_map import RPM_PER_RADPS, EngineMap
+from mjdrive.models.params import VehicleParams
 
 THESIS_ADJ_GAIN_S_PER_G = 50.0 * 3.6  # 50 h/kg of eq. 5.9, for fuel in g/s
 

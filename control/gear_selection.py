@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.acc_config import GearConfig
-from control.acc_follower import NmpcFollower
-from control.acc_nmpc import FollowState, NmpcPlan
-from control.fuel_model import Driveline
-from models.engine_map import RPM_PER_RADPS
+from mjdrive.control.acc_config import GearConfig
+from mjdrive.control.acc_follower import NmpcFollower
+from mjdrive.control.acc_nmpc import FollowState, NmpcPlan
+from mjdrive.control.fuel_model import Driveline
+from mjdrive.models.engine_map import RPM_PER_RADPS
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.lateral_models import LateralParams, steady_state_gains
+from mjdrive.control.lateral_models import LateralParams, steady_state_gains
 
 STATE_NAMES = ("e_y", "e_psi", "beta", "r", "delta", "offset_integral")
 EXOGENOUS_NAMES = ("curvature_1pm", "bank_accel_mps2")  # kappa and g sin(bank)

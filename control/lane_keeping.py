@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.lane_observer import LaneObserver
-from control.lateral_models import LateralParams, lag_step_exact, steady_state
-from control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
-from control.rhsc_config import RhscConfig
-from models.params import GRAVITY_MPS2, VehicleParams
-from vehicle.bus import LanePreview, SensorSample, finite_or_zero
+from mjdrive.control.lane_observer import LaneObserver
+from mjdrive.control.lateral_models import LateralParams, lag_step_exact, steady_state
+from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
+from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.vehicle.bus import LanePreview, SensorSample, finite_or_zero
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,7 @@ class LaneKeepingOutput:
 
 def _default_design_bank() -> DesignBankFn:
     try:
-        from world.superelevation import design_bank_rad
+        from mjdrive.world.superelevation import design_bank_rad
     except ImportError as exc:
         raise ImportError(
             "LaneKeeper: world.superelevation.design_bank_rad(curvature_1pm, design_speed_mps, "

@@ -16,12 +16,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from control.lane_error_model import discretise_zoh, error_model
-from control.lane_keeping import LaneKeepingOutput
-from control.lane_observer import LaneObserver
-from control.lateral_models import LateralParams, lag_step_exact, steady_state, steer_for_yaw_rate
-from models.params import VehicleParams
-from vehicle.bus import LanePreview, SensorSample, finite_or_zero
+from mjdrive.control.lane_error_model import discretise_zoh, error_model
+from mjdrive.control.lane_keeping import LaneKeepingOutput
+from mjdrive.control.lane_observer import LaneObserver
+from mjdrive.control.lateral_models import (
+    LateralParams,
+    lag_step_exact,
+    steady_state,
+    steer_for_yaw_rate,
+)
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import LanePreview, SensorSample, finite_or_zero
 
 
 @dataclass(frozen=True, slots=True)

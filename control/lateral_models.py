@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,9 +15,9 @@ from typing import Protocol
 
 import numpy as np
 
-from control.lateral_models import LateralParams, dynamic_rates
-from models.params import GRAVITY_MPS2, VehicleParams
-from vehicle.bus import LanePreview, SensorSample
+from mjdrive.control.lateral_models import LateralParams, dynamic_rates
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.vehicle.bus import LanePreview, SensorSample
 
 ProfileFn = Callable[[np.ndarray | float], np.ndarray | float]
 

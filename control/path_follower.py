@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.params import VehicleParams
-from vehicle.bus import LanePreview, SensorSample, finite_or_zero
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import LanePreview, SensorSample, finite_or_zero
 
 
 def understeer_gradient_rad_per_mps2(params: VehicleParams) -> float:

@@ -20,9 +20,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
-from control.lateral_models import LateralParams
-from control.rhsc_config import RhscConfig
+from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
+from mjdrive.control.lateral_models import LateralParams
+from mjdrive.control.rhsc_config import RhscConfig
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 

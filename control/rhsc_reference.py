@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from control.rhsc import RhscProblem, error_weights
-from control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc import RhscProblem, error_weights
+from mjdrive.control.rhsc_config import RhscConfig
 
 
 @dataclass(frozen=True, slots=True)

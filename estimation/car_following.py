@@ -7,7 +7,7 @@ docs/car-following.md for the corrections (k_d0 placement, negative weightings) 
 schedule constants.
 """
 
-from models.car_following import (
+from mjdrive.models.car_following import (
     CarFollowingParams,
     desired_acceleration,
     desired_acceleration_scalar,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from models.params import VehicleParams
+from mjdrive.models.params import VehicleParams
 
 
 @dataclass(frozen=True, slots=True)

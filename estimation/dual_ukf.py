@@ -14,16 +14,27 @@ import math
 
 import numpy as np
 
-from estimation import road_models as rm
-from estimation.drive_force import DriveForceModel
-from estimation.dual_ukf_config import DualUkfConfig
-from estimation.estimate_builder import build_estimate
-from estimation.gyro_bias import YawRateBiasObserver
-from estimation.road_state import RoadStateEstimate
-from estimation.sample_average import BRAKE, FX, FY, STEER, TORQUE, W0, WE, WT, YAW, SampleAverager
-from estimation.ukf import UpdateResult, VectorisedUkf
-from models.params import VehicleParams
-from vehicle.bus import SensorSample
+from mjdrive.estimation import road_models as rm
+from mjdrive.estimation.drive_force import DriveForceModel
+from mjdrive.estimation.dual_ukf_config import DualUkfConfig
+from mjdrive.estimation.estimate_builder import build_estimate
+from mjdrive.estimation.gyro_bias import YawRateBiasObserver
+from mjdrive.estimation.road_state import RoadStateEstimate
+from mjdrive.estimation.sample_average import (
+    BRAKE,
+    FX,
+    FY,
+    STEER,
+    TORQUE,
+    W0,
+    WE,
+    WT,
+    YAW,
+    SampleAverager,
+)
+from mjdrive.estimation.ukf import UpdateResult, VectorisedUkf
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import SensorSample
 
 LOG = logging.getLogger(__name__)
 

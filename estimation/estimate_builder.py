@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from estimation import road_models as rm
-from estimation.road_state import RoadStateEstimate, sideslip_rad
-from estimation.ukf import UpdateResult
+from mjdrive.estimation import road_models as rm
+from mjdrive.estimation.road_state import RoadStateEstimate, sideslip_rad
+from mjdrive.estimation.ukf import UpdateResult
 
 STD_KEYS = rm.LONG_STATES + (
     "vy_mps",

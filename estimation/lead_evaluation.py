@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimation.car_following import CarFollowingParams
-from estimation.lead_prediction import PredictionConfig, predict_all
-from estimation.lead_ukf import LeadUkf, LeadUkfConfig
-from vehicle.bus import RadarSample
+from mjdrive.estimation.car_following import CarFollowingParams
+from mjdrive.estimation.lead_prediction import PredictionConfig, predict_all
+from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.vehicle.bus import RadarSample
 
 HORIZONS_S = (0.5, 1.0, 1.5, 2.0)
 METHODS = ("car_following", "constant_acceleration", "constant_speed")

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimation.car_following import CarFollowingParams, desired_acceleration_scalar
-from estimation.lead_ukf import LeadEstimate
+from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration_scalar
+from mjdrive.estimation.lead_ukf import LeadEstimate
 
 
 @dataclass(frozen=True, slots=True)

@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimation.car_following import CarFollowingParams, desired_acceleration
-from vehicle.bus import RadarSample
+from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration
+from mjdrive.vehicle.bus import RadarSample
 
 N_STATES = 9
 STIM = 4  # delayed-stimulus block: v_f, d_rel_f, v_rel_f, a_ff

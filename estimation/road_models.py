@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 
 LONG_STATES = ("vx_mps", "vx_rate_mps2", "grade_rad", "grade_rate_radps", "ax_bias_mps2")
 LAT_STATES = (

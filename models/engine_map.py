@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
-from models.params import PowertrainParams
+from mjdrive.models.params import PowertrainParams
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 IDLE_FUEL_RATE_GPS = 1.13e3 / 3600.0  # thesis §5.2.1: 1.13 kg/h

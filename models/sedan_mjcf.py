@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 from dm_control import mjcf
 
-from models.params import GRAVITY_MPS2, VehicleParams, load_vehicle
-from vehicle.bus import WHEEL_ORDER
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams, load_vehicle
+from mjdrive.vehicle.bus import WHEEL_ORDER
 
 MODEL_DIR = Path(__file__).resolve().parent / "sedan"
 PHYSICS_STEP_S = 0.002

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from scenarios.trace import Trace
+from mjdrive.scenarios.trace import Trace
 
 SKIP_S = 1.0  # the start, where the filter's initial state dominates
 

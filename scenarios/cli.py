@@ -16,18 +16,18 @@ EXIT_INTERRUPTED = 130
 
 
 def _known_errors() -> tuple[type[BaseException], ...]:
-    from models.engine_map import EngineMapError
-    from models.params import ParameterError
-    from scenarios.config import ScenarioError
-    from scenarios.schedule import ScheduleError
-    from world.road_file import RoadFileError
+    from mjdrive.models.engine_map import EngineMapError
+    from mjdrive.models.params import ParameterError
+    from mjdrive.scenarios.config import ScenarioError
+    from mjdrive.scenarios.schedule import ScheduleError
+    from mjdrive.world.road_file import RoadFileError
 
     return (ScenarioError, ParameterError, RoadFileError, ScheduleError, EngineMapError)
 
 
 def _cmd_list(_: argparse.Namespace) -> int:
-    from scenarios.config import builtin_scenario_names, resolve_scenario
-    from world.road_file import builtin_road_names
+    from mjdrive.scenarios.config import builtin_scenario_names, resolve_scenario
+    from mjdrive.world.road_file import builtin_road_names
 
     print("scenarios:")
     for name in builtin_scenario_names():
@@ -43,9 +43,9 @@ def _progress(now_s: float, duration_s: float) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from scenarios.comparison import run_comparison
-    from scenarios.config import resolve_scenario
-    from scenarios.recording import open_viewer
+    from mjdrive.scenarios.comparison import run_comparison
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.recording import open_viewer
 
     overrides = list(args.set or [])
     if args.seed is not None:
@@ -56,7 +56,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     folder = Path(args.out) if args.out else Path("runs") / scenario["name"]
     progress = _progress if sys.stderr.isatty() or scenario["duration_s"] > 60 else None
     if scenario["kind"] == "model-check":
-        from scenarios.model_check import run_model_check_scenario
+        from mjdrive.scenarios.model_check import run_model_check_scenario
 
         print(run_model_check_scenario(scenario, folder).summary)
         return 0
@@ -75,8 +75,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_road(args: argparse.Namespace) -> int:
-    from world.road_file import load_road
-    from world.sampling import sample_road
+    from mjdrive.world.road_file import load_road
+    from mjdrive.world.sampling import sample_road
 
     road = load_road(args.road)
     samples = sample_road(road, args.step)
@@ -92,7 +92,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from vehicle.validation import format_table, rows_to_json, run_validation
+    from mjdrive.vehicle.validation import format_table, rows_to_json, run_validation
 
     rows = run_validation(quick=args.quick)
     print(format_table(rows))
@@ -102,7 +102,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from benchmarks.collect import format_bench_table, run_benchmarks
+    from mjdrive.benchmarks.collect import format_bench_table, run_benchmarks
 
     results = run_benchmarks(only=args.only)
     print(format_bench_table(results))
@@ -112,7 +112,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from scenarios.reproduce import run_reproduction
+    from mjdrive.scenarios.reproduce import run_reproduction
 
     table = run_reproduction(output=Path(args.output), quick=args.quick)
     print(table)

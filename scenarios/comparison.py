@@ -23,11 +23,11 @@ import os
 from pathlib import Path
 from typing import Any
 
-from control.acc_evaluation import braking_lead_s
-from scenarios.config import ScenarioError, to_toml
-from scenarios.outputs import RunOutputs, prepare_output_folder, run_built, write_outputs
-from scenarios.runner import ScenarioRun
-from scenarios.traffic_metrics import brake_onsets_s
+from mjdrive.control.acc_evaluation import braking_lead_s
+from mjdrive.scenarios.config import ScenarioError, to_toml
+from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder, run_built, write_outputs
+from mjdrive.scenarios.runner import ScenarioRun
+from mjdrive.scenarios.traffic_metrics import brake_onsets_s
 
 CONTRACT_KEYS = (
     "fuel_g", "gap_err_rms_m", "rel_speed_rms_mps", "min_time_gap_s", "min_gap_m",

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from models.params import load_vehicle
-from scenarios.config import resolve_scenario
-from scenarios.outputs import run_scenario
-from scenarios.trace import Trace
+from mjdrive.models.params import load_vehicle
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.outputs import run_scenario
+from mjdrive.scenarios.trace import Trace
 
 QUICK_DURATION_S = 60.0
 SCENARIO = "est-road"

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from control.acc_config import AccConfig, GapPolicy, Limits, NmpcConfig
-from control.fuel_model import FuelModel, smooth_floor
-from scenarios.trace import Trace
+from mjdrive.control.acc_config import AccConfig, GapPolicy, Limits, NmpcConfig
+from mjdrive.control.fuel_model import FuelModel, smooth_floor
+from mjdrive.scenarios.trace import Trace
 
 INPUT_REGULARISATION = 1e-3  # (m/s^2)^-2 g: keeps the optimum unique where fuel is flat
 LIFT_OFF_MPS2 = -0.2  # a deceleration beyond this counts as having lifted off

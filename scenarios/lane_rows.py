@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenarios.reproduce import ResultRow
+from mjdrive.scenarios.reproduce import ResultRow
 
 SETTLE_BAND_M = 0.1  # 10 % of lk-offset's 1 m initial offset
 SETTLE_TARGET_S = 5.0
@@ -28,9 +28,9 @@ class LaneRun:
 
 def run_lane_scenario(name: str, overrides: list[str] | None = None) -> LaneRun:
     """Run a built-in scenario in memory; its metrics and the true lane offset over time."""
-    from scenarios.config import resolve_scenario
-    from scenarios.metrics import compute_metrics
-    from scenarios.runner import ScenarioRun
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.metrics import compute_metrics
+    from mjdrive.scenarios.runner import ScenarioRun
 
     scenario = resolve_scenario(name, overrides or [])
     result = ScenarioRun(scenario).run()
@@ -176,7 +176,7 @@ def _baseline_rows(quick: bool) -> list[ResultRow]:
 
 
 def _model_check_rows(quick: bool) -> list[ResultRow]:
-    from scenarios.model_check import run_model_check
+    from mjdrive.scenarios.model_check import run_model_check
 
     report = run_model_check(quick)
     p, m = report.pattern(), report.metrics()

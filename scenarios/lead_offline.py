@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimation.car_following import CarFollowingParams
-from estimation.lead_evaluation import PredictionReport, score_predictions
-from estimation.lead_prediction import PredictionConfig
-from estimation.lead_ukf import LeadUkfConfig
-from vehicle.bus import RadarSample
-from vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
-from world.car_following_laws import FollowingLaw
-from world.traffic import SpeedTrace, Traffic, TrafficVehicle
+from mjdrive.estimation.car_following import CarFollowingParams
+from mjdrive.estimation.lead_evaluation import PredictionReport, score_predictions
+from mjdrive.estimation.lead_prediction import PredictionConfig
+from mjdrive.estimation.lead_ukf import LeadUkfConfig
+from mjdrive.vehicle.bus import RadarSample
+from mjdrive.vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
+from mjdrive.world.car_following_laws import FollowingLaw
+from mjdrive.world.traffic import SpeedTrace, Traffic, TrafficVehicle
 
 ID_FF, ID_F, ID_EGO = 1, 2, 3
 
@@ -147,8 +147,8 @@ def main(argv: list[str] | None = None) -> None:
     """`python -m scenarios.lead_offline [trace.csv] [duration_s]`: known-model and IDM rows."""
     import sys
 
-    from world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
-    from world.traffic import load_speed_trace
+    from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
+    from mjdrive.world.traffic import load_speed_trace
 
     args = sys.argv[1:] if argv is None else argv
     root = __import__("pathlib").Path(__file__).resolve().parent.parent

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from scenarios.trace import Trace
+from mjdrive.scenarios.trace import Trace
 
 DEG = 180.0 / math.pi
 

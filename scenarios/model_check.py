@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control.lateral_models import (
+from mjdrive.control.lateral_models import (
     DynamicModel,
     LateralParams,
     SteadyStateLagModel,
@@ -31,8 +31,8 @@ from control.lateral_models import (
     kinematic,
     steady_state_gains,
 )
-from models.params import VehicleParams, load_vehicle
-from vehicle.bus import DriverCommand, MotionCommand
+from mjdrive.models.params import VehicleParams, load_vehicle
+from mjdrive.vehicle.bus import DriverCommand, MotionCommand
 
 SPEEDS_KPH = (20.0, 60.0, 120.0)
 PROFILES = {"slow": 0.2, "fast": 1.0}  # steer frequency, Hz
@@ -176,7 +176,7 @@ class ModelCheckReport:
         return "\n".join(lines)
 
     def figure(self, path: Path) -> None:
-        from scenarios.model_check_figure import write_figure
+        from mjdrive.scenarios.model_check_figure import write_figure
 
         write_figure(self, path)
 
@@ -238,12 +238,12 @@ def run_case(
     noise_scale: float = 1.0,
 ) -> ModelCheckCase:
     """Drive the plant open loop and run the three models on its bus signals."""
-    from models.engine_map import load_engine_map
-    from scenarios.runner import ego_lane
-    from vehicle.lowlevel import AccelerationTracker
-    from vehicle.plant import InitialState, Plant
-    from vehicle.sensors import SensorConfig
-    from world.road_file import load_road
+    from mjdrive.models.engine_map import load_engine_map
+    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.vehicle.lowlevel import AccelerationTracker
+    from mjdrive.vehicle.plant import InitialState, Plant
+    from mjdrive.vehicle.sensors import SensorConfig
+    from mjdrive.world.road_file import load_road
 
     hz = PROFILES[profile]
     road = load_road("flat-straight")
@@ -354,8 +354,8 @@ def run_model_check_scenario(scenario: dict, folder: Path, *, quick: bool = Fals
     into `folder`; uses the scenario's vehicle, seed and sensor noise scale."""
     import json
 
-    from scenarios.config import ScenarioError, to_toml
-    from scenarios.outputs import RunOutputs, prepare_output_folder
+    from mjdrive.scenarios.config import ScenarioError, to_toml
+    from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder
 
     if scenario.get("kind") != "model-check":
         raise ScenarioError(f"scenario '{scenario['name']}': 'kind' must be \"model-check\"")

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from scenarios.config import ScenarioError, to_toml
-from scenarios.metrics import compute_metrics
-from scenarios.recording import write_recording
-from scenarios.report import write_report
-from scenarios.runner import RunResult, ScenarioRun
-from scenarios.trace import Trace
+from mjdrive.scenarios.config import ScenarioError, to_toml
+from mjdrive.scenarios.metrics import compute_metrics
+from mjdrive.scenarios.recording import write_recording
+from mjdrive.scenarios.report import write_report
+from mjdrive.scenarios.runner import RunResult, ScenarioRun
+from mjdrive.scenarios.trace import Trace
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def _atomic_write(path: Path, write) -> None:
 def _traffic_metrics(result: RunResult) -> dict[str, float]:
     """Prediction and ACC metrics of a run with traffic (empty for an interrupted run whose
     partial trace lacks their channels)."""
-    from scenarios.traffic_metrics import traffic_metrics
+    from mjdrive.scenarios.traffic_metrics import traffic_metrics
 
     try:
         return traffic_metrics(result.trace, result.scenario)

@@ -18,7 +18,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from scenarios.trace import Trace
+from mjdrive.scenarios.trace import Trace
 
 TIMELINE = "sim_time"
 BODY_SIZE_M = (4.9, 1.85, 1.2)

@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from scenarios.trace import Trace  # noqa: E402
+from mjdrive.scenarios.trace import Trace  # noqa: E402
 
 _BASE_PANELS = (
     ("lateral offset [m]", ("truth/lateral_offset_m", "control/target_offset_m")),

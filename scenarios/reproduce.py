@@ -25,7 +25,7 @@ class ResultRow:
 
 
 def _plant_validation(quick: bool) -> list[ResultRow]:
-    from vehicle.validation import run_validation
+    from mjdrive.vehicle.validation import run_validation
 
     rows = []
     for row in run_validation(quick=quick):
@@ -63,10 +63,10 @@ def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
 
 CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
-    "lane": _rows_from("scenarios.lane_rows"),
-    "estimation": _rows_from("scenarios.estimation_rows"),
-    "traffic": _rows_from("scenarios.traffic_metrics"),
-    "acc": _rows_from("scenarios.acc_rows"),
+    "lane": _rows_from("mjdrive.scenarios.lane_rows"),
+    "estimation": _rows_from("mjdrive.scenarios.estimation_rows"),
+    "traffic": _rows_from("mjdrive.scenarios.traffic_metrics"),
+    "acc": _rows_from("mjdrive.scenarios.acc_rows"),
 }
 
 

@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from models.engine_map import load_engine_map
-from models.params import VehicleParams, load_vehicle
-from scenarios.config import ScenarioError
-from scenarios.driver import KPH, DrivingPlan
-from scenarios.recorded_channels import record_row
-from scenarios.schedule import MultiRateSchedule
-from scenarios.stack import (
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import VehicleParams, load_vehicle
+from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.driver import KPH, DrivingPlan
+from mjdrive.scenarios.recorded_channels import record_row
+from mjdrive.scenarios.schedule import MultiRateSchedule
+from mjdrive.scenarios.stack import (
     Estimates,
     LateralInputs,
     LateralOutput,
@@ -34,9 +34,9 @@ from scenarios.stack import (
     build_lead_estimator,
     build_longitudinal,
 )
-from scenarios.trace import Trace
-from scenarios.traffic_runtime import build_traffic
-from vehicle.bus import (
+from mjdrive.scenarios.trace import Trace
+from mjdrive.scenarios.traffic_runtime import build_traffic
+from mjdrive.vehicle.bus import (
     DriverCommand,
     LanePreview,
     LeadBroadcast,
@@ -45,8 +45,8 @@ from vehicle.bus import (
     SensorSample,
     finite_or_zero,
 )
-from vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
-from world.road_file import load_road
+from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
+from mjdrive.world.road_file import load_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -100,7 +100,7 @@ def load_scenario_road(scenario: dict[str, Any]):
 
 
 def _sensor_config(scenario: dict[str, Any]):
-    from vehicle.sensors import SensorConfig
+    from mjdrive.vehicle.sensors import SensorConfig
 
     config = SensorConfig.default().scaled_noise(scenario["sensors"]["noise_scale"])
     if scenario["sensors"]["overrides"]:
@@ -112,8 +112,8 @@ class ScenarioRun:
     """One run: everything built up front (so bad input fails before anything is written)."""
 
     def __init__(self, scenario: dict[str, Any]) -> None:
-        from vehicle.lowlevel import AccelerationTracker
-        from vehicle.plant import InitialState, Plant
+        from mjdrive.vehicle.lowlevel import AccelerationTracker
+        from mjdrive.vehicle.plant import InitialState, Plant
 
         self.scenario = scenario
         seeds = np.random.SeedSequence(scenario["seed"]).spawn(4)

@@ -15,10 +15,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from control.path_follower import PathFollower, SpeedController
-from models.params import VehicleParams
-from scenarios.driver import DrivingPlan
-from vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
+from mjdrive.control.path_follower import PathFollower, SpeedController
+from mjdrive.models.params import VehicleParams
+from mjdrive.scenarios.driver import DrivingPlan
+from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
 
 class Estimator(Protocol):
@@ -135,7 +135,7 @@ def _config_from(cls, overrides: dict[str, Any], where: str):
     known = {f.name for f in fields(cls)}
     for key in overrides:
         if key not in known:
-            from scenarios.config import ScenarioError
+            from mjdrive.scenarios.config import ScenarioError
 
             raise ScenarioError(
                 f"scenario: unknown '{where}.{key}'; known: {', '.join(sorted(known))}"
@@ -167,14 +167,14 @@ class LeadPredictor:
     """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D."""
 
     def __init__(self) -> None:
-        from estimation.lead_prediction import PredictionConfig
-        from estimation.lead_ukf import LeadUkf
+        from mjdrive.estimation.lead_prediction import PredictionConfig
+        from mjdrive.estimation.lead_ukf import LeadUkf
 
         self._ukf = LeadUkf()
         self._prediction_config = PredictionConfig()
 
     def step(self, *, radar: RadarSample, sample: SensorSample) -> tuple[Any, dict[str, Any]]:
-        from estimation.lead_prediction import predict_all
+        from mjdrive.estimation.lead_prediction import predict_all
 
         speed = float(np.nanmean(sample.wheel_speed_mps))
         estimate = self._ukf.step(radar, ego_speed_mps=speed)
@@ -190,7 +190,7 @@ def _acc_config(overrides: dict[str, Any], *, set_speed_mps: float):
     the driver's (`driver.set_speed_kph`) unless `config.set_speed_mps` is given."""
     from dataclasses import replace as dc_replace
 
-    from control.acc_config import AccConfig
+    from mjdrive.control.acc_config import AccConfig
 
     flat = {k: v for k, v in overrides.items() if not isinstance(v, dict)}
     flat = {k: tuple(v) if isinstance(v, list) else v for k, v in flat.items()}
@@ -229,7 +229,7 @@ class AccLongitudinal:
     def __init__(
         self, *, params: VehicleParams, mode: str, acc: dict[str, Any], set_speed_mps: float
     ) -> None:
-        from control.acc import Acc
+        from mjdrive.control.acc import Acc
 
         self._prediction_name = acc["prediction"]
         config = _acc_config(acc["config"], set_speed_mps=set_speed_mps)
@@ -306,7 +306,7 @@ def build_estimator(
     if name == "none":
         return None
     if name == "dual-ukf":
-        from estimation.dual_ukf import DualUkf, DualUkfConfig
+        from mjdrive.estimation.dual_ukf import DualUkf, DualUkfConfig
 
         overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in (config or {}).items()}
         return DualUkf(params, _config_from(DualUkfConfig, overrides, "estimator.config"))
@@ -317,15 +317,15 @@ def build_lateral(name: str, *, params: VehicleParams, plan: DrivingPlan, lane_k
     if name == "path-follower":
         return PathFollowerLateral(params=params, plan=plan)
     if name == "rhsc":
-        from control.lane_keeping import LaneKeeper
-        from control.rhsc_config import RhscConfig
+        from mjdrive.control.lane_keeping import LaneKeeper
+        from mjdrive.control.rhsc_config import RhscConfig
 
         config = _config_from(RhscConfig, lane_keeper["rhsc"], "lane_keeper.rhsc")
         return LaneKeepingLateral(
             LaneKeeper(params, config, use_bank_estimate=lane_keeper["use_bank_estimate"])
         )
     if name == "lqr":
-        from control.lane_lqr import LaneLqr, LqrConfig
+        from mjdrive.control.lane_lqr import LaneLqr, LqrConfig
 
         config = _config_from(LqrConfig, lane_keeper["lqr"], "lane_keeper.lqr")
         return LaneKeepingLateral(

@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from control.acc_evaluation import braking_onsets, speed_fluctuation_kph
-from estimation.lead_evaluation import score_predictions
-from scenarios.trace import Trace
-from vehicle.bus import RadarSample, RadarTrack
+from mjdrive.control.acc_evaluation import braking_onsets, speed_fluctuation_kph
+from mjdrive.estimation.lead_evaluation import score_predictions
+from mjdrive.scenarios.trace import Trace
+from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 THESIS_REDUCTION_PCT = 15.0  # I-80: constant acceleration's error 18 % larger (sec. 4.5)
 TARGET_REDUCTION_PCT = 25.0
@@ -162,8 +162,8 @@ def traffic_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
 def _reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str, float]:
     from pathlib import Path
 
-    from scenarios.comparison import run_comparison
-    from scenarios.config import resolve_scenario
+    from mjdrive.scenarios.comparison import run_comparison
+    from mjdrive.scenarios.config import resolve_scenario
 
     scenario = resolve_scenario(name, overrides)
     folder = Path("runs") / "reproduce" / (f"{name}-{label}" if label else name)
@@ -171,7 +171,7 @@ def _reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str
 
 
 def _prediction_rows(name: str, case: str, m: dict[str, float], *, target: bool) -> list:
-    from scenarios.reproduce import ResultRow
+    from mjdrive.scenarios.reproduce import ResultRow
 
     red = m.get("pred_err_2s_reduction_pct", math.nan)
     rows = [

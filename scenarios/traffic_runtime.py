@@ -33,12 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.traffic_spec import TrafficPlan, build_plan
-from vehicle.bus import LeadBroadcast, RadarSample, RadarTrack
-from vehicle.radar import EgoPose, ForwardRadar, TargetPose
-from vehicle.truth import road_frame_fast
-from world.car_following_laws import ThesisDriverLaw
-from world.traffic import Traffic, TrafficVehicle
+from mjdrive.scenarios.traffic_spec import TrafficPlan, build_plan
+from mjdrive.vehicle.bus import LeadBroadcast, RadarSample, RadarTrack
+from mjdrive.vehicle.radar import EgoPose, ForwardRadar, TargetPose
+from mjdrive.vehicle.truth import road_frame_fast
+from mjdrive.world.car_following_laws import ThesisDriverLaw
+from mjdrive.world.traffic import Traffic, TrafficVehicle
 
 PREDICTION_LAGS_S = (1.0, 2.0)
 PATH_FILTER_S = 1.0  # low-pass of the radar's path curvature (yaw rate / speed), as radars do

@@ -35,11 +35,17 @@ from typing import Any
 
 import numpy as np
 
-from models.car_following import CarFollowingParams
-from scenarios.config import ScenarioError
-from vehicle.radar import RadarConfig
-from world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
-from world.traffic import LaneChange, SpeedTrace, TraceError, TrafficVehicle, load_speed_trace
+from mjdrive.models.car_following import CarFollowingParams
+from mjdrive.scenarios.config import ScenarioError
+from mjdrive.vehicle.radar import RadarConfig
+from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
+from mjdrive.world.traffic import (
+    LaneChange,
+    SpeedTrace,
+    TraceError,
+    TrafficVehicle,
+    load_speed_trace,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 KPH = 1.0 / 3.6

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vehicle.bus import LanePreview, SensorSample
+from mjdrive.vehicle.bus import LanePreview, SensorSample
 
 
 def lane_keeper_inputs(

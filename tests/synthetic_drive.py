@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.params import GRAVITY_MPS2, VehicleParams
-from vehicle.bus import SensorSample
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.vehicle.bus import SensorSample
 
 
 @dataclass(frozen=True)

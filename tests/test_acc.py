@@ -5,14 +5,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from control.acc import Acc, lead_accel_sequence
-from control.acc_config import AccConfig, NmpcConfig
-from control.acc_evaluation import FHWA_CSV, evaluate_acc, load_lead_trace
-from control.acc_scenarios import basic_scenario
-from control.acc_sim import simulate_acc
-from models.engine_map import load_engine_map
-from models.params import GRAVITY_MPS2, load_vehicle
-from vehicle.bus import LanePreview, RadarSample, RadarTrack, SensorSample
+from mjdrive.control.acc import Acc, lead_accel_sequence
+from mjdrive.control.acc_config import AccConfig, NmpcConfig
+from mjdrive.control.acc_evaluation import FHWA_CSV, evaluate_acc, load_lead_trace
+from mjdrive.control.acc_scenarios import basic_scenario
+from mjdrive.control.acc_sim import simulate_acc
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.vehicle.bus import LanePreview, RadarSample, RadarTrack, SensorSample
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +154,7 @@ def test_prediction_protocol_is_resampled():
         sample_time_s=0.2,
     )
     np.testing.assert_allclose(seq, np.linspace(0.0, -2.0, 11)[:10])
-    ch4_module = pytest.importorskip("estimation.lead_prediction")
+    ch4_module = pytest.importorskip("mjdrive.estimation.lead_prediction")
     ch4 = ch4_module.LeadPrediction(
         method="constant_acceleration",
         time_s=t,
@@ -210,7 +210,7 @@ def test_traffic_evaluation_reports_every_metric():
 
 
 def test_stop_behind_a_stopping_front_vehicle(vehicle):
-    from control.acc_sim import AccScenario
+    from mjdrive.control.acc_sim import AccScenario
 
     params, engine_map = vehicle
     cfg = AccConfig()

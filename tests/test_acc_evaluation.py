@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.acc_evaluation import braking_lead_s, braking_onsets
+from mjdrive.control.acc_evaluation import braking_lead_s, braking_onsets
 
 
 def test_a_dithering_command_starts_one_braking_episode():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from control.acc_config import GapPolicy, Limits, LqConfig
-from control.acc_lq import LqAcc, lq_gains
+from mjdrive.control.acc_config import GapPolicy, Limits, LqConfig
+from mjdrive.control.acc_lq import LqAcc, lq_gains
 
 
 def _model(ts: float, th: float):

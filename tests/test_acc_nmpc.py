@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from control.acc_config import AccConfig, NmpcConfig
-from control.acc_follower import NmpcFollower, conservative_accel
-from control.acc_nmpc import AccNmpc, FollowState, simulate_plan
-from control.fuel_model import FuelModel
-from models.engine_map import load_engine_map
-from models.params import load_vehicle
+from mjdrive.control.acc_config import AccConfig, NmpcConfig
+from mjdrive.control.acc_follower import NmpcFollower, conservative_accel
+from mjdrive.control.acc_nmpc import AccNmpc, FollowState, simulate_plan
+from mjdrive.control.fuel_model import FuelModel
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import load_vehicle
 
 V80 = 80.0 / 3.6
 

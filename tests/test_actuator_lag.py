@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from scenarios.actuator_lag import lag_fit_residuals
-from scenarios.trace import Trace
+from mjdrive.scenarios.actuator_lag import lag_fit_residuals
+from mjdrive.scenarios.trace import Trace
 
 
 def _trace(tau: float) -> Trace:

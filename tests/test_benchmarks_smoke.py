@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
-from benchmarks.bench_acc import bench_acc
-from benchmarks.bench_robustness import bench_robustness
+from mjdrive.benchmarks.bench_acc import bench_acc
+from mjdrive.benchmarks.bench_robustness import bench_robustness
 
 
 def test_robustness_run_stays_finite():

@@ -25,7 +25,9 @@ def _imports(path: Path) -> list[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.append(node.module)
             names.extend(f"{node.module}.{alias.name}" for alias in node.names)
-    return names
+    # Judge project modules by their path inside the one namespace: "mjdrive.vehicle.bus" is
+    # "vehicle.bus".
+    return [n.removeprefix("mjdrive.") for n in names]
 
 
 def _project_module(name: str) -> bool:

@@ -8,14 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from estimation.car_following import (
+from mjdrive.estimation.car_following import (
     CarFollowingParams,
     desired_acceleration,
     desired_acceleration_scalar,
     distance_gain_base,
     velocity_gain_base,
 )
-from world.car_following_laws import ConstantTimeGapAcc, IdmLaw, Stimulus, ThesisDriverLaw
+from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, Stimulus, ThesisDriverLaw
 
 P = CarFollowingParams()
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.cli import EXIT_BAD_INPUT, main
+from mjdrive.scenarios.cli import EXIT_BAD_INPUT, main
 
 
 def _error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
@@ -81,7 +81,7 @@ def test_road_command_writes_json(capsys, tmp_path: Path) -> None:
     target = tmp_path / "road.json"
     assert main(["road", "banked-curve", "--step", "50", "--json", str(target)]) == 0
     data = json.loads(target.read_text())
-    from world.road_file import load_road
+    from mjdrive.world.road_file import load_road
 
     assert data["length_m"] == pytest.approx(load_road("banked-curve").length_m)
     assert data["samples"][-1]["s_m"] <= data["length_m"]

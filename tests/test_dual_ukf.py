@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from synthetic_drive import RoadProfile, SensorNoise, simulate
 
-from estimation.drive_force import DriveForceModel
-from estimation.dual_ukf import DualUkf, DualUkfConfig
-from estimation.gyro_bias import YawRateBiasObserver
-from models.params import load_vehicle
+from mjdrive.estimation.drive_force import DriveForceModel
+from mjdrive.estimation.dual_ukf import DualUkf, DualUkfConfig
+from mjdrive.estimation.gyro_bias import YawRateBiasObserver
+from mjdrive.models.params import load_vehicle
 
 
 @pytest.fixture(scope="module")
@@ -158,7 +158,7 @@ def test_estimate_beyond_physical_bounds_reinitialises(params, drive, caplog):
         estimator.step(s)
     long_filter, _ = estimator.filters
     long_filter.x[2] = math.radians(40.0)
-    with caplog.at_level(logging.WARNING, logger="estimation.dual_ukf"):
+    with caplog.at_level(logging.WARNING, logger="mjdrive.estimation.dual_ukf"):
         e = estimator.step(drive.samples[500])
         e = estimator.step(drive.samples[501])
     assert e.reinitialised and not e.valid
@@ -203,7 +203,7 @@ def test_divergence_triggers_a_logged_reinitialisation(params, drive, caplog):
         else s
         for s in drive.samples
     ]
-    with caplog.at_level(logging.WARNING, logger="estimation.dual_ukf"):
+    with caplog.at_level(logging.WARNING, logger="mjdrive.estimation.dual_ukf"):
         estimator, estimates = _run(params, samples)
     assert estimator.reinitialisations >= 1
     assert any("re-initialised" in r.message for r in caplog.records)

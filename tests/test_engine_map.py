@@ -8,14 +8,14 @@ import shutil
 import numpy as np
 import pytest
 
-from models.engine_map import (
+from mjdrive.models.engine_map import (
     DATA_DIR,
     IDLE_FUEL_RATE_GPS,
     EngineMapError,
     load_engine_map,
 )
-from models.params import load_vehicle
-from vehicle.engine import ScalarEngine
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle.engine import ScalarEngine
 
 RPM = np.pi / 30.0
 

@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from estimation import road_models as rm
-from estimation.dual_ukf import DualUkf, DualUkfConfig
-from models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.estimation import road_models as rm
+from mjdrive.estimation.dual_ukf import DualUkf, DualUkfConfig
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 
 DT_S = 0.01
 SETTLE_S = 2.0
@@ -36,12 +36,12 @@ def constants(params):
 @pytest.fixture(scope="module")
 def drive(params):
     """12 s on the tilted plane; truth, ideal signals and the dual UKF's estimates at 100 Hz."""
-    from models.engine_map import load_engine_map
-    from vehicle.bus import MotionCommand
-    from vehicle.lowlevel import AccelerationTracker
-    from vehicle.plant import InitialState, Plant
-    from vehicle.sensors import SensorConfig
-    from vehicle.validation_cases import make_road
+    from mjdrive.models.engine_map import load_engine_map
+    from mjdrive.vehicle.bus import MotionCommand
+    from mjdrive.vehicle.lowlevel import AccelerationTracker
+    from mjdrive.vehicle.plant import InitialState, Plant
+    from mjdrive.vehicle.sensors import SensorConfig
+    from mjdrive.vehicle.validation_cases import make_road
 
     road = make_road(
         name="tilted-plane",
@@ -57,7 +57,7 @@ def drive(params):
         rng=np.random.default_rng(0),
     )
     tracker = AccelerationTracker(params=params, engine_map=load_engine_map(params.powertrain))
-    from scenarios.config import resolve_scenario
+    from mjdrive.scenarios.config import resolve_scenario
 
     calibrated = resolve_scenario("est-road")["estimator"]["config"]  # the plant's pitch arm
     ukf = DualUkf(params, DualUkfConfig(**calibrated))
@@ -137,7 +137,7 @@ def test_longitudinal_accelerometer_model_matches_plant_imu(drive):
     the plant-calibrated ground arm of est-road) vs the plant's IMU: the pitch lags its static
     value (pitch mode): |mean| <= 0.02, std <= 0.04 m/s^2 (-0.006 / 0.017 observed; with the
     default wheel-centre arm -0.015 / 0.024). 0.02 m/s^2 is 0.12 deg of grade."""
-    from scenarios.config import resolve_scenario
+    from mjdrive.scenarios.config import resolve_scenario
 
     d, w = drive, drive["window"]
     k_p = resolve_scenario("est-road")["estimator"]["config"]["pitch_gradient_radpmps2"]
@@ -231,8 +231,8 @@ def test_dual_ukf_on_ideal_plant_signals_finds_grade_and_bank(drive):
 
 
 def _run(name: str, overrides: list[str], tmp_path):
-    from scenarios.config import resolve_scenario
-    from scenarios.outputs import run_scenario
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.outputs import run_scenario
 
     outputs = run_scenario(resolve_scenario(name, overrides), tmp_path / name, record=False)
     assert outputs.completed
@@ -243,7 +243,7 @@ def test_est_road_shortened_meets_relaxed_bounds(tmp_path):
     """60 s of est-road (curves, grades, superelevation run-offs) with default noise and the
     sensor biases removed (ay and steering biases are indistinguishable from bank, a documented
     -0.3 deg bank offset): the issue's targets relaxed by about 1.5x for the short window."""
-    from scenarios.estimation_study import NO_BIAS
+    from mjdrive.scenarios.estimation_study import NO_BIAS
 
     m = _run("est-road", [*NO_BIAS, "duration_s=60.0"], tmp_path)
     assert abs(m["grade_err_mean_deg"]) < 0.1
@@ -280,7 +280,7 @@ def test_est_flat_metrics_are_finite_and_small(tmp_path):
 def _trace_with_spike(spike_at_s: float):
     """100 s at 20 Hz: a slow ay manoeuvre with noise and one 1.5 m/s^2 seam spike, and a bank
     error that jumps by 1 deg only at the spike."""
-    from scenarios.trace import Trace
+    from mjdrive.scenarios.trace import Trace
 
     trace = Trace()
     rng = np.random.default_rng(3)
@@ -297,7 +297,7 @@ def _trace_with_spike(spike_at_s: float):
 
 
 def test_seam_metrics_remove_only_the_spike_neighbourhood():
-    from scenarios.estimation_study import seam_mask, seam_metrics
+    from mjdrive.scenarios.estimation_study import seam_mask, seam_metrics
 
     trace = _trace_with_spike(50.0)
     keep = seam_mask(trace)
@@ -310,7 +310,7 @@ def test_seam_metrics_remove_only_the_spike_neighbourhood():
 
 
 def test_reproduction_rows_judge_targets_from_metrics():
-    from scenarios.estimation_rows import rows_from_metrics
+    from mjdrive.scenarios.estimation_rows import rows_from_metrics
 
     good = {
         "grade_err_mean_deg": 0.01,
@@ -331,8 +331,8 @@ def test_reproduction_rows_judge_targets_from_metrics():
 
 
 def test_estimator_config_table_reaches_the_dual_ukf(params):
-    from scenarios.config import ScenarioError, resolve_scenario
-    from scenarios.stack import build_estimator
+    from mjdrive.scenarios.config import ScenarioError, resolve_scenario
+    from mjdrive.scenarios.stack import build_estimator
 
     scenario = resolve_scenario("est-road", ["estimator.config.lumped_bank_roll=true"])
     ukf = build_estimator("dual-ukf", params=params, config=scenario["estimator"]["config"])

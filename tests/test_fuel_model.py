@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from control.acc_config import AccConfig
-from control.fuel_model import (
+from mjdrive.control.acc_config import AccConfig
+from mjdrive.control.fuel_model import (
     Driveline,
     FuelModel,
     fit_fuel_map,
     smooth_floor,
     thesis_adjustment,
 )
-from models.engine_map import RPM_PER_RADPS, load_engine_map
-from models.params import load_vehicle
+from mjdrive.models.engine_map import RPM_PER_RADPS, load_engine_map
+from mjdrive.models.params import load_vehicle
 
 
 @pytest.fixture(scope="module")

@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from control.acc_config import AccConfig, GearConfig
-from control.acc_follower import NmpcFollower
-from control.acc_nmpc import AccNmpc, FollowState
-from control.fuel_model import Driveline, FuelModel
-from control.gear_selection import feasible_gears, select_gear
-from models.engine_map import RPM_PER_RADPS, load_engine_map
-from models.params import load_vehicle
+from mjdrive.control.acc_config import AccConfig, GearConfig
+from mjdrive.control.acc_follower import NmpcFollower
+from mjdrive.control.acc_nmpc import AccNmpc, FollowState
+from mjdrive.control.fuel_model import Driveline, FuelModel
+from mjdrive.control.gear_selection import feasible_gears, select_gear
+from mjdrive.models.engine_map import RPM_PER_RADPS, load_engine_map
+from mjdrive.models.params import load_vehicle
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 from lane_inputs import lane_keeper_inputs
 
-from control.lane_lqr import LaneLqr, LqrConfig
-from control.lateral_sim import RoadProfile, banked_curve, settling_time_s, simulate_lane_keeping
-from models.params import load_vehicle
+from mjdrive.control.lane_lqr import LaneLqr, LqrConfig
+from mjdrive.control.lateral_sim import (
+    RoadProfile,
+    banked_curve,
+    settling_time_s,
+    simulate_lane_keeping,
+)
+from mjdrive.models.params import load_vehicle
 
 PARAMS = load_vehicle()
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from control.lane_observer import LaneFilterConfig, LaneObserver
+from mjdrive.control.lane_observer import LaneFilterConfig, LaneObserver
 
 V = 27.8
 

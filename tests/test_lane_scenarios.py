@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from scenarios.config import resolve_scenario
-from scenarios.lane_rows import overshoot_m, settling_time_s
-from scenarios.model_check import run_model_check_scenario
-from scenarios.outputs import run_scenario
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.lane_rows import overshoot_m, settling_time_s
+from mjdrive.scenarios.model_check import run_model_check_scenario
+from mjdrive.scenarios.outputs import run_scenario
 
 
 def test_settling_time_helper():

@@ -8,8 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from control.lane_error_model import discretise_euler, discretise_zoh, error_model, expm_small
-from control.lateral_models import (
+from mjdrive.control.lane_error_model import (
+    discretise_euler,
+    discretise_zoh,
+    error_model,
+    expm_small,
+)
+from mjdrive.control.lateral_models import (
     DynamicModel,
     LateralParams,
     SteadyStateLagModel,
@@ -22,7 +27,7 @@ from control.lateral_models import (
     steady_state_gains,
     steer_for_yaw_rate,
 )
-from models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 
 LAT = LateralParams.from_vehicle(load_vehicle())
 

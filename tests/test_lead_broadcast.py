@@ -9,13 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from scenarios.config import ScenarioError, resolve_scenario
-from scenarios.runner import ScenarioRun
-from scenarios.stack import BroadcastPrediction
-from scenarios.traffic_runtime import TrafficRuntime
-from scenarios.traffic_spec import build_plan
-from vehicle.camera import LaneGeometry
-from world.road_file import load_road
+from mjdrive.scenarios.config import ScenarioError, resolve_scenario
+from mjdrive.scenarios.runner import ScenarioRun
+from mjdrive.scenarios.stack import BroadcastPrediction
+from mjdrive.scenarios.traffic_runtime import TrafficRuntime
+from mjdrive.scenarios.traffic_spec import build_plan
+from mjdrive.vehicle.camera import LaneGeometry
+from mjdrive.world.road_file import load_road
 
 FHWA = "data/traffic/fhwa_acc_platoon_10hz.csv"
 

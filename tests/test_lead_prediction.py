@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from estimation.car_following import CarFollowingParams, desired_acceleration_scalar
-from estimation.lead_prediction import (
+from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration_scalar
+from mjdrive.estimation.lead_prediction import (
     PredictionConfig,
     predict_all,
     predict_car_following,
     predict_constant_acceleration,
     predict_constant_speed,
 )
-from estimation.lead_ukf import LeadEstimate
-from scenarios.lead_offline import evaluate_prediction
-from world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
-from world.traffic import SpeedTrace, Traffic, TrafficVehicle
+from mjdrive.estimation.lead_ukf import LeadEstimate
+from mjdrive.scenarios.lead_offline import evaluate_prediction
+from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
+from mjdrive.world.traffic import SpeedTrace, Traffic, TrafficVehicle
 
 P = CarFollowingParams()
 CFG = PredictionConfig()

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from estimation.lead_ukf import LeadUkf, LeadUkfConfig
-from scenarios.lead_offline import simulate_platoon
-from vehicle.bus import RadarSample, RadarTrack
-from world.car_following_laws import ConstantTimeGapAcc, ThesisDriverLaw
-from world.traffic import SpeedTrace
+from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.scenarios.lead_offline import simulate_platoon
+from mjdrive.vehicle.bus import RadarSample, RadarTrack
+from mjdrive.world.car_following_laws import ConstantTimeGapAcc, ThesisDriverLaw
+from mjdrive.world.traffic import SpeedTrace
 
 
 def _weaving_lead(duration_s: float) -> SpeedTrace:
@@ -93,8 +93,8 @@ def test_acts_only_every_dt_and_validates_config() -> None:
 
 
 def test_cut_in_through_the_radar_reinitialises_the_filter() -> None:
-    from vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
-    from world.traffic import LaneChange, Traffic, TrafficVehicle
+    from mjdrive.vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
+    from mjdrive.world.traffic import LaneChange, Traffic, TrafficVehicle
 
     lead = _weaving_lead(60.0)
     ff = TrafficVehicle(1, s_m=80.0, trace=lead)
@@ -133,8 +133,8 @@ def test_cut_in_through_the_radar_reinitialises_the_filter() -> None:
 def test_new_vehicle_ahead_during_a_front_dropout_waits_for_the_front() -> None:
     """A new front-of-front track while the front track drops out must not crash the filter;
     the ff states start once both are measured."""
-    from estimation.lead_ukf import LeadUkf
-    from vehicle.bus import RadarSample, RadarTrack
+    from mjdrive.estimation.lead_ukf import LeadUkf
+    from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
     ukf = LeadUkf()
     front = RadarTrack(

@@ -9,12 +9,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from models.engine_map import load_engine_map
-from models.params import GRAVITY_MPS2, load_vehicle
-from vehicle.bus import MotionCommand
-from vehicle.lowlevel import HOLD_BRAKE_BAR, AccelerationTracker
-from vehicle.powertrain import Powertrain
-from vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.vehicle.bus import MotionCommand
+from mjdrive.vehicle.lowlevel import HOLD_BRAKE_BAR, AccelerationTracker
+from mjdrive.vehicle.powertrain import Powertrain
+from mjdrive.vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
 
 PARAMS = load_vehicle()
 R = PARAMS.tire.radius_m
@@ -177,7 +177,7 @@ def _sample(**changes):
         gear=4,
     )
     base.update(changes)
-    from vehicle.bus import SensorSample
+    from mjdrive.vehicle.bus import SensorSample
 
     return SensorSample(**base)
 

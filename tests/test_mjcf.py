@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from models.params import GRAVITY_MPS2, load_vehicle
-from models.sedan_mjcf import (
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.models.sedan_mjcf import (
     MODEL_DIR,
     build_sedan,
     corner_geometry,

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from world.road_file import RoadFileError, load_road
+from mjdrive.world.road_file import RoadFileError, load_road
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
 FILES = sorted(DATA.glob("*.xodr"))

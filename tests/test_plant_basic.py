@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from models.params import GRAVITY_MPS2, load_vehicle
-from vehicle import bus
-from vehicle.sensors import SensorConfig
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.vehicle import bus
+from mjdrive.vehicle.sensors import SensorConfig
 
 
 @pytest.fixture(scope="module")
@@ -16,8 +16,8 @@ def params():
 
 
 def make_plant(params, *, speed=0.0, bank_deg=0.0, grade_pct=0.0, curvature=0.0, **kw):
-    from vehicle.plant import InitialState, Plant
-    from vehicle.validation_cases import make_road
+    from mjdrive.vehicle.plant import InitialState, Plant
+    from mjdrive.vehicle.validation_cases import make_road
 
     seg = (
         {"type": "arc", "length_m": 800.0, "curvature_1pm": curvature}
@@ -135,7 +135,7 @@ def test_non_finite_commands_are_zeroed(params):
 
 def test_no_nan_in_mixed_driving(params):
     """Shortened version of the 10-minute robustness run: throttle, braking, weaving, stops."""
-    from vehicle.validation_driver import ValidationDriver, straight_offset_path
+    from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
 
     plant = make_plant(params, speed=20.0, bank_deg=3.0)
     driver = ValidationDriver(

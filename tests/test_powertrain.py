@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from models.engine_map import IDLE_FUEL_RATE_GPS, load_engine_map
-from models.params import load_vehicle
-from vehicle.powertrain import LOCKUP_HYSTERESIS_MPS, Powertrain
-from vehicle.torque_converter import (
+from mjdrive.models.engine_map import IDLE_FUEL_RATE_GPS, load_engine_map
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle.powertrain import LOCKUP_HYSTERESIS_MPS, Powertrain
+from mjdrive.vehicle.torque_converter import (
     COUPLING_SPEED_RATIO,
     OVERRUN_CAPACITY_RATIO,
     STALL_TORQUE_RATIO,
     TorqueConverter,
 )
-from vehicle.transmission import SHIFT_DWELL_S, Transmission
+from mjdrive.vehicle.transmission import SHIFT_DWELL_S, Transmission
 
 RPM = math.pi / 30.0
 PARAMS = load_vehicle()

@@ -12,15 +12,15 @@ import math
 import numpy as np
 import pytest
 
-from models.engine_map import load_engine_map
-from models.params import load_vehicle
-from vehicle import bus, plant_truth
-from vehicle import powertrain_native as pn
-from vehicle.plant import InitialState, Plant
-from vehicle.plant_native import load_plant_library
-from vehicle.powertrain import Powertrain
-from vehicle.sensors import SensorConfig
-from vehicle.validation_cases import make_road
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle import bus, plant_truth
+from mjdrive.vehicle import powertrain_native as pn
+from mjdrive.vehicle.plant import InitialState, Plant
+from mjdrive.vehicle.plant_native import load_plant_library
+from mjdrive.vehicle.powertrain import Powertrain
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.validation_cases import make_road
 
 PARAMS = load_vehicle("sedan")
 R = PARAMS.tire.radius_m

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
-from world.traffic import LaneChange, SpeedTrace, Traffic, TrafficVehicle
+from mjdrive.vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
+from mjdrive.world.traffic import LaneChange, SpeedTrace, Traffic, TrafficVehicle
 
 EXACT = RadarConfig(
     range_noise_std_m=0.0, range_rate_noise_std_mps=0.0, accel_noise_std_mps2=0.0,

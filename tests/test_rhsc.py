@@ -8,13 +8,18 @@ import numpy as np
 import pytest
 from lane_inputs import lane_keeper_inputs
 
-from control.lane_keeping import LaneKeeper
-from control.lateral_models import LateralParams
-from control.lateral_sim import RoadProfile, banked_curve, settling_time_s, simulate_lane_keeping
-from control.rhsc import RhscQp, predict, sliding_values
-from control.rhsc_config import RhscConfig
-from control.rhsc_reference import RhscReference
-from models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.control.lane_keeping import LaneKeeper
+from mjdrive.control.lateral_models import LateralParams
+from mjdrive.control.lateral_sim import (
+    RoadProfile,
+    banked_curve,
+    settling_time_s,
+    simulate_lane_keeping,
+)
+from mjdrive.control.rhsc import RhscQp, predict, sliding_values
+from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_reference import RhscReference
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 
 PARAMS = load_vehicle()
 LAT = LateralParams.from_vehicle(PARAMS)
@@ -128,7 +133,7 @@ def test_infeasible_solve_falls_back_to_the_shifted_plan(caplog):
     assert not ok.fallback
     # a 6 m offset with the terminal constraint s_N = 0 cannot be met within the rate limit
     lk.qp.max_rate = 1e-4  # the QP only; the fallback's own rate limit stays 1 rad/s
-    with caplog.at_level(logging.WARNING, logger="control.lane_keeping"):
+    with caplog.at_level(logging.WARNING, logger="mjdrive.control.lane_keeping"):
         out = lk.step(**_inputs(0.2, ey=6.0))
     assert out.fallback and "shifted previous plan" in caplog.text
     assert math.isfinite(out.road_wheel_angle_rad)

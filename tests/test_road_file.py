@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from world.road_file import RoadFileError, builtin_road_names, load_road
-from world.sampling import sample_road
+from mjdrive.world.road_file import RoadFileError, builtin_road_names, load_road
+from mjdrive.world.sampling import sample_road
 
 GOOD = """
 name = "t"

@@ -7,10 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import fresnel
 
-from world.planview import PlanView, Segment
-from world.profiles import elevation_from_grades, piecewise_linear
-from world.road import Road
-from world.road_file import load_road
+from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.profiles import elevation_from_grades, piecewise_linear
+from mjdrive.world.road import Road
+from mjdrive.world.road_file import load_road
 
 
 def _road(segments, **kw) -> Road:
@@ -25,7 +25,7 @@ def _road(segments, **kw) -> Road:
 
 
 def _flat(segments) -> Road:
-    from world.profiles import CubicProfile
+    from mjdrive.world.profiles import CubicProfile
 
     return _road(segments, elevation=CubicProfile.zero(), superelevation=CubicProfile.zero())
 

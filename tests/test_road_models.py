@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from estimation import road_models as rm
-from models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.estimation import road_models as rm
+from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 
 G = GRAVITY_MPS2
 H = 0.45  # IMU height above the roll axis in the kinematics test

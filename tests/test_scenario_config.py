@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.config import (
+from mjdrive.scenarios.config import (
     ScenarioError,
     builtin_scenario_names,
     parse_override,

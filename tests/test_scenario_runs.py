@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenarios.config import resolve_scenario
-from scenarios.outputs import run_scenario
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.outputs import run_scenario
 
 
 def _entity_paths(rrd: Path) -> set[str]:

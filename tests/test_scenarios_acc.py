@@ -9,9 +9,9 @@ import math
 
 import pytest
 
-from scenarios.comparison import run_comparison, variant
-from scenarios.config import ScenarioError, resolve_scenario
-from scenarios.stack import _acc_config
+from mjdrive.scenarios.comparison import run_comparison, variant
+from mjdrive.scenarios.config import ScenarioError, resolve_scenario
+from mjdrive.scenarios.stack import _acc_config
 
 
 def _run(name, tmp_path, *overrides):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from scenarios.schedule import MultiRateSchedule, ScheduleError
+from mjdrive.scenarios.schedule import MultiRateSchedule, ScheduleError
 
 RATES = {
     "sensor": 100.0,

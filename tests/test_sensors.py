@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from vehicle.sensors import CHANNELS, ChannelConfig, IdealSignals, SensorConfig, SensorSuite
+from mjdrive.vehicle.sensors import CHANNELS, ChannelConfig, IdealSignals, SensorConfig, SensorSuite
 
 PERIOD = 0.01
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from world.superelevation import (
+from mjdrive.world.superelevation import (
     design_bank_rad,
     design_superelevation_rate,
     minimum_radius_m,

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from world.planview import PlanView, Segment
-from world.profiles import CubicProfile
-from world.road import Road
-from world.road_file import load_road
-from world.surface import add_road_surface, measure_surface_error
+from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.profiles import CubicProfile
+from mjdrive.world.road import Road
+from mjdrive.world.road_file import load_road
+from mjdrive.world.surface import add_road_surface, measure_surface_error
 
 
 def _compile(root):
@@ -98,7 +98,7 @@ def test_piece_budget_guard_names_the_remedy():
 
     import pytest
 
-    from world.surface_mesh import tessellate
+    from mjdrive.world.surface_mesh import tessellate
 
     xodr = Path(__file__).resolve().parents[1] / "data" / "roads"
     road = load_road(xodr / "straight_500_superelevation_elevation.xodr")  # 0.5 rad in 100 m

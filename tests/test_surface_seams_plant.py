@@ -11,13 +11,13 @@ of `banked-curve` (some 35 s-seams), and the per-physics-step lateral accelerati
 import numpy as np
 from scipy.ndimage import median_filter
 
-from models.params import load_vehicle
-from vehicle import bus
-from vehicle.plant import NORMAL_REFRESH_STEPS, InitialState, Plant
-from vehicle.sensors import SensorConfig
-from vehicle.tire import TireModel
-from vehicle.validation_driver import ValidationDriver, straight_offset_path
-from world.road_file import load_road
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle import bus
+from mjdrive.vehicle.plant import NORMAL_REFRESH_STEPS, InitialState, Plant
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.tire import TireModel
+from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
+from mjdrive.world.road_file import load_road
 
 # Bound: 0.3 m/s^2 is 15 % of the 2 m/s^2 cornering level, well above the facet kinks the
 # 0.05 deg normal tolerance allows (0.04 m/s^2 here) and far below the 1-2 m/s^2 seam spikes.

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from models.params import load_vehicle
-from models.sedan_mjcf import corner_geometry
-from vehicle.tire import LOAD_SENSITIVITY, TireModel
+from mjdrive.models.params import load_vehicle
+from mjdrive.models.sedan_mjcf import corner_geometry
+from mjdrive.vehicle.tire import LOAD_SENSITIVITY, TireModel
 
 
 @pytest.fixture(scope="module")

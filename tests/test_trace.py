@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenarios.trace import Trace
+from mjdrive.scenarios.trace import Trace
 
 
 def test_columns_are_aligned_with_time() -> None:

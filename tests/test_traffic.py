@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from estimation.car_following import CarFollowingParams
-from world.car_following_laws import IdmLaw, ThesisDriverLaw
-from world.traffic import (
+from mjdrive.estimation.car_following import CarFollowingParams
+from mjdrive.world.car_following_laws import IdmLaw, ThesisDriverLaw
+from mjdrive.world.traffic import (
     LaneChange,
     SpeedTrace,
     TraceError,

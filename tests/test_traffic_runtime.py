@@ -9,15 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from scenarios.comparison import run_comparison
-from scenarios.config import ScenarioError, resolve_scenario
-from scenarios.trace import Trace
-from scenarios.traffic_runtime import TrafficRuntime
-from scenarios.traffic_spec import build_plan
-from vehicle.camera import LaneGeometry
-from vehicle.truth import road_frame_fast
-from world.car_following_laws import IdmLaw, ThesisDriverLaw
-from world.road_file import load_road
+from mjdrive.scenarios.comparison import run_comparison
+from mjdrive.scenarios.config import ScenarioError, resolve_scenario
+from mjdrive.scenarios.trace import Trace
+from mjdrive.scenarios.traffic_runtime import TrafficRuntime
+from mjdrive.scenarios.traffic_spec import build_plan
+from mjdrive.vehicle.camera import LaneGeometry
+from mjdrive.vehicle.truth import road_frame_fast
+from mjdrive.world.car_following_laws import IdmLaw, ThesisDriverLaw
+from mjdrive.world.road_file import load_road
 
 FHWA = "data/traffic/fhwa_acc_platoon_10hz.csv"
 LANE = dict(ego_station_m=100.0, ego_speed_mps=20.0, ego_front_m=2.0)

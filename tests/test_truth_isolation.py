@@ -13,8 +13,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from scenarios.config import resolve_scenario
-from scenarios.runner import ScenarioRun
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.runner import ScenarioRun
 
 PERTURBED = {
     "road_bank_rad": 0.3,
@@ -75,8 +75,8 @@ def test_perturbed_truth_changes_nothing_the_stack_sees(runs) -> None:
 
 
 def test_estimates_are_a_function_of_the_bus_alone(runs) -> None:
-    from estimation.dual_ukf import DualUkf, DualUkfConfig
-    from models.params import load_vehicle
+    from mjdrive.estimation.dual_ukf import DualUkf, DualUkfConfig
+    from mjdrive.models.params import load_vehicle
 
     (_, samples, estimates), _ = runs
     replay = DualUkf(load_vehicle("sedan"), DualUkfConfig())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from estimation.ukf import VectorisedUkf
+from mjdrive.estimation.ukf import VectorisedUkf
 
 DT = 0.02
 
@@ -184,7 +184,7 @@ def test_measurement_of_the_wrong_shape_is_rejected():
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4])
 def test_closed_form_inverse_of_the_innovation_covariance(m):
-    from estimation.ukf import _inverse
+    from mjdrive.estimation.ukf import _inverse
 
     a = np.random.default_rng(m).standard_normal((m, m))
     S = a @ a.T + 0.1 * np.eye(m)

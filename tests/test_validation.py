@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from models.params import load_vehicle
-from vehicle.validation import (
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle.validation import (
     bicycle_steady_state,
     equivalent_mass_kg,
     roll_gain_rad_per_mps2,

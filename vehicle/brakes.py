@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.params import VehicleParams
+from mjdrive.models.params import VehicleParams
 
 
 class Brakes:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle.bus import LanePreview
+from mjdrive.vehicle.bus import LanePreview
 
 
 @dataclass(frozen=True, slots=True)

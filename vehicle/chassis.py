@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from models.params import VehicleParams
-from models.sedan_mjcf import CORNER_PREFIX
-from vehicle.bus import WHEEL_ORDER
+from mjdrive.models.params import VehicleParams
+from mjdrive.models.sedan_mjcf import CORNER_PREFIX
+from mjdrive.vehicle.bus import WHEEL_ORDER
 
 
 @dataclass(frozen=True, slots=True)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
-from models.engine_map import _SOURCE_MAX_SPEED_RADPS, IDLE_FUEL_RATE_GPS, EngineMap
+from mjdrive.models.engine_map import _SOURCE_MAX_SPEED_RADPS, IDLE_FUEL_RATE_GPS, EngineMap
 
 # ADVISOR closed-throttle correlation (see models/engine_map.py), N m before torque scaling.
 _CT_BASE_NM = -(4.448 / 3.281) * 3.0 * 61.02 / 24.0

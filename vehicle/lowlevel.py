@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import math
 
-from models.engine_map import EngineMap
-from models.params import VehicleParams
-from vehicle.bus import DriverCommand, MotionCommand, SensorSample, finite_or_zero
-from vehicle.engine import ScalarEngine
-from vehicle.torque_converter import TorqueConverter
+from mjdrive.models.engine_map import EngineMap
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import DriverCommand, MotionCommand, SensorSample, finite_or_zero
+from mjdrive.vehicle.engine import ScalarEngine
+from mjdrive.vehicle.torque_converter import TorqueConverter
 
 KP = 0.4
 KI = 1.5  # 1/s

@@ -27,20 +27,20 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from models.engine_map import load_engine_map
-from models.params import GRAVITY_MPS2, VehicleParams
-from models.sedan_mjcf import PHYSICS_STEP_S, build_sedan, corner_geometry, sprung_cg_m
-from vehicle import bus
-from vehicle.chassis import ChassisIndex, ackermann_angles_rad
-from vehicle.plant_native import bind_loop
-from vehicle.plant_state import settle_and_place, steps_for_period
-from vehicle.plant_truth import ideal_signals, vehicle_pose, vehicle_truth
-from vehicle.powertrain import Powertrain, PowertrainOutput
-from vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
-from vehicle.tire import TireModel
-from vehicle.tire_native import bind_kernel
-from vehicle.truth import GroundTruth, VehiclePose
-from world.surface import add_road_surface
+from mjdrive.models.engine_map import load_engine_map
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
+from mjdrive.models.sedan_mjcf import PHYSICS_STEP_S, build_sedan, corner_geometry, sprung_cg_m
+from mjdrive.vehicle import bus
+from mjdrive.vehicle.chassis import ChassisIndex, ackermann_angles_rad
+from mjdrive.vehicle.plant_native import bind_loop
+from mjdrive.vehicle.plant_state import settle_and_place, steps_for_period
+from mjdrive.vehicle.plant_truth import ideal_signals, vehicle_pose, vehicle_truth
+from mjdrive.vehicle.powertrain import Powertrain, PowertrainOutput
+from mjdrive.vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
+from mjdrive.vehicle.tire import TireModel
+from mjdrive.vehicle.tire_native import bind_kernel
+from mjdrive.vehicle.truth import GroundTruth, VehiclePose
+from mjdrive.world.surface import add_road_surface
 
 __all__ = ["InitialState", "Plant", "steps_for_period"]
 

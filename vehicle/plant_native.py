@@ -36,10 +36,10 @@ from pathlib import Path
 
 import mujoco
 
-from vehicle import powertrain_native as pn
-from vehicle import tire_native
-from vehicle.native_build import load_library
-from vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
+from mjdrive.vehicle import powertrain_native as pn
+from mjdrive.vehicle import tire_native
+from mjdrive.vehicle.native_build import load_library
+from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
 
 LOOP_SOURCE = r"""
 #include <stddef.h>

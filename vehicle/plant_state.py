@@ -7,7 +7,7 @@ import math
 import mujoco
 import numpy as np
 
-from vehicle.truth import road_frame
+from mjdrive.vehicle.truth import road_frame
 
 SETTLE_S = 0.3
 LOCK_TORQUE_NM = 1.0e4

@@ -12,9 +12,9 @@ import math
 import mujoco
 import numpy as np
 
-from models.params import GRAVITY_MPS2
-from vehicle.sensors import IdealSignals
-from vehicle.truth import GroundTruth, VehiclePose, road_frame_fast, wrap_angle
+from mjdrive.models.params import GRAVITY_MPS2
+from mjdrive.vehicle.sensors import IdealSignals
+from mjdrive.vehicle.truth import GroundTruth, VehiclePose, road_frame_fast, wrap_angle
 
 
 def body_rotation(plant) -> np.ndarray:

@@ -39,12 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.engine_map import EngineMap
-from models.params import VehicleParams
-from vehicle.brakes import Brakes
-from vehicle.engine import ScalarEngine
-from vehicle.torque_converter import TorqueConverter
-from vehicle.transmission import Transmission
+from mjdrive.models.engine_map import EngineMap
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.brakes import Brakes
+from mjdrive.vehicle.engine import ScalarEngine
+from mjdrive.vehicle.torque_converter import TorqueConverter
+from mjdrive.vehicle.transmission import Transmission
 
 ENGINE_TORQUE_LAG_S = 0.1
 IDLE_GOVERNOR_GAIN = 2.0  # N m per rad/s below idle

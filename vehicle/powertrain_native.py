@@ -24,13 +24,13 @@ import ctypes
 
 import numpy as np
 
-from models.engine_map import _SOURCE_MAX_SPEED_RADPS, IDLE_FUEL_RATE_GPS
-from vehicle import powertrain as ptm
-from vehicle import torque_converter as tcm
-from vehicle import transmission as tm
-from vehicle.engine import _CT_BASE_NM
-from vehicle.powertrain import Powertrain
-from vehicle.powertrain_native_c import SOURCE
+from mjdrive.models.engine_map import _SOURCE_MAX_SPEED_RADPS, IDLE_FUEL_RATE_GPS
+from mjdrive.vehicle import powertrain as ptm
+from mjdrive.vehicle import torque_converter as tcm
+from mjdrive.vehicle import transmission as tm
+from mjdrive.vehicle.engine import _CT_BASE_NM
+from mjdrive.vehicle.powertrain import Powertrain
+from mjdrive.vehicle.powertrain_native_c import SOURCE
 
 MAX_GEARS = 15  # MAXG - 1 in the C text
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle.bus import RadarSample, RadarTrack
+from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from vehicle.plant_truth import _powertrain_values
-from vehicle.sensors import IdealSignals
-from vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
+from mjdrive.vehicle.plant_truth import _powertrain_values
+from mjdrive.vehicle.sensors import IdealSignals
+from mjdrive.vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
 
 READ_SOURCE = r"""
 typedef void (*quat2mat_fn)(double *, const double *);

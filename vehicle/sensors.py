@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle.bus import SensorSample
-from vehicle.sensor_config import CHANNELS, ChannelConfig, SensorConfig
+from mjdrive.vehicle.bus import SensorSample
+from mjdrive.vehicle.sensor_config import CHANNELS, ChannelConfig, SensorConfig
 
 __all__ = ["CHANNELS", "ChannelConfig", "IdealSignals", "SensorConfig", "SensorSuite"]
 

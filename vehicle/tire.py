@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from models.params import VehicleParams
+from mjdrive.models.params import VehicleParams
 
 SHAPE_C = 1.3
 SHAPE_E = -1.0

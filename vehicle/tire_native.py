@@ -18,8 +18,8 @@ import ctypes
 
 import numpy as np
 
-from vehicle.native_build import load_library
-from vehicle.tire import (
+from mjdrive.vehicle.native_build import load_library
+from mjdrive.vehicle.tire import (
     FADE_SPEED_MPS,
     LATERAL_DAMPING_S,
     LOAD_SENSITIVITY,

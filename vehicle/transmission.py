@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import operator
 
-from models.params import PowertrainParams
+from mjdrive.models.params import PowertrainParams
 
 RPM_PER_RADPS = 30.0 / 3.141592653589793
 MIN_SHIFT_RPM = 800.0  # thesis §5.3.3

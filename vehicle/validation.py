@@ -22,9 +22,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from models.params import GRAVITY_MPS2, VehicleParams, load_vehicle
-from models.sedan_mjcf import sprung_cg_m
-from vehicle import validation_cases as cases
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams, load_vehicle
+from mjdrive.models.sedan_mjcf import sprung_cg_m
+from mjdrive.vehicle import validation_cases as cases
 
 VEHICLE_WIDTH_M = 1.865  # Hyundai Azera (HG) overall width, manufacturer data (ISO 3888-1 b)
 CORNERING_AY_MPS2 = 2.0

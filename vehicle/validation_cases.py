@@ -11,14 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.params import VehicleParams
-from vehicle.bus import DriverCommand
-from vehicle.plant import InitialState, Plant
-from vehicle.plant_truth import body_rotation
-from vehicle.sensors import SensorConfig
-from vehicle.truth import road_frame
-from vehicle.validation_driver import ReferencePath, ValidationDriver, straight_offset_path
-from world.road_file import parse_road_toml
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import DriverCommand
+from mjdrive.vehicle.plant import InitialState, Plant
+from mjdrive.vehicle.plant_truth import body_rotation
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.truth import road_frame
+from mjdrive.vehicle.validation_driver import ReferencePath, ValidationDriver, straight_offset_path
+from mjdrive.world.road_file import parse_road_toml
 
 CONTROL_DT_S = 0.01
 

@@ -13,9 +13,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from models.params import VehicleParams
-from vehicle.bus import DriverCommand
-from vehicle.truth import GroundTruth
+from mjdrive.models.params import VehicleParams
+from mjdrive.vehicle.bus import DriverCommand
+from mjdrive.vehicle.truth import GroundTruth
 
 
 def understeer_gradient(params: VehicleParams) -> float:

@@ -15,7 +15,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from models.car_following import (
+from mjdrive.models.car_following import (
     CarFollowingParams,
     desired_acceleration_scalar,
     free_road_acceleration,

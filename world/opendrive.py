@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from world.planview import PlanView, Segment
-from world.profiles import CubicProfile
-from world.road import Road
-from world.road_file import RoadFileError
+from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.profiles import CubicProfile
+from mjdrive.world.road import Road
+from mjdrive.world.road_file import RoadFileError
 
 
 def _num(el: ET.Element, key: str, *, file: str, default: float | None = None) -> float:

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.planview import PlanView
-from world.profiles import CubicProfile
+from mjdrive.world.planview import PlanView
+from mjdrive.world.profiles import CubicProfile
 
 
 @dataclass(frozen=True)

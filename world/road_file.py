@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from world.planview import SEGMENT_TYPES, PlanView, Segment
-from world.profiles import CubicProfile, elevation_from_grades, piecewise_linear
-from world.road import Road
+from mjdrive.world.planview import SEGMENT_TYPES, PlanView, Segment
+from mjdrive.world.profiles import CubicProfile, elevation_from_grades, piecewise_linear
+from mjdrive.world.road import Road
 
 BUILTIN_DIR = Path(__file__).with_name("roads")
 
@@ -266,7 +266,7 @@ def load_road(name_or_path: str | Path) -> Road:
             f"(expected a .toml or .xodr path or one of: {', '.join(builtin_road_names())})"
         )
     if path.suffix == ".xodr":
-        from world.opendrive import load_opendrive
+        from mjdrive.world.opendrive import load_opendrive
 
         return load_opendrive(path)
     if path.suffix != ".toml":

@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from world.road import Road
-from world.surface_mesh import tessellate
+from mjdrive.world.road import Road
+from mjdrive.world.surface_mesh import tessellate
 
 SURFACE_GROUP = 0
 MARKING_GROUP = 2

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from world.road import Road
+from mjdrive.world.road import Road
 
 MAX_PIECE_M = 20.0
 MIN_PIECE_M = 0.2

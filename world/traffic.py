@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from world.car_following_laws import FollowingLaw, Stimulus
+from mjdrive.world.car_following_laws import FollowingLaw, Stimulus
 
 TIME_COLUMNS = ("time_s", "time", "t", "cycsecs")
 SPEED_COLUMNS = ("speed_mps", "speed", "v", "cycmps", "speed1")

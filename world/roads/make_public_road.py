@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from world.superelevation import design_superelevation_rate
+from mjdrive.world.superelevation import design_superelevation_rate
 
 DESIGN_SPEED_MPS = 110.0 / 3.6
 E_MAX = 0.08
