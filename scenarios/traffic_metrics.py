@@ -171,7 +171,7 @@ def _reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str
 
 
 def _prediction_rows(name: str, case: str, m: dict[str, float], *, target: bool) -> list:
-    from mjdrive.scenarios.reproduce import ResultRow
+    from mjdrive.scenarios.studies.reproduce import ResultRow
 
     red = m.get("pred_err_2s_reduction_pct", math.nan)
     rows = [

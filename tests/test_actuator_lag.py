@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from mjdrive.scenarios.actuator_lag import lag_fit_residuals
+from mjdrive.scenarios.studies.actuator_lag import lag_fit_residuals
 from mjdrive.scenarios.trace import Trace
 
 

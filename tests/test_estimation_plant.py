@@ -243,7 +243,7 @@ def test_est_road_shortened_meets_relaxed_bounds(tmp_path):
     """60 s of est-road (curves, grades, superelevation run-offs) with default noise and the
     sensor biases removed (ay and steering biases are indistinguishable from bank, a documented
     -0.3 deg bank offset): the issue's targets relaxed by about 1.5x for the short window."""
-    from mjdrive.scenarios.estimation_study import NO_BIAS
+    from mjdrive.scenarios.studies.estimation_study import NO_BIAS
 
     m = _run("est-road", [*NO_BIAS, "duration_s=60.0"], tmp_path)
     assert abs(m["grade_err_mean_deg"]) < 0.1
@@ -297,7 +297,7 @@ def _trace_with_spike(spike_at_s: float):
 
 
 def test_seam_metrics_remove_only_the_spike_neighbourhood():
-    from mjdrive.scenarios.estimation_study import seam_mask, seam_metrics
+    from mjdrive.scenarios.studies.estimation_study import seam_mask, seam_metrics
 
     trace = _trace_with_spike(50.0)
     keep = seam_mask(trace)
@@ -310,7 +310,7 @@ def test_seam_metrics_remove_only_the_spike_neighbourhood():
 
 
 def test_reproduction_rows_judge_targets_from_metrics():
-    from mjdrive.scenarios.estimation_rows import rows_from_metrics
+    from mjdrive.scenarios.studies.estimation_rows import rows_from_metrics
 
     good = {
         "grade_err_mean_deg": 0.01,

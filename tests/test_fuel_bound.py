@@ -11,7 +11,7 @@ from mjdrive.control.acc_config import AccConfig
 from mjdrive.control.fuel_model import FuelModel
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import load_vehicle
-from mjdrive.scenarios.fuel_bound import fuel_bound
+from mjdrive.scenarios.studies.fuel_bound import fuel_bound
 
 TS = 0.2
 

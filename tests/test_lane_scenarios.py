@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from mjdrive.scenarios.config import resolve_scenario
-from mjdrive.scenarios.lane_rows import overshoot_m, settling_time_s
-from mjdrive.scenarios.model_check import run_model_check_scenario
 from mjdrive.scenarios.outputs import run_scenario
+from mjdrive.scenarios.studies.lane_rows import overshoot_m, settling_time_s
+from mjdrive.scenarios.studies.model_check import run_model_check_scenario
 
 
 def test_settling_time_helper():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
-from mjdrive.scenarios.lead_offline import simulate_platoon
+from mjdrive.scenarios.studies.lead_offline import simulate_platoon
 from mjdrive.vehicle.bus import RadarSample, RadarTrack
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc, ThesisDriverLaw
 from mjdrive.world.traffic import SpeedTrace

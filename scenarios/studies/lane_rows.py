@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjdrive.scenarios.reproduce import ResultRow
+from mjdrive.scenarios.studies.reproduce import ResultRow
 
 SETTLE_BAND_M = 0.1  # 10 % of lk-offset's 1 m initial offset
 SETTLE_TARGET_S = 5.0
@@ -176,7 +176,7 @@ def _baseline_rows(quick: bool) -> list[ResultRow]:
 
 
 def _model_check_rows(quick: bool) -> list[ResultRow]:
-    from mjdrive.scenarios.model_check import run_model_check
+    from mjdrive.scenarios.studies.model_check import run_model_check
 
     report = run_model_check(quick)
     p, m = report.pattern(), report.metrics()

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from mjdrive.scenarios.model_check import ModelCheckReport
+    from mjdrive.scenarios.studies.model_check import ModelCheckReport
 
 DEG = 180.0 / math.pi
 _STYLE = {
@@ -29,7 +29,7 @@ def write_figure(report: ModelCheckReport, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjdrive.scenarios.model_check import MODELS
+    from mjdrive.scenarios.studies.model_check import MODELS
 
     speeds = report.speeds()
     fig, axes = plt.subplots(len(speeds) + 1, 3, figsize=(15, 3.0 * (len(speeds) + 1)))

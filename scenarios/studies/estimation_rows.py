@@ -13,8 +13,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from mjdrive.scenarios.estimation_study import NO_BIAS, run_case
-from mjdrive.scenarios.reproduce import ResultRow
+from mjdrive.scenarios.studies.estimation_study import NO_BIAS, run_case
+from mjdrive.scenarios.studies.reproduce import ResultRow
 
 # (metric, quantity, thesis, target text, predicate on the value or None)
 _ROWS = (

@@ -26,7 +26,7 @@ PREDICTIONS = {"car_following": "ch. 4 prediction", "broadcast": "V2V plan"}
 
 def acc_rows(case: str, m: dict[str, float]) -> list:
     """Fuel saving, braking lead and gear-selection rows of one comparison's metrics."""
-    from mjdrive.scenarios.reproduce import ResultRow
+    from mjdrive.scenarios.studies.reproduce import ResultRow
 
     saving, lead = m.get("fuel_saving_pct", math.nan), m.get("braking_lead_s", math.nan)
     gap_lq, gap_nmpc = m.get("gap_err_rms_m_lq", math.nan), m.get("gap_err_rms_m_nmpc", math.nan)
@@ -67,13 +67,13 @@ LAG_CANDIDATES_S = (0.05, 0.1, 0.2, 0.4)
 def lq_window_rows(name: str, case: str) -> list:
     """From one LQ run of the window: the whole-window fuel bound against it, and the plant's
     closed-loop actuator lag (the NMPC's tau_a) fitted to its commands."""
-    from mjdrive.scenarios.actuator_lag import lag_fit_residuals
     from mjdrive.scenarios.comparison import variant
     from mjdrive.scenarios.config import resolve_scenario
-    from mjdrive.scenarios.fuel_bound import trace_fuel_bound
     from mjdrive.scenarios.metrics import compute_metrics
-    from mjdrive.scenarios.reproduce import ResultRow
     from mjdrive.scenarios.runner import ScenarioRun
+    from mjdrive.scenarios.studies.actuator_lag import lag_fit_residuals
+    from mjdrive.scenarios.studies.fuel_bound import trace_fuel_bound
+    from mjdrive.scenarios.studies.reproduce import ResultRow
 
     run = ScenarioRun(variant(resolve_scenario(name), "stack.longitudinal", "acc-lq", "lq"))
     result = run.run()

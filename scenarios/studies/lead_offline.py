@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
     from mjdrive.world.traffic import load_speed_trace
 
     args = sys.argv[1:] if argv is None else argv
-    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
     trace = load_speed_trace(args[0] if args else root / "data/traffic/fhwa_acc_platoon_10hz.csv")
     duration = float(args[1]) if len(args) > 1 else trace.duration_s - 5.0
     for name, law in (("thesis_model", ThesisDriverLaw(af_dis=1.4, af_vel=0.7)), ("idm", IdmLaw())):

@@ -176,7 +176,7 @@ class ModelCheckReport:
         return "\n".join(lines)
 
     def figure(self, path: Path) -> None:
-        from mjdrive.scenarios.model_check_figure import write_figure
+        from mjdrive.scenarios.studies.model_check_figure import write_figure
 
         write_figure(self, path)
 

@@ -63,10 +63,10 @@ def _rows_from(module: str) -> Callable[[bool], list[ResultRow]]:
 
 CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
-    "lane": _rows_from("mjdrive.scenarios.lane_rows"),
-    "estimation": _rows_from("mjdrive.scenarios.estimation_rows"),
+    "lane": _rows_from("mjdrive.scenarios.studies.lane_rows"),
+    "estimation": _rows_from("mjdrive.scenarios.studies.estimation_rows"),
     "traffic": _rows_from("mjdrive.scenarios.traffic_metrics"),
-    "acc": _rows_from("mjdrive.scenarios.acc_rows"),
+    "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
 }
 
 
