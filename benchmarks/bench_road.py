@@ -14,8 +14,9 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
+from mjdrive.vehicle.surface_probe import measure_surface_error
 from mjdrive.world.road_file import load_road
-from mjdrive.world.surface import add_road_surface, measure_surface_error
+from mjdrive.world.surface import add_road_surface
 
 
 def _step_us(model: mujoco.MjModel, pos: np.ndarray, steps: int = 1000, blocks: int = 5) -> float:

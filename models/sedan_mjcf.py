@@ -28,7 +28,10 @@ import numpy as np
 from dm_control import mjcf
 
 from mjdrive.models.params import GRAVITY_MPS2, VehicleParams, load_vehicle
-from mjdrive.vehicle.bus import WHEEL_ORDER
+
+# The corners in the bus's order (`vehicle.bus.WHEEL_ORDER`, which `models/` may not import;
+# tests/test_mjcf.py checks the two agree).
+WHEEL_ORDER = ("front_left", "front_right", "rear_left", "rear_right")
 
 MODEL_DIR = Path(__file__).resolve().parent / "sedan"
 PHYSICS_STEP_S = 0.002

@@ -56,7 +56,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     folder = Path(args.out) if args.out else Path("runs") / scenario["name"]
     progress = _progress if sys.stderr.isatty() or scenario["duration_s"] > 60 else None
     if scenario["kind"] == "model-check":
-        from mjdrive.scenarios.studies.model_check import run_model_check_scenario
+        from mjdrive.scenarios.studies.model_check_run import run_model_check_scenario
 
         print(run_model_check_scenario(scenario, folder).summary)
         return 0

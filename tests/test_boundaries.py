@@ -1,81 +1,109 @@
-"""The truth boundary: estimators and controllers never reach MuJoCo, the plant or the truth."""
+"""The import rules of `docs/architecture.md`, read from its table and checked on every module.
+
+The table is the rule (no copy of it here): a change to the documented boundaries changes what
+this test enforces, and an import that the table does not allow fails with the file and name.
+"""
 
 from __future__ import annotations
 
-import ast
+import re
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from import_graph import PACKAGES, ROOT, import_cycles, import_graph, imported_names
 
-ROOT = Path(__file__).resolve().parent.parent
-
-FORBIDDEN_EVERYWHERE = ("mujoco", "dm_control", "scenarios")
-ALLOWED_PROJECT = {
-    "estimation": ("models", "vehicle.bus", "world.superelevation", "estimation"),
-    "control": ("models", "vehicle.bus", "world.superelevation", "estimation", "control"),
-}
+ARCHITECTURE = ROOT / "docs" / "architecture.md"
 
 
-def _imports(path: Path) -> list[str]:
-    tree = ast.parse(path.read_text(), filename=str(path))
-    names: list[str] = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.extend(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.append(node.module)
-            names.extend(f"{node.module}.{alias.name}" for alias in node.names)
-    # Judge project modules by their path inside the one namespace: "mjdrive.vehicle.bus" is
-    # "vehicle.bus".
-    return [n.removeprefix("mjdrive.") for n in names]
+@dataclass(frozen=True)
+class Rule:
+    """One row: `scope` is a package folder ("vehicle") or a file ("vehicle/bus.py")."""
+
+    scope: str
+    everything: bool
+    third_party: tuple[str, ...]
+    project: tuple[str, ...]
 
 
-def _project_module(name: str) -> bool:
-    return name.split(".")[0] in {
-        "models",
-        "world",
-        "vehicle",
-        "estimation",
-        "control",
-        "scenarios",
-        "benchmarks",
-    }
+def _rules() -> dict[str, Rule]:
+    text = ARCHITECTURE.read_text()
+    section = text[text.index("## Who may import whom") :]
+    rules: dict[str, Rule] = {}
+    for line in section.splitlines()[1:]:
+        if line.startswith("## "):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or not cells[0].startswith("`"):
+            continue
+        scope = cells[0].strip("`").rstrip("/")
+        allowed = re.sub(r"\([^)]*\)", "", cells[1])  # remarks in parentheses
+        items = [item.strip() for item in allowed.split(",") if item.strip()]
+        everything = items and items[0].startswith("everything")
+        third = tuple(i for i in items if not i.startswith("`") and not everything)
+        project = tuple(i.split("`")[1] for i in items if i.startswith("`"))
+        rules[scope] = Rule(scope, bool(everything), third, project)
+    return rules
 
 
-@pytest.mark.parametrize("package", sorted(ALLOWED_PROJECT))
-def test_stack_imports_only_bus_params_and_map(package: str) -> None:
+RULES = _rules()
+
+
+def _rule_for(path: Path) -> Rule:
+    relative = path.relative_to(ROOT).as_posix()
+    if relative in RULES:
+        return RULES[relative]
+    return RULES[relative.split("/")[0]]
+
+
+def _allowed(name: str, allowed: tuple[str, ...]) -> bool:
+    # `from vehicle import bus` gives "vehicle" and "vehicle.bus": a package on the way to an
+    # allowed module is fine, the module itself is judged on its full name.
+    return any(name == a or name.startswith(a + ".") or a.startswith(name + ".") for a in allowed)
+
+
+def test_table_is_read() -> None:
+    assert {"models", "world", "vehicle", "vehicle/bus.py", "estimation", "control"} <= set(RULES)
+    assert "numpy" in RULES["vehicle/bus.py"].third_party
+    assert "vehicle.bus" in RULES["estimation"].project
+
+
+def test_every_package_has_a_row() -> None:
+    packages = {*PACKAGES, "mjdrive"}
+    assert packages <= set(RULES), f"no row in docs/architecture.md for {packages - set(RULES)}"
+
+
+@pytest.mark.parametrize("scope", sorted(s for s, r in RULES.items() if not r.everything))
+def test_imports_follow_the_architecture_table(scope: str) -> None:
+    target = ROOT / scope
+    paths = [target] if target.suffix == ".py" else sorted(target.rglob("*.py"))
+    package = scope.split("/")[0]
     offences = []
-    for path in sorted((ROOT / package).rglob("*.py")):
-        for name in _imports(path):
+    for path in paths:
+        rule = _rule_for(path)
+        if rule.scope != scope:
+            continue  # a file with its own row is judged by that row
+        for name in imported_names(path):
             top = name.split(".")[0]
-            if top in FORBIDDEN_EVERYWHERE:
-                offences.append(f"{path.relative_to(ROOT)} imports {name}")
-            elif _project_module(name):
-                allowed = ALLOWED_PROJECT[package]
-                # `from vehicle import bus` gives "vehicle" and "vehicle.bus": judge the longest.
-                if not any(name == a or name.startswith(a + ".") for a in allowed) and not any(
-                    a.startswith(name + ".") or a == name for a in allowed
-                ):
+            if top in sys.stdlib_module_names or top == "__future__":
+                continue
+            if top in PACKAGES or top == "mjdrive":
+                own = name == package or name.startswith(package + ".")
+                if rule.scope.endswith(".py"):
+                    own = False  # a file's own row lists everything it may import
+                if not own and not _allowed(name, rule.project):
                     offences.append(f"{path.relative_to(ROOT)} imports {name}")
-    assert not offences, "truth boundary crossed:\n" + "\n".join(offences)
-
-
-def test_bus_module_imports_numpy_and_stdlib_only() -> None:
-    names = _imports(ROOT / "vehicle" / "bus.py")
-    allowed = {"numpy", "math", "dataclasses", "__future__"}  # numpy and the standard library
-    assert all(n.split(".")[0] in allowed for n in names), names
+            elif not _allowed(name, rule.third_party):
+                offences.append(f"{path.relative_to(ROOT)} imports {name} (third-party)")
+    assert not offences, "docs/architecture.md rule broken:\n" + "\n".join(offences)
 
 
 def test_vehicle_package_init_imports_nothing() -> None:
     """Importing `vehicle.bus` must not pull in MuJoCo through `vehicle/__init__.py`."""
-    assert _imports(ROOT / "vehicle" / "__init__.py") == []
+    assert imported_names(ROOT / "vehicle" / "__init__.py") == []
 
 
-def test_world_does_not_import_the_stack() -> None:
-    offences = [
-        f"{path.relative_to(ROOT)} imports {name}"
-        for path in sorted((ROOT / "world").rglob("*.py"))
-        for name in _imports(path)
-        if name.split(".")[0] in {"vehicle", "estimation", "control", "scenarios"}
-    ]
-    assert not offences, offences
+def test_no_import_circles() -> None:
+    cycles = import_cycles(import_graph())
+    assert not cycles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in cycles)

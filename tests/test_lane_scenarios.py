@@ -8,7 +8,7 @@ import pytest
 from mjdrive.scenarios.config import resolve_scenario
 from mjdrive.scenarios.outputs import run_scenario
 from mjdrive.scenarios.studies.lane_rows import overshoot_m, settling_time_s
-from mjdrive.scenarios.studies.model_check import run_model_check_scenario
+from mjdrive.scenarios.studies.model_check_run import run_model_check_scenario
 
 
 def test_settling_time_helper():

@@ -73,3 +73,10 @@ def test_tire_contacts_are_frictionless(params):
     for _ in range(50):
         mujoco.mj_step(model, data)
     assert data.ncon == 4 and np.all(data.contact.dim[: data.ncon] == 1)
+
+
+def test_model_wheel_order_is_the_bus_wheel_order() -> None:
+    from mjdrive.models import sedan_mjcf
+    from mjdrive.vehicle import bus
+
+    assert sedan_mjcf.WHEEL_ORDER == bus.WHEEL_ORDER

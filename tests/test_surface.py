@@ -6,11 +6,12 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
+from mjdrive.vehicle.surface_probe import measure_surface_error
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.profiles import CubicProfile
 from mjdrive.world.road import Road
 from mjdrive.world.road_file import load_road
-from mjdrive.world.surface import add_road_surface, measure_surface_error
+from mjdrive.world.surface import add_road_surface
 
 
 def _compile(root):

@@ -18,7 +18,7 @@ import numpy as np
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.profiles import CubicProfile
 from mjdrive.world.road import Road
-from mjdrive.world.road_file import RoadFileError
+from mjdrive.world.road_errors import RoadFileError
 
 
 def _num(el: ET.Element, key: str, *, file: str, default: float | None = None) -> float:

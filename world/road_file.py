@@ -17,12 +17,9 @@ import numpy as np
 from mjdrive.world.planview import SEGMENT_TYPES, PlanView, Segment
 from mjdrive.world.profiles import CubicProfile, elevation_from_grades, piecewise_linear
 from mjdrive.world.road import Road
+from mjdrive.world.road_errors import RoadFileError
 
 BUILTIN_DIR = Path(__file__).with_name("roads")
-
-
-class RoadFileError(ValueError):
-    """A road file is malformed; the message names the file, the field and the expected form."""
 
 
 class _Table:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -174,11 +173,6 @@ class ModelCheckReport:
             f"{p.steady_state_good_everywhere}; " + "; ".join(p.notes)
         )
         return "\n".join(lines)
-
-    def figure(self, path: Path) -> None:
-        from mjdrive.scenarios.studies.model_check_figure import write_figure
-
-        write_figure(self, path)
 
 
 def _pct(model: str, ratio: float) -> str:
@@ -347,30 +341,3 @@ def run_model_check(
         for i, (v, profile) in enumerate((v, p) for v in speeds_kph for p in PROFILES)
     ]
     return ModelCheckReport(cases=cases)
-
-
-def run_model_check_scenario(scenario: dict, folder: Path, *, quick: bool = False):
-    """`mjdrive run model-check`: writes run.toml, metrics.json, model_check.md and report.png
-    into `folder`; uses the scenario's vehicle, seed and sensor noise scale."""
-    import json
-
-    from mjdrive.scenarios.config import ScenarioError, to_toml
-    from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder
-
-    if scenario.get("kind") != "model-check":
-        raise ScenarioError(f"scenario '{scenario['name']}': 'kind' must be \"model-check\"")
-    prepare_output_folder(folder)
-    report = run_model_check(
-        quick,
-        vehicle=scenario["vehicle"]["name"],
-        seed=scenario["seed"],
-        noise_scale=scenario["sensors"]["noise_scale"],
-    )
-    metrics = report.metrics()
-    table = report.table()
-    (folder / "run.toml").write_text(to_toml(scenario))
-    (folder / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    (folder / "model_check.md").write_text(table + "\n")
-    report.figure(folder / "report.png")
-    summary = f"mjdrive run {scenario['name']}: completed\n{table}\n  outputs: {folder}/"
-    return RunOutputs(folder=folder, metrics=metrics, completed=True, summary=summary)

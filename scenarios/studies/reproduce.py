@@ -65,7 +65,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "plant": _plant_validation,
     "lane": _rows_from("mjdrive.scenarios.studies.lane_rows"),
     "estimation": _rows_from("mjdrive.scenarios.studies.estimation_rows"),
-    "traffic": _rows_from("mjdrive.scenarios.traffic_metrics"),
+    "traffic": _rows_from("mjdrive.scenarios.studies.traffic_rows"),
     "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
 }
 
