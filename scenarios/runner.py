@@ -21,6 +21,7 @@ from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import VehicleParams, load_vehicle
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
+from mjdrive.scenarios.rates import check_rate_periods
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
@@ -116,6 +117,7 @@ class ScenarioRun:
         from mjdrive.vehicle.plant import InitialState, Plant
 
         self.scenario = scenario
+        check_rate_periods(scenario)  # before anything is built
         seeds = np.random.SeedSequence(scenario["seed"]).spawn(4)
         self.road = load_scenario_road(scenario)
         self.lane = ego_lane(self.road, scenario["road"]["lane"])
