@@ -10,11 +10,20 @@ feed-forward through the nominal bicycle model's steady state (digest §2.3):
     kappa_cmd = kappa(V tau_s) + 2 y_la / L_d^2,    y_la = (e_y,target(L_d) - e_y) - e_psi L_d
     delta     = (L + K_us V^2) kappa_cmd
 
-with look-ahead L_d = max(L_min, V T_la). K_us is the understeer gradient. With the steering
-actuator lag tau_s (0.85 s, thesis §3.3.2.1) the lateral loop tau s^3 + s^2 + (2/T_la) s +
-2/T_la^2 is stable only for T_la > tau_s (Routh), so T_la = T_0 + tau_s (T_0 = 1 s) keeps the
-same margin for any actuator. The curvature feed-forward is previewed by tau_s to offset the
-same lag. Signs per docs/conventions.md
+with look-ahead L_d = max(L_min, V T_la). K_us is the understeer gradient. Two terms join the
+look-ahead error, both zero on a lane followed exactly:
+
+    y_la += e_I / T_i - T_d (r - V kappa(0)) L_d,    e_I = integral of (e_y,target(0) - e_y) dt
+
+The integral removes the steady offset a bank or a side wind leaves a proportional law (1 m on
+the 6 deg, R = 1000 m curve at 100 km/h); the heading-rate term (r - V kappa is the rate of
+e_psi, from the gyro instead of the camera) damps the loop, which without it rings at about
+0.16 Hz on the lane camera's correlated heading noise (0.2 deg growing to 0.7 deg over 75 s).
+
+With the steering actuator lag tau_s (0.85 s, thesis §3.3.2.1) the lateral loop
+tau s^3 + s^2 + (2/T_la) s + 2/T_la^2 is stable only for T_la > tau_s (Routh), so
+T_la = T_0 + tau_s (T_0 = 1 s) keeps the same margin for any actuator. The curvature
+feed-forward is previewed by tau_s to offset the same lag. Signs per docs/conventions.md
 (e_y > 0 left of centre => steer right).
 """
 
@@ -52,6 +61,9 @@ def speed_from_wheels(sample: SensorSample) -> float:
 class PathFollowerConfig:
     lookahead_margin_s: float = 1.0  # T_0: T_la = T_0 + tau_s (module docstring)
     min_lookahead_m: float = 6.0
+    heading_rate_damping_s: float = 0.5  # T_d (module docstring)
+    offset_integral_time_s: float = 8.0  # T_i; 0 turns the integral off
+    offset_integral_limit_m: float = 1.5  # |integral / T_i| at most this (anti-windup)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +85,8 @@ class PathFollower:
         self._config = config or PathFollowerConfig()
         self._k_us = understeer_gradient_rad_per_mps2(params)
         self._last_speed = 0.0
+        self._offset_integral_ms = 0.0  # integral of the offset error, m s
+        self._last_time_s: float | None = None
 
     def step(
         self,
@@ -91,10 +105,16 @@ class PathFollower:
         lag = self._params.steering.actuator_lag_s
         lookahead = max(cfg.min_lookahead_m, speed * (cfg.lookahead_margin_s + lag))
         kappa_road = float(preview.curvature_at(speed * lag))
+        offset_error = target_offset_at(0.0) - preview.lateral_offset_m
+        integral_term = self._integrate(offset_error, sample.time_s)
+        heading_rate = sample.yaw_rate_radps - speed * float(preview.curvature_at(0.0))
+        if not math.isfinite(heading_rate):
+            heading_rate = 0.0
         lateral_error = (
             target_offset_at(lookahead)
             - preview.lateral_offset_m
-            - preview.heading_error_rad * lookahead
+            - (preview.heading_error_rad + cfg.heading_rate_damping_s * heading_rate) * lookahead
+            + integral_term
         )
         kappa = kappa_road + 2.0 * lateral_error / lookahead**2
         gain = self._params.chassis.wheelbase_m + self._k_us * speed**2
@@ -105,6 +125,19 @@ class PathFollower:
             feedforward_rad=gain * kappa_road,
             lookahead_m=lookahead,
         )
+
+    def _integrate(self, offset_error_m: float, time_s: float) -> float:
+        """The integral term e_I / T_i in metres, clamped to the anti-windup limit."""
+        cfg = self._config
+        dt = 0.0 if self._last_time_s is None else max(0.0, time_s - self._last_time_s)
+        self._last_time_s = time_s
+        if cfg.offset_integral_time_s <= 0.0 or not math.isfinite(offset_error_m):
+            return 0.0
+        limit_ms = cfg.offset_integral_limit_m * cfg.offset_integral_time_s
+        self._offset_integral_ms = float(
+            np.clip(self._offset_integral_ms + offset_error_m * dt, -limit_ms, limit_ms)
+        )
+        return self._offset_integral_ms / cfg.offset_integral_time_s
 
 
 @dataclass(frozen=True, slots=True)
