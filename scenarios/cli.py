@@ -114,7 +114,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from mjdrive.scenarios.studies.reproduce import run_reproduction
 
-    table = run_reproduction(output=Path(args.output), quick=args.quick)
+    table = run_reproduction(output=Path(args.output), quick=args.quick, cases=args.case)
     print(table)
     return 0
 
@@ -161,6 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce = sub.add_parser("reproduce", help="reproduce the thesis's numbers")
     reproduce.add_argument("--output", default="docs/results.md")
     reproduce.add_argument("--quick", action="store_true")
+    reproduce.add_argument(
+        "--case",
+        action="append",
+        metavar="NAME",
+        help="run only this case (repeatable) and keep the other sections of the output file",
+    )
     reproduce.set_defaults(func=_cmd_reproduce)
     return parser
 

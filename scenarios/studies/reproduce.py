@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from mjdrive.scenarios.config import ScenarioError
+
 
 @dataclass(frozen=True)
 class ResultRow:
@@ -80,20 +82,47 @@ def format_results(rows: list[ResultRow]) -> str:
     return header + body
 
 
+_INTRO = (
+    "# Reproduction results\n\n"
+    "Written by `mjdrive reproduce`, one section per case, each with the command and the time "
+    "that computed it (`mjdrive reproduce --case NAME` rewrites one section and keeps the "
+    "others). Each 'ours' figure is computed by the run its row names; the thesis's figures "
+    "are quoted from the thesis (see ../shared digest §6) and the targets from the issues.\n"
+)
+_SECTION = "## case "
+
+
+def _sections(text: str) -> dict[str, str]:
+    """The case sections of an existing results file, by case name (whole text of each)."""
+    parts = text.split("\n" + _SECTION)
+    sections = {}
+    for part in parts[1:]:
+        name = part.split(":", 1)[0].strip().strip("`")
+        sections[name] = _SECTION + part.rstrip("\n") + "\n"
+    return sections
+
+
 def run_reproduction(*, output: Path, quick: bool = False, cases: list[str] | None = None) -> str:
-    rows: list[ResultRow] = []
-    for name in cases or list(CASES):
-        rows.extend(CASES[name](quick))
-    table = format_results(rows)
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    text = (
-        "# Reproduction results\n\n"
-        f"Written by `mjdrive reproduce{' --quick' if quick else ''}` on {stamp}. Each 'ours' "
-        "figure is computed by the run its case names; the thesis's figures are quoted from "
-        "the thesis (see ../shared digest §6) and the targets from the issues.\n\n" + table
-    )
+    """Run `cases` (all by default) and write `output`: their sections anew, the sections of
+    cases not run kept from the existing file (each with its own stamp). Returns the new
+    rows as one table."""
+    names = cases or list(CASES)
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        known = ", ".join(CASES)
+        raise ScenarioError(f"reproduce --case: unknown case(s) {unknown}; known: {known}")
+    kept = _sections(output.read_text()) if output.exists() and cases else {}
+    new: dict[str, str] = {}
+    all_rows: list[ResultRow] = []
+    for name in names:
+        rows = CASES[name](quick)
+        all_rows.extend(rows)
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+        command = f"mjdrive reproduce --case {name}{' --quick' if quick else ''}"
+        new[name] = f"{_SECTION}`{name}`: `{command}`, {stamp}\n\n{format_results(rows)}"
+    body = "\n".join(new.get(n) or kept[n] for n in CASES if n in new or n in kept)
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(f".{output.name}.tmp")
-    tmp.write_text(text)
+    tmp = output.with_name(f".{output.name}.{datetime.datetime.now().timestamp():.0f}.tmp")
+    tmp.write_text(_INTRO + "\n" + body)
     tmp.replace(output)
-    return table
+    return format_results(all_rows)
