@@ -75,7 +75,10 @@ class NmpcConfig:
     fuel_floor_gain_s_per_g: float = 20.0  # thesis: 50 h/kg = 180 s/g (too sharp for IPOPT)
     solver: str = "ipopt"  # or "sqpmethod" (CasADi SQP + qrqp)
     max_iterations: int = 100  # cold starts into braking take 50-65 IPOPT iterations
-    max_solve_time_s: float = 0.1  # a solve slower than this is "late" and falls back
+    # A solve whose thread CPU time exceeds this is "late" and falls back. CPU time, not wall
+    # time: in the car the solver has its core, and a simulation's results must not depend on
+    # how loaded the machine running it is (wall time is still reported as solve_time_s).
+    max_solve_time_s: float = 0.1
 
     def __post_init__(self) -> None:
         _positive(

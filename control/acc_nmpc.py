@@ -123,7 +123,7 @@ def _solver_options(config: NmpcConfig) -> dict:
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "ipopt.max_iter": config.max_iterations,
-            "ipopt.max_wall_time": config.max_solve_time_s,
+            "ipopt.max_cpu_time": config.max_solve_time_s,
             "ipopt.tol": 1e-6,
             "ipopt.acceptable_tol": 1e-4,
             "ipopt.warm_start_init_point": "yes",
@@ -277,8 +277,8 @@ class AccNmpc:
             status, success, iterations = f"error: {exc}", False, -1
             inputs, cost = guess["x0"][:n].copy(), float("inf")
         elapsed, cpu = time.perf_counter() - start, time.thread_time() - start_cpu
-        if elapsed > cfg.max_solve_time_s:
-            status, success = f"late ({elapsed * 1e3:.1f} ms): {status}", False
+        if cpu > cfg.max_solve_time_s:  # compute time, not wall time (NmpcConfig)
+            status, success = f"late ({cpu * 1e3:.1f} ms CPU): {status}", False
         if not np.all(np.isfinite(inputs)) or not np.isfinite(cost):
             status, success = f"non-finite: {status}", False
             inputs = np.where(np.isfinite(inputs), inputs, 0.0)
