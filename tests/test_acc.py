@@ -43,6 +43,7 @@ def check_constraints(cfg, trace):
     assert np.all(trace.gap_m[lead] >= floor)
 
 
+@pytest.mark.slow
 def test_scenario_1_closes_a_17_m_gap_error(vehicle):
     cfg, trace = run(vehicle, 1, "nmpc", 30.0)
     check_constraints(cfg, trace)
@@ -54,6 +55,7 @@ def test_scenario_1_closes_a_17_m_gap_error(vehicle):
     assert not np.any(trace.fallback)
 
 
+@pytest.mark.slow
 def test_scenario_2_front_vehicle_accelerates_then_brakes(vehicle):
     cfg, trace = run(vehicle, 2, "nmpc", 30.0)
     check_constraints(cfg, trace)
@@ -62,6 +64,7 @@ def test_scenario_2_front_vehicle_accelerates_then_brakes(vehicle):
     assert abs(trace.speed_mps[-1] - trace.lead_speed_mps[-1]) < 0.3
 
 
+@pytest.mark.slow
 def test_scenario_3_slow_vehicle_cuts_in(vehicle):
     cfg, trace = run(vehicle, 3, "nmpc", 25.0)
     check_constraints(cfg, trace)
@@ -70,6 +73,7 @@ def test_scenario_3_slow_vehicle_cuts_in(vehicle):
     assert abs(trace.gap_m[-1] - trace.desired_gap_m[-1]) < 2.0
 
 
+@pytest.mark.slow
 def test_lq_and_gear_modes_handle_scenario_2(vehicle):
     for mode in ("lq", "nmpc_gear"):
         cfg, trace = run(vehicle, 2, mode, 25.0)
@@ -79,6 +83,7 @@ def test_lq_and_gear_modes_handle_scenario_2(vehicle):
             assert np.all((trace.gear >= 1) & (trace.gear <= 6))
 
 
+@pytest.mark.slow
 def test_forced_solver_failure_falls_back_safely(vehicle):
     # every solve is late (budget 1 us): the follower never has an NMPC move
     cfg, trace = run(vehicle, 2, "nmpc", 25.0, max_solve_time_s=1e-6)
@@ -187,6 +192,7 @@ def test_bad_mode_is_rejected(vehicle):
         Acc(vehicle[0], AccConfig(), "pid")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not FHWA_CSV.is_file(), reason="FHWA platoon trace not installed")
 def test_traffic_evaluation_reports_every_metric():
     report = evaluate_acc(
@@ -209,6 +215,7 @@ def test_traffic_evaluation_reports_every_metric():
     assert keys["fuel_saving_pct"] == pytest.approx(100 * (lq - nmpc) / lq)
 
 
+@pytest.mark.slow
 def test_stop_behind_a_stopping_front_vehicle(vehicle):
     from mjdrive.control.acc_sim import AccScenario
 

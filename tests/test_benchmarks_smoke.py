@@ -5,16 +5,20 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from mjdrive.benchmarks.bench_acc import bench_acc
 from mjdrive.benchmarks.bench_robustness import bench_robustness
 
 
+@pytest.mark.slow
 def test_robustness_run_stays_finite():
     out = bench_robustness(duration_s=5.0)
     assert out["robustness_non_finite_ticks"] == 0.0
     assert abs(out["robustness_simulated_s"] - 5.0) < 1e-6 and out["robustness_distance_m"] > 50.0
 
 
+@pytest.mark.slow
 def test_acc_bench_reports_the_contract_keys():
     out = bench_acc(window_s=4.0)
     for key in ("nmpc_solve_ms_p50", "nmpc_solve_ms_p99", "nmpc_solve_ms_max"):

@@ -57,6 +57,7 @@ def full_run(params, drive):
     return _run(params, drive.samples)
 
 
+@pytest.mark.slow
 def test_recovers_grade_bank_and_roll(drive, full_run):
     """Targets of issue 5 (judged later on the MuJoCo plant) with the default sensor noise."""
     estimator, estimates = full_run
@@ -78,6 +79,7 @@ def test_recovers_grade_bank_and_roll(drive, full_run):
     assert np.sqrt(np.mean(yaw_err[t > 10] ** 2)) < 0.002
 
 
+@pytest.mark.slow
 def test_reported_std_and_innovations_are_consistent(drive, full_run):
     """The 1-sigma values bound the actual errors (not over-confident); innovations are
     reported with their std for every channel."""
@@ -97,6 +99,7 @@ def test_reported_std_and_innovations_are_consistent(drive, full_run):
     assert np.isfinite(force).mean() > 0.5  # used in steady gear most of the drive
 
 
+@pytest.mark.slow
 def test_ablations_lumped_bank_roll_and_uncoupled_grade(params, drive, full_run):
     """Without a roll state the body roll is read as bank (the prior work the thesis improves
     on); holding grade at zero in the lateral filter changes the estimate only slightly."""
@@ -112,6 +115,7 @@ def test_ablations_lumped_bank_roll_and_uncoupled_grade(params, drive, full_run)
     assert uncoupled["bank_rad"].std() < 0.3
 
 
+@pytest.mark.slow
 def test_sensor_biases_are_estimated(params):
     """Constant biases of ax (0.1 m/s^2, read as 0.58 deg of grade) and of the yaw gyro
     (0.2 deg/s, read as about 0.5 deg of bank at 25 m/s) are estimated against the force model
@@ -134,6 +138,7 @@ def test_sensor_biases_are_estimated(params):
     assert last.std["ax_bias_mps2"] < 0.05 and last.std["yaw_rate_bias_radps"] < 0.002
 
 
+@pytest.mark.slow
 def test_four_times_the_sensor_noise_degrades_gracefully(params):
     """The noise sweep's worst case (x4 of the assumed noise): larger errors, no divergence and
     no bias lock-in (the gyro-bias gate adapts to the wheel-speed noise; a fixed gate locked the
@@ -166,6 +171,7 @@ def test_estimate_beyond_physical_bounds_reinitialises(params, drive, caplog):
     assert any("longitudinal filter diverged" in r.message for r in caplog.records)
 
 
+@pytest.mark.slow
 def test_missing_and_nan_samples_are_skipped_and_flagged(params, drive):
     samples = list(drive.samples)
     rng = np.random.default_rng(3)
@@ -194,6 +200,7 @@ def test_missing_and_nan_samples_are_skipped_and_flagged(params, drive):
     assert errors["grade_rad"].std() <= 0.25 and errors["bank_rad"].std() <= 0.35
 
 
+@pytest.mark.slow
 def test_divergence_triggers_a_logged_reinitialisation(params, drive, caplog):
     """A yaw-rate sensor fault (+0.3 rad/s for 4 s) drives the lateral NIS far outside its
     covariance; the filter re-initialises from the current samples and recovers afterwards."""
@@ -257,6 +264,7 @@ def test_filters_run_every_step_on_averaged_sample_pairs(params, drive):
     assert len(times) == 101
 
 
+@pytest.mark.slow
 def test_covariance_stays_symmetric_positive_definite_for_an_hour(params):
     """An hour of driving at a coarse 0.2 s filter step (noise scaled to the step, to keep the
     test fast), checking both covariances after every step."""

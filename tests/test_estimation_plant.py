@@ -23,6 +23,9 @@ DT_S = 0.01
 SETTLE_S = 2.0
 
 
+pytestmark = pytest.mark.slow  # the tests share drives on the MuJoCo plant
+
+
 @pytest.fixture(scope="module")
 def params():
     return load_vehicle("sedan")

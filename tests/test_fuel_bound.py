@@ -39,6 +39,7 @@ def _late_follower(cfg, lead):
     return v, gap
 
 
+@pytest.mark.slow
 def test_bound_coasts_early_before_the_lead_slows(model):
     fuel, cfg = model
     t = TS * np.arange(151)
@@ -57,6 +58,7 @@ def test_bound_coasts_early_before_the_lead_slows(model):
     assert slowing.size and TS * slowing[0] < 13.5
 
 
+@pytest.mark.slow
 def test_bound_cannot_beat_steady_following_by_much(model):
     fuel, cfg = model
     n = 101

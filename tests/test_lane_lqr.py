@@ -32,6 +32,7 @@ def test_gains_are_cached_per_speed_bin():
     assert lqr.gain(20.0)[0] is lqr.gain(20.05)[0]
 
 
+@pytest.mark.slow
 def test_offset_settles_and_bank_estimate_helps():
     straight = RoadProfile.piecewise(stations_m=[0, 1e6], curvature_1pm=[0, 0], bank_rad=[0, 0])
     res = simulate_lane_keeping(

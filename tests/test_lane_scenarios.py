@@ -19,6 +19,7 @@ def test_settling_time_helper():
     assert overshoot_m(np.array([1.0, 0.2, -0.07, 0.0])) == pytest.approx(0.07)
 
 
+@pytest.mark.slow
 def test_lk_offset_settles_from_one_metre(tmp_path):
     scenario = resolve_scenario("lk-offset", ["duration_s=10"])
     out = run_scenario(scenario, tmp_path / "offset", record=False)
@@ -32,6 +33,7 @@ def test_lk_offset_settles_from_one_metre(tmp_path):
     assert (tmp_path / "offset" / "report.png").is_file()
 
 
+@pytest.mark.slow
 def test_bank_information_removes_the_steady_offset(tmp_path):
     sets = ["duration_s=30"]  # reaches station ~880 m: inside the steady arc (650 m ...)
     with_est = run_scenario(resolve_scenario("lk-bank", sets), tmp_path / "a", record=False)
@@ -43,6 +45,7 @@ def test_bank_information_removes_the_steady_offset(tmp_path):
     assert with_est.metrics["steer_rate_rms_degps"] < 3.0
 
 
+@pytest.mark.slow
 def test_model_check_shows_the_thesis_pattern(tmp_path):
     out = run_model_check_scenario(resolve_scenario("model-check"), tmp_path / "mc", quick=True)
     m = out.metrics

@@ -63,6 +63,7 @@ def test_law_driven_vehicle_sends_no_plan():
     assert runtime.broadcast(time_s=0.0, ego=_Ego(0.0, 100.0, lane.centre_offset_m)) is None
 
 
+@pytest.mark.slow
 def test_acc_receives_the_broadcast_as_its_prediction():
     scenario = resolve_scenario(
         "acc-traffic", ["stack.longitudinal=acc-nmpc", "acc.prediction=broadcast", "duration_s=1"]

@@ -122,6 +122,7 @@ def _weaving(duration: float) -> SpeedTrace:
     return SpeedTrace.from_arrays(time_s=t, speed_mps=v)
 
 
+@pytest.mark.slow
 def test_offline_evaluation_scores_every_method_and_horizon() -> None:
     law = ThesisDriverLaw(af_dis=1.2, af_vel=0.8)
     report = evaluate_prediction(

@@ -35,6 +35,7 @@ def _run(af_dis: float, af_vel: float, duration_s: float = 400.0, seed: int = 3)
     return run, estimates
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("af_dis", "af_vel"), [(1.4, 0.7), (0.7, 1.3)])
 def test_recovers_the_true_aggressivity_factors(af_dis: float, af_vel: float) -> None:
     run, estimates = _run(af_dis, af_vel)

@@ -66,6 +66,7 @@ def test_placement_at_speed_on_a_banked_road(params):
     assert plant.truth().speed_mps == pytest.approx(v, abs=0.1)
 
 
+@pytest.mark.slow
 def test_step_contract_and_period_check(params):
     plant = make_plant(params)
     assert plant.steps_for_period(0.01) == 5
@@ -98,6 +99,7 @@ def test_sense_truth_and_pose_types(params):
     assert sample.yaw_rate_radps == pytest.approx(truth.yaw_rate_radps, rel=0.05)
 
 
+@pytest.mark.slow
 def test_steering_actuator_lag_and_rate_limit(params):
     plant = make_plant(params, speed=10.0)
     tau = params.steering.actuator_lag_s
@@ -133,6 +135,7 @@ def test_non_finite_commands_are_zeroed(params):
     assert np.isfinite(truth.speed_mps) and abs(truth.road_wheel_angle_rad) < 1e-6
 
 
+@pytest.mark.slow
 def test_no_nan_in_mixed_driving(params):
     """Shortened version of the 10-minute robustness run: throttle, braking, weaving, stops."""
     from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
@@ -164,6 +167,7 @@ def test_no_nan_in_mixed_driving(params):
     assert truth.wheel_normal_load_n.sum() > 0.5 * params.chassis.mass_kg * 9.8  # on the road
 
 
+@pytest.mark.slow
 def test_compiled_and_numpy_hot_paths_agree(params, monkeypatch):
     """The optional C tire kernel computes exactly what the numpy pipeline computes."""
     native = make_plant(params, speed=15.0, bank_deg=2.0)

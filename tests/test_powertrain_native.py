@@ -50,6 +50,7 @@ def lib():
     return lib
 
 
+@pytest.mark.slow
 def test_compiled_powertrain_matches_python_step_by_step(lib):
     engine_map = load_engine_map(PARAMS.powertrain)
     reference = Powertrain(params=PARAMS, engine_map=engine_map)
@@ -141,6 +142,7 @@ def _assert_readers_match(plant) -> None:
         )
 
 
+@pytest.mark.slow
 def test_compiled_plant_steps_match_python_path(lib, monkeypatch):
     """A few seconds of mixed driving through `Plant.step`: same trajectory and outputs."""
     native, python = _plant(monkeypatch, True), _plant(monkeypatch, False)

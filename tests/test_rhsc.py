@@ -193,6 +193,7 @@ def test_initial_offset_settles_within_5_s(speed, sideslip_given):
     assert not any(o.fallback for o in res.outputs)
 
 
+@pytest.mark.slow
 def test_bank_information_removes_the_steady_offset():
     """R = 1000 m left curve, 6 deg inward bank, 100 km/h (thesis Fig. 3.15, 3.19); the blend
     of eq. 3.43 uses the real design table (world.superelevation: 2.9 deg here, not 6)."""

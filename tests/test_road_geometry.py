@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import fresnel
@@ -98,6 +99,7 @@ def test_normal_is_perpendicular_to_the_surface():
     np.testing.assert_allclose(fd, f.d_ds, atol=1e-6)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(s=st.floats(0.0, 11000.0), t=st.floats(-6.0, 6.0), guess=st.floats(-8.0, 8.0))
 def test_project_round_trip_on_banked_curved_road(s, t, guess):

@@ -27,6 +27,7 @@ def banked_run(tmp_path_factory: pytest.TempPathFactory):
     return folder, run_scenario(scenario, folder)
 
 
+@pytest.mark.slow
 def test_run_writes_every_output(banked_run) -> None:
     folder, outputs = banked_run
     for name in ("recording.rrd", "metrics.json", "report.png", "run.toml"):
@@ -40,6 +41,7 @@ def test_run_writes_every_output(banked_run) -> None:
     assert "banked-curve" in outputs.summary and "outputs:" in outputs.summary
 
 
+@pytest.mark.slow
 def test_run_toml_reproduces_the_run(banked_run, tmp_path: Path) -> None:
     folder, outputs = banked_run
     again = run_scenario(resolve_scenario(str(folder / "run.toml")), tmp_path)
@@ -47,12 +49,14 @@ def test_run_toml_reproduces_the_run(banked_run, tmp_path: Path) -> None:
         assert again.metrics[key] == outputs.metrics[key], key
 
 
+@pytest.mark.slow
 def test_other_seed_changes_the_noise(banked_run, tmp_path: Path) -> None:
     _, outputs = banked_run
     other = run_scenario(resolve_scenario("banked-curve", ["duration_s=6", "seed=99"]), tmp_path)
     assert other.metrics["offset_std_m"] != outputs.metrics["offset_std_m"]
 
 
+@pytest.mark.slow
 def test_recording_loads_with_rerun_and_holds_the_entities(banked_run) -> None:
     folder, _ = banked_run
     paths = _entity_paths(folder / "recording.rrd")
@@ -69,6 +73,7 @@ def test_recording_loads_with_rerun_and_holds_the_entities(banked_run) -> None:
     assert expected <= paths, expected - paths
 
 
+@pytest.mark.slow
 def test_interrupted_run_leaves_valid_outputs(tmp_path: Path) -> None:
     scenario = resolve_scenario("banked-curve", ["duration_s=20"])
 
@@ -85,6 +90,7 @@ def test_interrupted_run_leaves_valid_outputs(tmp_path: Path) -> None:
     assert not list(tmp_path.glob(".*partial*"))
 
 
+@pytest.mark.slow
 def test_shortened_public_road_run(tmp_path: Path) -> None:
     scenario = resolve_scenario("public-road", ["duration_s=25"])
     outputs = run_scenario(scenario, tmp_path, record=False)

@@ -19,6 +19,7 @@ def _run(name, tmp_path, *overrides):
     return run_comparison(scenario, tmp_path / name, record=False)
 
 
+@pytest.mark.slow
 def test_table_5_1_cut_out_switches_target_without_gap_violation(tmp_path):
     out = _run(
         "acc-1", tmp_path, "duration_s=12.0", 'compare.key=""', "stack.longitudinal=acc-nmpc"
@@ -34,6 +35,7 @@ def test_table_5_1_cut_out_switches_target_without_gap_violation(tmp_path):
         assert math.isfinite(value) or key.startswith("offset_ss"), key
 
 
+@pytest.mark.slow
 def test_table_5_3_cut_in_brakes_and_keeps_the_gap(tmp_path):
     out = _run(
         "acc-3", tmp_path, "duration_s=15.0", 'compare.key=""', "stack.longitudinal=acc-nmpc"
@@ -51,6 +53,7 @@ def traffic(tmp_path_factory):
     return run_comparison(scenario, tmp_path_factory.mktemp("acc"), record=False)
 
 
+@pytest.mark.slow
 def test_acc_traffic_contract_keys(traffic):
     m = traffic.metrics
     assert traffic.completed

@@ -64,6 +64,7 @@ def test_noiseless_config_reproduces_the_ideal_signals():
     assert s.time_s == ideal.time_s
 
 
+@pytest.mark.slow
 def test_noise_std_and_bias_statistics():
     config = SensorConfig.noiseless().with_overrides(
         {
@@ -123,6 +124,7 @@ def test_delay_that_is_not_a_whole_period_is_refused():
         SensorConfig(rate_hz=100.0, yaw_rate=ChannelConfig(delay_s=0.004))
 
 
+@pytest.mark.slow
 def test_dropout_rate_and_missing_values():
     config = SensorConfig.noiseless().with_overrides(
         {

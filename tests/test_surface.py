@@ -4,6 +4,7 @@ import math
 
 import mujoco
 import numpy as np
+import pytest
 from dm_control import mjcf
 
 from mjdrive.vehicle.surface_probe import measure_surface_error
@@ -18,6 +19,7 @@ def _compile(root):
     return mjcf.Physics.from_mjcf_model(root).model.ptr
 
 
+@pytest.mark.slow
 def test_banked_transition_and_arc_within_bounds():
     road = load_road("banked-curve")
     root = mjcf.RootElement()
@@ -39,6 +41,7 @@ def test_banked_transition_and_arc_within_bounds():
     assert err.max_normal_error_rad < math.radians(0.05)
 
 
+@pytest.mark.slow
 def test_sphere_sees_no_seam_spike_on_flat_straight():
     road = Road(
         name="flat-1km",

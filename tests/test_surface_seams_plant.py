@@ -9,6 +9,7 @@ of `banked-curve` (some 35 s-seams), and the per-physics-step lateral accelerati
 """
 
 import numpy as np
+import pytest
 from scipy.ndimage import median_filter
 
 from mjdrive.models.params import load_vehicle
@@ -25,6 +26,7 @@ SPIKE_BOUND_MPS2 = 0.3
 LOAD_RATIO_BOUND = 1.6  # peak / median normal load per wheel (a seam hit gave 3-4)
 
 
+@pytest.mark.slow
 def test_no_lateral_spike_at_seams_on_banked_curve():
     params = load_vehicle("sedan")
     road = load_road("banked-curve")
@@ -62,6 +64,7 @@ def test_no_lateral_spike_at_seams_on_banked_curve():
     assert np.min(load) > 0.0  # no wheel leaves the road
 
 
+@pytest.mark.slow
 def test_native_slow_update_matches_numpy_across_seams():
     """The compiled every-5-steps update (contact normals, TireModel.slow_update) equals the
     numpy code on the same state, including steps where a wheel touches two pieces."""

@@ -21,6 +21,7 @@ from mjdrive.world.traffic import (
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
+@pytest.mark.slow
 def test_loads_the_measured_platoon_and_a_drive_cycle() -> None:
     fhwa = load_speed_trace(DATA / "traffic" / "fhwa_acc_platoon_10hz.csv")
     assert fhwa.time_s[0] == pytest.approx(1.0) and fhwa.duration_s > 1900.0

@@ -167,6 +167,7 @@ def cf_predict(tmp_path_factory):
     return run_comparison(scenario, tmp_path_factory.mktemp("cf"), record=False)
 
 
+@pytest.mark.slow
 def test_cf_predict_contract_keys(cf_predict):
     m = cf_predict.metrics
     assert cf_predict.completed

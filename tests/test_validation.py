@@ -14,6 +14,8 @@ from mjdrive.vehicle.validation import (
     to_json_dict,
 )
 
+pytestmark = pytest.mark.slow  # every test shares the validation run
+
 
 @pytest.fixture(scope="module")
 def rows():
