@@ -1,4 +1,4 @@
-"""The `mjdrive` command line: list, run, road, validate, bench, reproduce.
+"""The `mjdrive` command line: list, run, view, road, validate, bench, reproduce.
 
 Speeds and angles are shown in km/h and degrees here (the edge); everything below is SI.
 Known bad input prints one clear `mjdrive: error: ...` line and exits 2, without a traceback.
@@ -45,6 +45,7 @@ def _progress(now_s: float, duration_s: float) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from mjdrive.scenarios.comparison import run_comparison
     from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.overlay import view_files
     from mjdrive.scenarios.recording import open_viewer
 
     overrides = list(args.set or [])
@@ -69,8 +70,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     print(outputs.summary)
     if args.spawn and not args.no_rerun:
-        labels = scenario["compare"]["labels"]
-        open_viewer(folder / (f"{labels[0]}/recording.rrd" if labels else "recording.rrd"))
+        open_viewer(view_files([folder]))
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from mjdrive.scenarios.overlay import view_files
+    from mjdrive.scenarios.recording import open_viewer
+
+    files = view_files([Path(f) for f in args.run_dirs])
+    if args.print_only:
+        print("\n".join(str(f) for f in files))
+    else:
+        open_viewer(files)
     return 0
 
 
@@ -141,6 +153,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
     run.add_argument("--spawn", action="store_true", help="open the rerun viewer afterwards")
     run.set_defaults(func=_cmd_run)
+
+    view = sub.add_parser(
+        "view", help="open runs in the rerun viewer, named, with their quantities overlaid"
+    )
+    view.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run or comparison folders")
+    view.add_argument(
+        "--print-only", action="store_true", help="print the files instead of opening the viewer"
+    )
+    view.set_defaults(func=_cmd_view)
 
     road = sub.add_parser("road", help="sample a road (TOML, .xodr or built-in name)")
     road.add_argument("road")

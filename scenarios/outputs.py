@@ -1,5 +1,6 @@
 """Runs a scenario and writes its output folder: `run.toml`, `recording.rrd`, `metrics.json`,
-`report.png`, and returns a one-screen summary.
+`report.png`, `overlay.rrd` (its main quantities, for overlaying runs: `scenarios.overlay`),
+and returns a one-screen summary.
 
 Everything that can fail on bad input (scenario, road, vehicle, output folder) is checked
 before the run starts, so a bad command writes nothing. Each file is written to a temporary
@@ -18,6 +19,7 @@ from typing import Any
 
 from mjdrive.scenarios.config import ScenarioError, to_toml
 from mjdrive.scenarios.metrics import compute_metrics
+from mjdrive.scenarios.overlay import write_overlay
 from mjdrive.scenarios.recording import write_recording
 from mjdrive.scenarios.report import write_report
 from mjdrive.scenarios.runner import RunResult, ScenarioRun
@@ -83,8 +85,17 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
         _atomic_write(
             folder / "recording.rrd",
             lambda p: write_recording(
-                p, trace=result.trace, road=result.road, lane=result.lane, name=scenario["name"]
+                p,
+                trace=result.trace,
+                road=result.road,
+                lane=result.lane,
+                name=scenario["name"],
+                scenario=scenario,
             ),
+        )
+        _atomic_write(
+            folder / "overlay.rrd",
+            lambda p: write_overlay(p, trace=result.trace, scenario=scenario),
         )
     if len(result.trace) > 1:
         _atomic_write(

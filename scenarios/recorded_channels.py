@@ -99,10 +99,47 @@ def _record_pairs(trace: Trace, truth, estimate) -> None:
         "yaw_rate_degps": estimate.yaw_rate_radps * DEG,
         "sideslip_deg": estimate.sideslip_rad * DEG,
     }
+    stds = _estimate_stds(estimate)
     for name, value in truth_values.items():
-        trace.pair(name, estimate=estimates[name], truth=value)
-    for name, value in getattr(estimate, "innovation", {}).items():
-        trace.scalar(f"innovations/{name}/value", value)
-        std = getattr(estimate, "innovation_std", {}).get(name, np.nan)
-        trace.scalar(f"innovations/{name}/plus_3sigma", 3.0 * std)
-        trace.scalar(f"innovations/{name}/minus_3sigma", -3.0 * std)
+        trace.pair(name, estimate=estimates[name], truth=value, std=stds.get(name, np.nan))
+    for key, value in getattr(estimate, "innovation", {}).items():
+        name, scale = INNOVATION_CHANNELS.get(key, (key, 1.0))
+        std = getattr(estimate, "innovation_std", {}).get(key, np.nan)
+        trace.scalar(f"innovations/{name}/value", scale * value)
+        trace.scalar(f"innovations/{name}/plus_3sigma", 3.0 * scale * std)
+        trace.scalar(f"innovations/{name}/minus_3sigma", -3.0 * scale * std)
+
+
+# Innovation keys of estimation.estimate_builder.MEASUREMENT_KEYS -> channel name with its unit,
+# and the factor from the filter's SI value (yaw rates are shown in deg/s).
+INNOVATION_CHANNELS = {
+    "vx_wheel": ("vx_wheel_mps", 1.0),
+    "ax": ("ax_mps2", 1.0),
+    "force_model": ("force_model_mps2", 1.0),
+    "ay": ("ay_mps2", 1.0),
+    "yaw_rate": ("yaw_rate_degps", DEG),
+    "yaw_rate_wheels": ("yaw_rate_wheels_degps", DEG),
+}
+
+
+def _estimate_stds(estimate) -> dict[str, float]:
+    """1-sigma of each recorded estimate from the filter's covariance (`estimate.std`, in SI),
+    in the channel's display unit. Side-slip beta = atan(vy / vx) (eq. 2.37) takes the
+    first-order propagation of the vx and vy sigmas (their cross-covariance is not exported)."""
+    std = getattr(estimate, "std", {}) or {}
+    nan = math.nan
+    out = {
+        "grade_deg": std.get("grade_rad", nan) * DEG,
+        "bank_deg": std.get("bank_rad", nan) * DEG,
+        "roll_deg": std.get("roll_rad", nan) * DEG,
+        "bank_plus_roll_deg": std.get("bankroll_rad", nan) * DEG,
+        "vx_mps": std.get("vx_mps", nan),
+        "vy_mps": std.get("vy_mps", nan),
+        "yaw_rate_degps": std.get("yaw_rate_radps", nan) * DEG,
+    }
+    vx, vy = estimate.vx_mps, estimate.vy_mps
+    speed2 = vx * vx + vy * vy
+    if speed2 > 1e-6:
+        s_vx, s_vy = std.get("vx_mps", nan), std.get("vy_mps", nan)
+        out["sideslip_deg"] = DEG * math.hypot(vy * s_vx, vx * s_vy) / speed2
+    return out

@@ -1,202 +1,59 @@
-"""Writes a run's trace to a rerun recording (`recording.rrd`) with a default blueprint.
+"""Writes a run's trace to a rerun recording (`recording.rrd`) with its default blueprint.
 
-Everything is sent in columns (`send_columns`) after or during the run, which keeps recording
-cheap compared with per-step `log` calls. The 3D scene holds the road surface and lane lines
-(static), the car body and wheels (poses decimated to `recording.decimate_3d` record rows), its
-trail and other vehicles. Time series: every estimate beside its truth (`pairs/<name>`), lane
-errors, sensors, commands and innovations with their 3-sigma bands.
-
-The file is finalised (footer written) even when the run was interrupted: `write_recording`
-is called from the runner's `finally`.
+Everything is sent in columns (`send_columns`) after the run. The recording is named after
+the run (`send_recording_name`) and belongs to the application `mjdrive <kind>`, so runs of one
+kind share their blueprint in the viewer. What it holds:
+- the 3D scene of `scenarios.recording_scene` (road, markings, lane centre, target, the ego from
+  its compiled MuJoCo model, its trail, traffic);
+- every scalar channel of the trace at its own entity path (`truth/...`, `sensors/...`);
+- every estimate as `estimates/<q>/{estimate, truth, two_sigma_high, two_sigma_low}` (the
+  band from the filter's 1-sigma, `pairs/<q>/std`) and its error as `errors/<q>/{error,
+  two_sigma_high, two_sigma_low}`; predictions (no covariance) have estimate, truth and error;
+- the front-vehicle prediction fans (`lead/fan/<method>/<horizon>`) beside the measured speed
+  (`lead/measured_speed_mps`), the ACC's braking onsets (`acc/braking_onset_gap_m` and events).
+The blueprint is planned by `scenarios.recording_views`. The file is finalised (footer
+written) even when the run was interrupted: `write_recording` is called from the runner's
+`finally`.
 """
 
 from __future__ import annotations
 
+import uuid
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
+from mjdrive.scenarios import recording_scene as scene
+from mjdrive.scenarios.recording_views import (
+    TIMELINE,
+    blueprint,
+    layout_for,
+    scenario_kind,
+)
 from mjdrive.scenarios.trace import Trace
 
-TIMELINE = "sim_time"
-BODY_SIZE_M = (4.9, 1.85, 1.2)
-WHEEL_RADIUS_M = 0.34
-
-
-def _blueprint(trace: Trace) -> rrb.Blueprint:
-    pair_names = sorted({n.split("/")[1] for n in trace.names() if n.startswith("pairs/")})
-    pair_views = [rrb.TimeSeriesView(origin=f"pairs/{name}", name=name) for name in pair_names]
-    innovation_names = sorted(
-        {n.split("/")[1] for n in trace.names() if n.startswith("innovations/")}
-    )
-    innovation_views = [
-        rrb.TimeSeriesView(origin=f"innovations/{name}", name=f"innovation {name}")
-        for name in innovation_names
-    ]
-    lane_view = rrb.TimeSeriesView(
-        name="lane errors",
-        origin="truth",
-        contents=["truth/lateral_offset_m", "truth/heading_error_deg", "control/**"],
-    )
-    tabs = [
-        rrb.Vertical(
-            lane_view, rrb.TimeSeriesView(origin="commands", name="commands"), name="lane"
-        ),
-        rrb.Grid(*pair_views, name="estimates") if pair_views else None,
-        rrb.Grid(*innovation_views, name="innovations") if innovation_views else None,
-        rrb.TimeSeriesView(origin="sensors", name="sensors"),
-        rrb.TimeSeriesView(
-            name="front-vehicle prediction",
-            origin="lead",
-            contents=["lead/fan/**", "traffic/front_speed_mps"],
-        )
-        if any(n.startswith("lead/prediction/") for n in trace.vector_names())
-        else None,
-        rrb.TimeSeriesView(origin="truth", name="truth"),
-    ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="3D"),
-            rrb.Tabs(*[t for t in tabs if t is not None]),
-            column_shares=[1, 1],
-        ),
-        collapse_panels=True,
-    )
-
-
-def _road_geometry(road, rec: rr.RecordingStream) -> None:
-    stations = np.linspace(0.0, road.length_m, max(2, int(road.length_m / 5.0) + 1))
-    low, high = road.drivable_t_m
-    left = road.point(stations, np.full_like(stations, high))
-    right = road.point(stations, np.full_like(stations, low))
-    left_xyz = np.stack([left.x_m, left.y_m, left.z_m], axis=-1)
-    right_xyz = np.stack([right.x_m, right.y_m, right.z_m], axis=-1)
-    vertices = np.concatenate([left_xyz, right_xyz])
-    n = stations.size
-    idx = np.arange(n - 1)
-    triangles = np.concatenate(
-        [np.stack([idx, idx + n, idx + 1], -1), np.stack([idx + 1, idx + n, idx + n + 1], -1)]
-    )
-    rec.log(
-        "world/road/surface",
-        rr.Mesh3D(
-            vertex_positions=vertices - [0, 0, 0.02],
-            triangle_indices=triangles,
-            albedo_factor=[90, 90, 95, 255],
-        ),
-        static=True,
-    )
-    lines = []
-    for k in range(road.lane_count + 1):
-        t = road.right_edge_t_m + k * road.lane_width_m
-        p = road.point(stations, np.full_like(stations, t))
-        lines.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))
-    rec.log(
-        "world/road/lane_lines",
-        rr.LineStrips3D(lines, radii=0.06, colors=[235, 235, 235]),
-        static=True,
-    )
-
-
-def _send_series(rec: rr.RecordingStream, trace: Trace) -> None:
-    times = rr.TimeColumn(TIMELINE, duration=trace.time_s)
-    for name in trace.names():
-        values = trace.column(name)
-        mask = np.isfinite(values)
-        if not np.any(mask):
-            continue
-        rec.send_columns(
-            name,
-            indexes=[rr.TimeColumn(TIMELINE, duration=trace.time_s[mask])]
-            if not mask.all()
-            else [times],
-            columns=rr.Scalars.columns(scalars=values[mask]),
-        )
-    for name in trace.names():
-        if name.endswith("/truth"):
-            rec.log(name, rr.SeriesLines(colors=[40, 160, 40], names="truth"), static=True)
-        elif name.endswith("/estimate"):
-            rec.log(name, rr.SeriesLines(colors=[220, 80, 30], names="estimate"), static=True)
-        elif "sigma" in name:
-            rec.log(name, rr.SeriesLines(colors=[150, 150, 150], widths=0.5), static=True)
-
-
-def _send_poses(rec: rr.RecordingStream, trace: Trace) -> None:
-    times, body = trace.vectors("pose/body")
-    if body.size == 0:
-        return
-    index = [rr.TimeColumn(TIMELINE, duration=times)]
-    wxyz = body[:, 3:7]
-    rec.send_columns(
-        "world/ego",
-        indexes=index,
-        columns=rr.Transform3D.columns(translation=body[:, :3], quaternion=wxyz[:, [1, 2, 3, 0]]),
-    )
-    rec.log(
-        "world/ego/body",
-        rr.Boxes3D(half_sizes=[np.array(BODY_SIZE_M) / 2], colors=[30, 90, 200]),
-        static=True,
-    )
-    rec.log(
-        "world/ego_trail",
-        rr.LineStrips3D([body[:, :3]], radii=0.08, colors=[255, 170, 0]),
-        static=True,
-    )
-    wheel_times, wheels = trace.vectors("pose/wheels")
-    if wheels.size:
-        positions = wheels[:, :12].reshape(-1, 4, 3)
-        quats = wheels[:, 12:28].reshape(-1, 4, 4)
-        for i in range(4):
-            rec.send_columns(
-                f"world/wheels/{i}",
-                indexes=[rr.TimeColumn(TIMELINE, duration=wheel_times)],
-                columns=rr.Transform3D.columns(
-                    translation=positions[:, i], quaternion=quats[:, i][:, [1, 2, 3, 0]]
-                ),
-            )
-            rec.log(
-                f"world/wheels/{i}/tire",
-                rr.Ellipsoids3D(
-                    half_sizes=[[WHEEL_RADIUS_M, 0.12, WHEEL_RADIUS_M]],
-                    colors=[20, 20, 20],
-                    fill_mode="solid",
-                ),
-                static=True,
-            )
-
-
-def _send_traffic(rec: rr.RecordingStream, trace: Trace) -> None:
-    """Other vehicles: `pose/traffic/<id>` vectors (x, y, z, qw, qx, qy, qz) as moving boxes."""
-    for name in trace.vector_names():
-        if not name.startswith("pose/traffic/"):
-            continue
-        times, poses = trace.vectors(name)
-        entity = "world/traffic/" + name.rsplit("/", 1)[1]
-        rec.send_columns(
-            entity,
-            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
-            columns=rr.Transform3D.columns(
-                translation=poses[:, :3], quaternion=poses[:, [4, 5, 6, 3]]
-            ),
-        )
-        rec.log(
-            f"{entity}/body",
-            rr.Boxes3D(
-                half_sizes=[np.array(BODY_SIZE_M) / 2], centers=[[0, 0, 0.6]], colors=[200, 60, 60]
-            ),
-            static=True,
-        )
-
-
 FAN_STEP_S = 0.2  # estimation.lead_prediction.PredictionConfig.dt_s
+Series = dict[str, tuple[np.ndarray, np.ndarray]]  # entity -> (times, values)
 
 
-def _send_prediction_fans(rec: rr.RecordingStream, trace: Trace) -> None:
-    """Front-vehicle speed predictions (`lead/prediction/<method>/speed_mps` vectors: the
-    prediction time, then the speed at each 0.2 s step) drawn at the times they predict, one
-    series per horizon step, so the fan lies over the measured speed (`traffic/front_speed_mps`)."""
+def _pair_series(trace: Trace, out: Series) -> None:
+    t = trace.time_s
+    for name in sorted({n.split("/")[1] for n in trace.names() if n.startswith("pairs/")}):
+        est, truth = trace.column(f"pairs/{name}/estimate"), trace.column(f"pairs/{name}/truth")
+        out[f"estimates/{name}/estimate"] = (t, est)
+        out[f"estimates/{name}/truth"] = (t, truth)
+        out[f"errors/{name}/error"] = (t, est - truth)
+        if f"pairs/{name}/std" in trace:
+            two_sigma = 2.0 * trace.column(f"pairs/{name}/std")
+            out[f"estimates/{name}/two_sigma_high"] = (t, est + two_sigma)
+            out[f"estimates/{name}/two_sigma_low"] = (t, est - two_sigma)
+            out[f"errors/{name}/two_sigma_high"] = (t, two_sigma)
+            out[f"errors/{name}/two_sigma_low"] = (t, -two_sigma)
+
+
+def _fan_series(trace: Trace, out: Series) -> None:
+    """Each method's prediction k steps ahead, drawn at the time it predicts."""
     for name in trace.vector_names():
         if not (name.startswith("lead/prediction/") and name.endswith("/speed_mps")):
             continue
@@ -204,46 +61,89 @@ def _send_prediction_fans(rec: rr.RecordingStream, trace: Trace) -> None:
         made, speeds = fans[:, 0], fans[:, 1:]
         method = name.split("/")[2]
         for k in range(1, speeds.shape[1]):
-            rec.send_columns(
-                f"lead/fan/{method}/{k * FAN_STEP_S:.1f}s",
-                indexes=[rr.TimeColumn(TIMELINE, duration=made + k * FAN_STEP_S)],
-                columns=rr.Scalars.columns(scalars=speeds[:, k]),
-            )
+            out[f"lead/fan/{method}/{k * FAN_STEP_S:.1f}s"] = (made + k * FAN_STEP_S, speeds[:, k])
+    if any(e.startswith("lead/fan/") for e in out) and "traffic/front_speed_mps" in trace:
+        out["lead/measured_speed_mps"] = (trace.time_s, trace.column("traffic/front_speed_mps"))
+
+
+def braking_onsets(trace: Trace) -> tuple[float, ...]:
+    """The ACC's braking onsets (sec. 5.4.3), or () without an acceleration command."""
+    from mjdrive.scenarios.traffic_metrics import brake_onsets_s
+
+    if "commands/acceleration_mps2" not in trace or "traffic/front_gap_m" not in trace:
+        return ()
+    return tuple(brake_onsets_s(trace))
+
+
+def recording_series(trace: Trace) -> Series:
+    """Every time series the recording holds, by entity path."""
+    out: Series = {
+        n: (trace.time_s, trace.column(n)) for n in trace.names() if not n.startswith("pairs/")
+    }
+    _pair_series(trace, out)
+    _fan_series(trace, out)
+    onsets = np.array(braking_onsets(trace))
+    if onsets.size:
+        gap = trace.column("traffic/front_gap_m")
+        out["acc/braking_onset_gap_m"] = (onsets, np.interp(onsets, trace.time_s, gap))
+    return out
+
+
+def _send_series(rec: rr.RecordingStream, series: Series) -> None:
+    for name, (times, values) in series.items():
+        mask = np.isfinite(values)
+        if not np.any(mask):
+            continue
+        rec.send_columns(
+            name,
+            indexes=[rr.TimeColumn(TIMELINE, duration=times[mask])],
+            columns=rr.Scalars.columns(scalars=values[mask]),
+        )
 
 
 def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:
-    if not trace.events:
+    events = [(t, text, "INFO") for t, text in trace.events]
+    events += [(t, "ACC braking onset", "WARN") for t in braking_onsets(trace)]
+    if not events:
         return
-    times = np.array([t for t, _ in trace.events])
+    events.sort(key=lambda e: e[0])
     rec.send_columns(
         "events",
-        indexes=[rr.TimeColumn(TIMELINE, duration=times)],
-        columns=rr.TextLog.columns(text=[text for _, text in trace.events]),
+        indexes=[rr.TimeColumn(TIMELINE, duration=[t for t, _, _ in events])],
+        columns=rr.TextLog.columns(text=[e[1] for e in events], level=[e[2] for e in events]),
     )
 
 
-def write_recording(path: Path, *, trace: Trace, road, lane, name: str) -> None:
+def write_recording(path: Path, *, trace: Trace, road, lane, name: str, scenario=None) -> None:
     """Write `path` (.rrd) with its default blueprint; the footer is written on disconnect."""
-    rec = rr.RecordingStream("mjdrive", recording_id=None)
-    rec.save(path, default_blueprint=_blueprint(trace))
+    kind = scenario_kind(scenario or {})
+    series = recording_series(trace)
+    duration = float(trace.time_s[-1]) if len(trace) else 0.0
+    plan = layout_for(kind, {*series, *(["events"] if trace.events else [])})
+    rec = rr.RecordingStream(f"mjdrive {kind}", recording_id=str(uuid.uuid4()))
+    bp = blueprint(plan, duration_s=duration, trail=scene.TRAIL)
+    rec.save(path, default_blueprint=bp)
     try:
+        rec.send_recording_name(name)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if road is not None and lane is not None:
-            _road_geometry(road, rec)
-        _send_poses(rec, trace)
-        _send_traffic(rec, trace)
-        _send_prediction_fans(rec, trace)
-        _send_series(rec, trace)
+            scene.send_road(rec, road, lane)
+            scene.send_targets(rec, trace, road, lane)
+        geometry = trace.static.get("ego_geometry")
+        if geometry is not None:
+            scene.send_ego(rec, trace, geometry)
+        scene.send_traffic(rec, trace, geometry)
+        _send_series(rec, series)
         _send_events(rec, trace)
     finally:
         rec.disconnect()
 
 
-def open_viewer(path: Path) -> None:
-    """Open the rerun viewer on a written recording (`--spawn`), without blocking."""
+def open_viewer(paths: list[Path]) -> None:
+    """Open the rerun viewer on written recordings (and blueprints), without blocking."""
     import shutil
     import subprocess
     import sys
 
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    subprocess.Popen([viewer, str(path)])
+    subprocess.Popen([viewer, *(str(p) for p in paths)])

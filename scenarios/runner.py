@@ -21,6 +21,7 @@ from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import VehicleParams, load_vehicle
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
+from mjdrive.scenarios.ego_geometry import ego_geometry
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
@@ -194,6 +195,7 @@ class ScenarioRun:
         """Drive the loop; on an exception or Ctrl-C the partial trace is still returned (the
         caller writes it) and the exception is re-raised after `result.completed` is set."""
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
+        result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
         self.last_result = result
         started = time.perf_counter()
         try:

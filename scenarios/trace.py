@@ -2,13 +2,17 @@
 
 Channels are named by their entity path (`truth/speed_kph`, `commands/steering_wheel_deg`);
 `pair()` logs an estimate beside its ground truth in one call, as
-`pairs/<name>/estimate` and `pairs/<name>/truth`, so that the recording and the report always
-show them together. Rows are appended at the record rate; a channel missing in a row is NaN.
+`pairs/<name>/estimate` and `pairs/<name>/truth` (and `pairs/<name>/std`, the estimate's 1-sigma
+from the filter's covariance, where the estimator gives one), so that the recording and the
+report always show them together. `static` holds what a run records once (the ego's geometry
+from its compiled model, `scenarios.ego_geometry`). Rows are appended at the record rate; a
+channel missing in a row is NaN.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +24,7 @@ class Trace:
         self._vectors: dict[str, list[tuple[float, np.ndarray]]] = defaultdict(list)
         self._row: dict[str, float] = {}
         self.events: list[tuple[float, str]] = []
+        self.static: dict[str, Any] = {}
 
     def begin_row(self, time_s: float) -> None:
         self._flush_row()
@@ -28,10 +33,12 @@ class Trace:
     def scalar(self, name: str, value: float) -> None:
         self._row[name] = float(value)
 
-    def pair(self, name: str, *, estimate: float, truth: float) -> None:
-        """Log an estimate beside its ground truth."""
+    def pair(self, name: str, *, estimate: float, truth: float, std: float | None = None) -> None:
+        """Log an estimate beside its ground truth (and its 1-sigma, if the estimator has one)."""
         self._row[f"pairs/{name}/estimate"] = float(estimate)
         self._row[f"pairs/{name}/truth"] = float(truth)
+        if std is not None:
+            self._row[f"pairs/{name}/std"] = float(std)
 
     def vector(self, name: str, value: np.ndarray) -> None:
         """A fixed-size vector channel (poses, predicted paths), stamped with the row's time."""

@@ -13,11 +13,12 @@ does; unfiltered, a weaving ego drops its target at every swing.
 
 Recorded per row (`record`): truth gap, speeds and accelerations of the front vehicle and of
 every traffic vehicle, the radar tracks, the lead estimate against its truth
-(`pairs/lead_speed_mps`, `pairs/af_dis`, `pairs/af_vel`), each predictor's speed for now made
-1 s and 2 s ago against the actual speed (`pairs/pred_2s_cfm_mps` ...: the fan against the
-truth), the fans themselves (`lead/prediction/<method>/speed_mps`, first entry the prediction
-time), traffic poses (`pose/traffic/<id>`: x, y, z, qw, qx, qy, qz) and events (cut-in,
-cut-out, radar target changes).
+(`pairs/lead_speed_mps`, `pairs/af_dis`, `pairs/af_vel`, with the UKF's sigmas), each
+predictor's speed for now made 1 s and 2 s ago against the actual speed
+(`pairs/pred_2s_cfm_mps` ...: the fan against the truth), the fans themselves
+(`lead/prediction/<method>/speed_mps`, first entry the prediction time), traffic poses
+(`pose/traffic/<id>`: x, y, z, qw, qx, qy, qz, aligned with the road surface) and events
+(cut-in, cut-out, radar target changes).
 
 `broadcast` is the front vehicle's V2V message (`vehicle.bus.LeadBroadcast`): a trace-driven
 vehicle's plan is its recorded future, which is what the thesis fed its NMPC in sec. 5.4.2; a
@@ -31,8 +32,10 @@ import math
 from collections import deque
 from typing import Any
 
+import mujoco
 import numpy as np
 
+from mjdrive.estimation.lead_ukf import STATE_NAMES
 from mjdrive.scenarios.traffic_spec import TrafficPlan, build_plan
 from mjdrive.vehicle.bus import LeadBroadcast, RadarSample, RadarTrack
 from mjdrive.vehicle.radar import EgoPose, ForwardRadar, TargetPose
@@ -41,6 +44,7 @@ from mjdrive.world.car_following_laws import ThesisDriverLaw
 from mjdrive.world.traffic import Traffic, TrafficVehicle
 
 PREDICTION_LAGS_S = (1.0, 2.0)
+V_F, AF_DIS, AF_VEL = (STATE_NAMES.index(n) for n in ("v_f", "af_dis", "af_vel"))
 PATH_FILTER_S = 1.0  # low-pass of the radar's path curvature (yaw rate / speed), as radars do
 BROADCAST_STEP_S = 0.1
 SHORT = {"car_following": "cfm", "constant_acceleration": "ca", "constant_speed": "cs"}
@@ -51,6 +55,18 @@ def ego_front_offset_m(params) -> float:
     models/sedan_mjcf.py: centre 0.5 (a - b) + 0.1, length wheelbase + 1.9)."""
     c = params.chassis
     return 0.5 * (c.cg_to_front_axle_m - c.cg_to_rear_axle_m) + 0.1 + 0.5 * (c.wheelbase_m + 1.9)
+
+
+def _road_aligned_quat(frame, vehicle: TrafficVehicle) -> np.ndarray:
+    """w-x-y-z attitude of a traffic vehicle: the road frame (tangent, left, normal; grade and
+    bank) turned about the road normal by the vehicle's heading relative to the lane."""
+    heading = vehicle.state().heading_rad
+    c, s = math.cos(heading), math.sin(heading)
+    axes = np.column_stack([frame.tangent, frame.left, frame.normal])
+    rotation = axes @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rotation.ravel())
+    return quat
 
 
 def build_traffic(scenario: dict[str, Any], *, road, lane, plant, rng):
@@ -186,10 +202,9 @@ class TrafficRuntime:
         if pose_due:
             for v in self.vehicles:
                 frame = self._frame(v)
-                yaw = frame.heading_rad + v.state().heading_rad
-                quat = [math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]
                 trace.vector(
-                    f"pose/traffic/{v.vehicle_id}", np.concatenate([frame.position_m, quat])
+                    f"pose/traffic/{v.vehicle_id}",
+                    np.concatenate([frame.position_m, _road_aligned_quat(frame, v)]),
                 )
 
     def _events(self, trace, now: float, ego, front, radar) -> None:
@@ -225,9 +240,10 @@ class TrafficRuntime:
         v_true = front.speed_mps if front is not None else math.nan
         lead = getattr(estimates, "lead", None)
         if lead is not None:
-            trace.pair("lead_speed_mps", estimate=lead.speed_mps, truth=v_true)
-            trace.pair("af_dis", estimate=lead.af_dis, truth=truth_dis)
-            trace.pair("af_vel", estimate=lead.af_vel, truth=truth_vel)
+            std = np.sqrt(np.clip(np.diag(lead.covariance), 0.0, None))  # the UKF's own sigmas
+            trace.pair("lead_speed_mps", estimate=lead.speed_mps, truth=v_true, std=std[V_F])
+            trace.pair("af_dis", estimate=lead.af_dis, truth=truth_dis, std=std[AF_DIS])
+            trace.pair("af_vel", estimate=lead.af_vel, truth=truth_vel, std=std[AF_VEL])
         predictions = getattr(estimates, "lead_predictions", None) or {}
         if predictions:
             t0 = float(next(iter(predictions.values())).time_s[0])

@@ -58,10 +58,12 @@ def test_recording_loads_with_rerun_and_holds_the_entities(banked_run) -> None:
     paths = _entity_paths(folder / "recording.rrd")
     expected = {
         "/world/road/surface",
-        "/world/road/lane_lines",
-        "/world/ego",
-        "/world/ego/body",
-        "/world/wheels/0",
+        "/world/road/markings/edges",
+        "/world/road/lane_centre",
+        "/world/ego/chassis",
+        "/world/ego/chassis/body_shell",
+        "/world/ego/wheel_fl/tire_visual_fl",
+        "/world/ego_trail",
         "/truth/lateral_offset_m",
         "/sensors/ay_mps2",
         "/commands/steering_wheel_deg",
