@@ -136,6 +136,7 @@ def _summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path, 
             if name in metrics:
                 lines.append(f"  {name:<32} {metrics[name]: .4g}")
     lines.append(f"  outputs: {folder}/ (metrics.json; one run folder per label)")
+    lines.append(f"  view them together: mjdrive view {folder}")
     return "\n".join(lines)
 
 

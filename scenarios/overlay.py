@@ -102,7 +102,9 @@ def overlay_blueprint(quantities: list[str], runs: list[str]) -> rrb.Blueprint:
     shares = [3.0] + [1.0] * (len(views) - 1)
     main, rest = views[0], views[1:]
     return rrb.Blueprint(
-        rrb.Vertical(main, rrb.Grid(*rest), row_shares=[shares[0], 2.0]) if rest else main,
+        rrb.Vertical(main, rrb.Grid(*rest, grid_columns=4), row_shares=[shares[0], 2.5])
+        if rest
+        else main,
         collapse_panels=True,
     )
 

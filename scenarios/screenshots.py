@@ -39,10 +39,14 @@ def screenshot(
         extra_args=["--window-size", size],
     )
     try:
-        opened = viewer.open([str(Path(f).resolve()) for f in files])
+        viewer.open([str(Path(f).resolve()) for f in files])
         time.sleep(settle_s)  # let the software rasteriser load and lay out the views
-        recording = opened.store_ids[-1] if opened.store_ids else None
-        viewer.set_time(TIMELINE, duration=time_s, play_state="paused", recording=recording)
+        recordings = viewer.get_state().recordings
+        if not recordings:
+            raise RuntimeError(f"the viewer opened no recording from {files}")
+        shown = recordings[0]  # the first file's recording (several files may pool into one)
+        viewer.set_location(shown.location)
+        viewer.set_time(TIMELINE, duration=time_s, play_state="paused", recording=shown.store_id)
         time.sleep(settle_s)
         out.parent.mkdir(parents=True, exist_ok=True)
         viewer.save_screenshot(str(out.resolve()))
