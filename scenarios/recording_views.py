@@ -208,7 +208,9 @@ def _style(entity: str, index: int):
     name = f"{entity.split('/')[0]}: {st.label_of(entity)}"
     if st.is_flag(entity):
         return rr.SeriesPoints(colors=[colour], marker_sizes=[2.0], names=[name])
-    return rr.SeriesLines(colors=[colour], widths=[1.5], names=[name])
+    # Noisy measurements (radar) thin, so that the truth they measure stays visible beneath.
+    width = 1.0 if entity.startswith(("radar/", "sensors/")) else 2.0
+    return rr.SeriesLines(colors=[colour], widths=[width], names=[name])
 
 
 def time_series_view(plot: Plot, *, duration_s: float) -> rrb.TimeSeriesView:

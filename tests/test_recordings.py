@@ -276,3 +276,10 @@ def test_comparison_opens_as_named_recordings_with_overlays(tmp_path: Path) -> N
     merged = set().union(*(_entity_paths(f) for f in overlays))
     assert {"overlay/gap_m/acc-traffic-lq", "overlay/gap_m/acc-traffic-nmpc"} <= merged
     assert main(["view", "--print-only", str(tmp_path)]) == 0
+
+
+def test_view_refuses_a_folder_without_runs(tmp_path: Path, capsys) -> None:
+    from mjdrive.scenarios.cli import main
+
+    assert main(["view", "--print-only", str(tmp_path)]) == 2
+    assert "is not a run folder" in capsys.readouterr().err
