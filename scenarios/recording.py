@@ -37,19 +37,29 @@ FAN_STEP_S = 0.2  # estimation.lead_prediction.PredictionConfig.dt_s
 Series = dict[str, tuple[np.ndarray, np.ndarray]]  # entity -> (times, values)
 
 
+def pairs_without_truth(trace: Trace) -> list[str]:
+    """Estimates whose truth is never defined (a trace-driven front vehicle has no thesis
+    driver law, so no true aggressivity): drawn without truth and error, and announced."""
+    names = sorted({n.split("/")[1] for n in trace.names() if n.startswith("pairs/")})
+    return [n for n in names if not np.isfinite(trace.column(f"pairs/{n}/truth")).any()]
+
+
 def _pair_series(trace: Trace, out: Series) -> None:
     t = trace.time_s
+    no_truth = pairs_without_truth(trace)
     for name in sorted({n.split("/")[1] for n in trace.names() if n.startswith("pairs/")}):
         est, truth = trace.column(f"pairs/{name}/estimate"), trace.column(f"pairs/{name}/truth")
         out[f"estimates/{name}/estimate"] = (t, est)
-        out[f"estimates/{name}/truth"] = (t, truth)
-        out[f"errors/{name}/error"] = (t, est - truth)
+        if name not in no_truth:
+            out[f"estimates/{name}/truth"] = (t, truth)
+            out[f"errors/{name}/error"] = (t, est - truth)
         if f"pairs/{name}/std" in trace:
             two_sigma = 2.0 * trace.column(f"pairs/{name}/std")
             out[f"estimates/{name}/two_sigma_high"] = (t, est + two_sigma)
             out[f"estimates/{name}/two_sigma_low"] = (t, est - two_sigma)
-            out[f"errors/{name}/two_sigma_high"] = (t, two_sigma)
-            out[f"errors/{name}/two_sigma_low"] = (t, -two_sigma)
+            if name not in no_truth:
+                out[f"errors/{name}/two_sigma_high"] = (t, two_sigma)
+                out[f"errors/{name}/two_sigma_low"] = (t, -two_sigma)
 
 
 def _fan_series(trace: Trace, out: Series) -> None:
@@ -103,6 +113,11 @@ def _send_series(rec: rr.RecordingStream, series: Series) -> None:
 
 def _send_events(rec: rr.RecordingStream, trace: Trace) -> None:
     events = [(t, text, "INFO") for t, text in trace.events]
+    start = float(trace.time_s[0]) if len(trace) else 0.0
+    events += [
+        (start, f"{name}: no truth in this run, drawn without truth and error", "WARN")
+        for name in pairs_without_truth(trace)
+    ]
     events += [(t, "ACC braking onset", "WARN") for t in braking_onsets(trace)]
     if not events:
         return

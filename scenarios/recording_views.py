@@ -77,6 +77,7 @@ def estimate_plots(name: str, series: set[str]) -> list[Plot]:
         f"estimates/{name}/{p}" for p in ("truth", "estimate", "two_sigma_high", "two_sigma_low")
     ]
     error = [f"errors/{name}/{p}" for p in ("error", "two_sigma_high", "two_sigma_low")]
+    # Without truth (announced by the recording) there is no error plot.
     plots = [_plot(label, quantity, series), _plot(f"{label} error", error, series)]
     return [p for p in plots if p is not None]
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjdrive.scenarios import recording_style as st
-from mjdrive.scenarios.recording import recording_series
+from mjdrive.scenarios.recording import pairs_without_truth, recording_series
 from mjdrive.scenarios.recording_views import EGO_ENTITY, blueprint, layout_for
 from mjdrive.scenarios.trace import Trace
 
@@ -53,6 +53,7 @@ def _trace(kind: str) -> Trace:
             trace.scalar("innovations/ay_mps2/minus_3sigma", -1.0)
         else:
             trace.pair("lead_speed_mps", estimate=20.0, truth=20.1, std=0.2)
+            trace.pair("af_dis", estimate=0.5, truth=math.nan, std=0.1)  # trace-driven lead
             trace.pair("pred_2s_cfm_mps", estimate=20.0, truth=20.3)
             trace.scalar("commands/acceleration_mps2", -2.0 if k == 20 else 0.0)
             trace.vector("lead/prediction/car_following/speed_mps", np.full(11, 0.05 * k))
@@ -115,8 +116,11 @@ def test_every_estimate_has_its_band_and_error_plot(kind: str) -> None:
         band = ("two_sigma_high", "two_sigma_low") if q in with_std else ()
         estimate = {f"estimates/{q}/{p}" for p in ("estimate", "truth", *band)}
         error = {f"errors/{q}/{p}" for p in ("error", *band)}
+        if f"estimates/{q}/truth" not in series:  # no truth (announced): no error either
+            assert not any(e.startswith(f"errors/{q}/") for e in series), q
+            estimate, error = estimate - {f"estimates/{q}/truth"}, set()
         assert any(estimate <= set(p.entities) for p in plots), q
-        assert any(error <= set(p.entities) for p in plots), q
+        assert not error or any(error <= set(p.entities) for p in plots), q
 
 
 def test_band_and_error_values_come_from_the_recorded_std() -> None:
@@ -136,6 +140,7 @@ def test_acc_prediction_fan_and_braking_onsets() -> None:
     assert any(e.startswith("lead/fan/car_following/") for e in fan.entities)
     assert "acc/braking_onset_gap_m" in layout.main[0].entities
     assert layout.events or "events" not in series
+    assert pairs_without_truth(_trace("acc")) == ["af_dis"]  # announced in the event log
 
 
 def test_blueprint_builds_with_the_follow_camera_and_tabs() -> None:
