@@ -1,85 +1,138 @@
-"""Road benchmark: surface build time for a 5 km route and bare mj_step cost with/without road.
+"""Road benchmark: what a road costs the plant, for 1, 10 and 100 km, and the tiling it replaced.
 
-Run: `.venv/bin/python benchmarks/bench_road.py`. The route is the first 5 km of the built-in
-`public-road` (curves, clothoids, bank transitions, grades). The stepped body is a free sphere
-(r = 0.3 m) resting on the road at s = 100 m; "no road" is the same sphere on a plane.
+Run: `.venv/bin/python -m mjdrive.benchmarks.bench_road` (or `mjdrive bench road`). The roads
+are `public-road`'s 11 km alignment (curves R = 600-2000 m, clothoids, bank ramps, grades)
+repeated end to end and cut to length (`long_road`). For each length: the time to load the road
+and build a `Plant` on it (road, MJCF with the wheel contact planes, compile, settle) and that
+build's peak Python allocation (tracemalloc) - both should be flat in length, since the
+physics never tessellates the road (`vehicle.wheel_contact`); the per-step cost of placing
+the four planes (foot-point solves) and the worst contact height / normal error over a short
+drive. For reference the tiling (`world.surface.add_road_surface`, the former contact) is
+built over the first 1 km with its default tolerances. Timings on a loaded machine are noisy.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import tracemalloc
 
 import mujoco
 import numpy as np
 from dm_control import mjcf
 
+from mjdrive.models.params import load_vehicle
+from mjdrive.vehicle import bus
+from mjdrive.vehicle.plant import InitialState, Plant
+from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.wheel_contact import contact_errors
+from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.profiles import CubicProfile
+from mjdrive.world.road import Road
 from mjdrive.world.road_file import load_road
-from mjdrive.world.surface import add_road_surface, measure_surface_error
+from mjdrive.world.surface import add_road_surface
+
+LENGTHS_KM = (1, 10, 100)
 
 
-def _step_us(model: mujoco.MjModel, pos: np.ndarray, steps: int = 1000, blocks: int = 5) -> float:
-    """Best of `blocks` timings of `steps` mj_step calls (the machine is shared)."""
-    data = mujoco.MjData(model)
-    data.qpos[:3] = pos
-    for _ in range(300):
-        mujoco.mj_step(model, data)
+def _repeat(profile: CubicProfile, period_m: float, rise: float, count: int) -> CubicProfile:
+    """`profile` repeated `count` times every `period_m`, each copy raised by `rise` more."""
+    s = np.concatenate([profile.s_m + k * period_m for k in range(count)])
+    coef = np.concatenate(
+        [profile.coefficients + np.array([k * rise, 0.0, 0.0, 0.0]) for k in range(count)]
+    )
+    return CubicProfile(s_m=s, coefficients=coef)
+
+
+def long_road(length_m: float) -> Road:
+    """`public-road` repeated until `length_m` and cut there (a chained plan view; the
+    elevation continues from each copy's end height, the bank starts and ends at zero)."""
+    base = load_road("public-road")
+    period = base.length_m
+    count = int(math.ceil(length_m / period))
+    segments, s = [], 0.0
+    for _ in range(count):
+        for seg in base.plan_view.segments:
+            if s >= length_m - 1e-9:
+                break
+            take = min(seg.length_m, length_m - s)
+            k1 = (
+                seg.curvature_start_1pm
+                + (seg.curvature_end_1pm - seg.curvature_start_1pm) * take / seg.length_m
+            )
+            segments.append(Segment(seg.kind, take, seg.curvature_start_1pm, k1))
+            s += take
+    rise = float(base.elevation.evaluate(period) - base.elevation.evaluate(0.0))
+    return Road(
+        name=f"public-road-x{count}-{length_m / 1000:.0f}km",
+        plan_view=PlanView(segments),
+        elevation=_repeat(base.elevation, period, rise, count),
+        superelevation=_repeat(base.superelevation, period, 0.0, count),
+        lane_count=base.lane_count,
+        lane_width_m=base.lane_width_m,
+        right_edge_t_m=base.right_edge_t_m,
+        shoulder_m=base.shoulder_m,
+    )
+
+
+def _build(length_m: float) -> tuple[Plant, float, float]:
+    """(plant, wall seconds, peak MB allocated) for loading the road and building the plant."""
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    road = long_road(length_m)
+    plant = Plant(
+        road=road,
+        params=load_vehicle("sedan"),
+        initial=InitialState(
+            station_m=100.0, lateral_offset_m=road.lane_center_t_m(1), speed_mps=30.0
+        ),
+        sensors=SensorConfig.default(),
+        rng=np.random.default_rng(0),
+    )
+    wall = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return plant, wall, peak / 1e6
+
+
+def _placement_us(plant: Plant, calls: int = 2000) -> float:
+    """Wall time of one placement of the four planes (kinematics + foot points), best of 3."""
     best = math.inf
-    for _ in range(blocks):
+    for _ in range(3):
         t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(model, data)
-        best = min(best, (time.perf_counter() - t0) / steps * 1e6)
+        for _ in range(calls):
+            plant.contacts.place()
+        best = min(best, (time.perf_counter() - t0) / calls * 1e6)
     return best
 
 
-def _sphere(root: mjcf.RootElement) -> None:
-    body = root.worldbody.add("body", name="ball")
-    body.add("freejoint")
-    body.add("geom", type="sphere", size=[0.3], mass=20.0)
-
-
-def bench_road(length_m: float = 5000.0) -> dict:
-    """Flat numeric results (seconds, microseconds, metres, degrees). Wall times on a shared
-    machine are noisy; the *_cpu_s keys are this process's CPU time."""
-    road = load_road("public-road")
+def bench_road(lengths_km: tuple[int, ...] = LENGTHS_KM, drive_steps: int = 500) -> dict:
+    """Flat numeric results (seconds, MB, microseconds, metres, degrees)."""
+    out: dict[str, float] = {}
+    for km in lengths_km:
+        plant, wall, peak = _build(1000.0 * km)
+        out[f"road_build_s_{km}km"] = wall
+        out[f"road_build_peak_mb_{km}km"] = peak
+        out[f"road_model_geoms_{km}km"] = float(plant.model.ngeom)
+    worst = np.zeros(3)
+    for _ in range(drive_steps):
+        plant.step(bus.DriverCommand(road_wheel_angle_rad=0.0, throttle=0.25))
+        e = contact_errors(plant.model, plant.data, plant.road, plant.index)
+        worst = np.maximum(worst, e.max(axis=0, initial=0.0))
+    out["road_contact_height_error_m"] = float(worst[1])
+    out["road_contact_normal_error_deg"] = math.degrees(worst[2])
+    out["road_contact_native"] = float(plant.contacts.native)
+    out["road_contact_place_us"] = _placement_us(plant)
+    # the former contact: the convex tiling of the first kilometre
     root = mjcf.RootElement()
-    t0, c0 = time.perf_counter(), time.process_time()
-    info = add_road_surface(root, road, s_range=(0.0, length_m))
-    c1 = time.process_time()
-    _sphere(root)
-    physics = mjcf.Physics.from_mjcf_model(root)
-    build_s, build_cpu_s = time.perf_counter() - t0, time.process_time() - c0
-    compile_cpu_s = time.process_time() - c1
-    model = physics.model.ptr
-    p = road.point(100.0, 0.0)
-    with_road = _step_us(model, np.array([p.x_m, p.y_m, p.z_m + 0.3]))
-    lo, hi = road.drivable_t_m
-    err = measure_surface_error(
-        model,
-        mujoco.MjData(model),
-        road,
-        s_m=np.arange(0.37, length_m, 2.1),
-        t_m=np.linspace(lo + 0.05, hi - 0.05, 7) + 0.0123,
-    )
-    flat = mjcf.RootElement()
-    flat.worldbody.add("geom", type="plane", size=[0, 0, 1])
-    _sphere(flat)
-    no_road = _step_us(mjcf.Physics.from_mjcf_model(flat).model.ptr, np.array([0, 0, 0.3]))
-    return {
-        "road_build_s_5km": build_s,
-        "road_build_cpu_s_5km": build_cpu_s,
-        "road_compile_cpu_s_5km": compile_cpu_s,
-        "road_tessellate_and_mjcf_s_5km": info.build_time_s,
-        "road_piece_count_5km": float(info.piece_count),
-        "road_build_height_error_m": info.max_height_error_m,
-        "road_build_normal_error_deg": math.degrees(info.max_normal_error_rad),
-        "road_raycast_height_error_m": err.max_height_error_m,
-        "road_raycast_normal_error_deg": math.degrees(err.max_normal_error_rad),
-        "road_raycast_missed": float(err.missed_count),
-        "mj_step_us_no_road": no_road,
-        "mj_step_us_with_road": with_road,
-    }
+    t0 = time.perf_counter()
+    info = add_road_surface(root, load_road("public-road"), s_range=(0.0, 1000.0))
+    model = mjcf.Physics.from_mjcf_model(root).model.ptr
+    out["road_tiles_build_s_1km"] = time.perf_counter() - t0
+    out["road_tiles_pieces_1km"] = float(info.piece_count)
+    out["road_tiles_model_geoms_1km"] = float(model.ngeom)
+    mujoco.MjData(model)
+    return out
 
 
 if __name__ == "__main__":

@@ -88,7 +88,9 @@ class DualUkfConfig:
                 raise ValueError(f"DualUkfConfig.{name} must be a positive finite number")
         if not self.speed_wheels or not all(0 <= i < 4 for i in self.speed_wheels):
             raise ValueError("DualUkfConfig.speed_wheels must list wheel indices 0..3")
-        if not (0.0 < self.max_road_angle_rad < 1.0 and 0.0 < self.max_roll_rad < 1.0):
-            raise ValueError("DualUkfConfig.max_road_angle_rad and max_roll_rad lie in (0, 1) rad")
+        if not (0.0 < self.max_road_angle_rad < 1.5 and 0.0 < self.max_roll_rad < 1.5):
+            raise ValueError(
+                "DualUkfConfig.max_road_angle_rad and max_roll_rad lie in (0, 1.5) rad"
+            )
         if self.divergence_nis_per_dof <= 1.0:
             raise ValueError("DualUkfConfig.divergence_nis_per_dof must exceed 1")

@@ -34,6 +34,7 @@ DEFAULTS: dict[str, Any] = {
         "name": "flat-straight",
         "file": "",
         "lane": 0,
+        "contact": "planes",  # "planes" (analytic road under each wheel) or "tiles" (mesh)
         "surface_height_error_m": 0.002,
         "surface_normal_error_deg": 0.05,
     },
@@ -66,6 +67,7 @@ DEFAULTS: dict[str, Any] = {
         "speed_profile": [],  # [[station_m, speed_kph], ...], overrides set_speed_kph
         "brake_events": [],  # [[start_s, decel_mps2, duration_s], ...]
         "lane_change": [],  # [[start_station_m, lateral_target_m, length_m], ...]
+        "curve_lateral_accel_mps2": 3.0,  # curve speed limit sqrt(a / kappa) of the previewed road
     },
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "acc": {"prediction": "car_following", "config": {}},
@@ -253,6 +255,12 @@ def _validate_ranges(s: dict[str, Any]) -> None:
     for key, rate in s["rates"].items():
         if rate <= 0.0:
             raise ScenarioError(f"scenario: 'rates.{key}' must be > 0")
+    if not s["driver"]["curve_lateral_accel_mps2"] > 0.0:
+        raise ScenarioError("scenario: 'driver.curve_lateral_accel_mps2' must be > 0 (m/s^2)")
+    if s["road"]["contact"] not in ("planes", "tiles"):
+        raise ScenarioError(
+            f"scenario: 'road.contact' = '{s['road']['contact']}' is not one of planes, tiles"
+        )
     for key, allowed in _STACK_CHOICES.items():
         if s["stack"][key] not in allowed:
             raise ScenarioError(

@@ -31,6 +31,7 @@ class DrivingPlan:
     profile_speed_mps: np.ndarray
     brake_events: tuple[BrakeEvent, ...]
     lane_changes: tuple[LaneChange, ...]
+    curve_lateral_accel_mps2: float = 3.0  # the speed controller's curve speed limit
 
     @classmethod
     def from_scenario(cls, driver: dict) -> DrivingPlan:
@@ -41,6 +42,7 @@ class DrivingPlan:
             profile_speed_mps=profile[:, 1] * KPH,
             brake_events=tuple(BrakeEvent(*map(float, e)) for e in driver["brake_events"]),
             lane_changes=tuple(LaneChange(*map(float, e)) for e in driver["lane_change"]),
+            curve_lateral_accel_mps2=float(driver.get("curve_lateral_accel_mps2", 3.0)),
         )
 
     def target_speed_mps(self, station_m: float) -> float:

@@ -86,6 +86,20 @@ def reachable_stations(scenario: dict[str, Any], road) -> tuple[float, float]:
     return max(0.0, start - 30.0), min(road.length_m, end)
 
 
+def surface_options(scenario: dict[str, Any], road) -> dict[str, Any]:
+    """`Plant` surface options: the contact kind; the tiling's tolerances and the stations
+    it covers apply to `road.contact = "tiles"` only (planes cost the same on any road)."""
+    spec = scenario["road"]
+    if spec["contact"] == "planes":
+        return {"contact": "planes"}
+    return {
+        "contact": "tiles",
+        "s_range": reachable_stations(scenario, road),
+        "max_height_error_m": spec["surface_height_error_m"],
+        "max_normal_error_rad": math.radians(spec["surface_normal_error_deg"]),
+    }
+
+
 def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams]:
     """(plant parameters, nominal parameters): each an explicit perturbation of the file."""
     base = load_vehicle(scenario["vehicle"]["name"])
@@ -139,11 +153,7 @@ class ScenarioRun:
             sensors=_sensor_config(scenario),
             rng=np.random.default_rng(seeds[0]),
             physics_step_s=scenario["physics_step_s"],
-            surface_options={
-                "s_range": reachable_stations(scenario, self.road),
-                "max_height_error_m": scenario["road"]["surface_height_error_m"],
-                "max_normal_error_rad": math.radians(scenario["road"]["surface_normal_error_deg"]),
-            },
+            surface_options=surface_options(scenario, self.road),
         )
         self.camera = LaneCamera(
             road=self.road,

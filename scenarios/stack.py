@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mjdrive.control.path_follower import PathFollower, SpeedController
+from mjdrive.control.path_follower import PathFollower, SpeedController, SpeedControllerConfig
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
@@ -147,7 +147,9 @@ class SpeedLongitudinal:
     """Set speed / speed profile with a curve speed limit, and the plan's braking events."""
 
     def __init__(self, *, plan: DrivingPlan) -> None:
-        self._controller = SpeedController()
+        self._controller = SpeedController(
+            config=SpeedControllerConfig(lateral_accel_limit_mps2=plan.curve_lateral_accel_mps2)
+        )
         self._plan = plan
 
     def step(self, inputs: LongitudinalInputs) -> LongitudinalOutput:

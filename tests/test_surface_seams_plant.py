@@ -1,11 +1,13 @@
-"""The plant on the road pieces: no lateral-acceleration spike at the seams of a banked curve.
+"""The plant on the analytic road: there are no seams (issue 20, replacing issue 3's seam test).
 
-Issue 3: skirts cut to 0.1 m (slope 2-4 %) on banked arcs acted as edges; each seam crossing at
-100 km/h gave a normal-load spike (3-4 x the static load), a wheel hop and a 1-2 m/s^2 spike of
-the lateral acceleration. The car here drives 220 m at 100 km/h on the -6 deg, R = 1000 m arc
-of `banked-curve` (some 35 s-seams), and the per-physics-step lateral acceleration may not leave a
-0.1 s running median by more than `SPIKE_BOUND_MPS2`. Measured: 0.04 m/s^2 and a peak load
-1.10 x median (before the fix: 1.0 m/s^2, 2.65 x, wheels airborne).
+Issue 3: the tiled surface's skirts acted as edges on banked arcs; each seam crossing at
+100 km/h gave a normal-load spike (3-4 x static) and a 1-2 m/s^2 lateral-acceleration spike,
+and the fix left kinks of up to 0.04 m/s^2. With the wheel contact planes
+(`vehicle.wheel_contact`) each wheel touches one plane, its own, at every step, tangent to
+the analytic road under it: no seams, no edges, no kinks. The car drives 220 m at 100 km/h
+through the clothoid's bank ramp into the -6 deg, R = 1000 m arc of `banked-curve`; the
+per-step lateral and vertical accelerations may not leave a 0.1 s running median by more than
+the bounds below.
 """
 
 import numpy as np
@@ -19,32 +21,49 @@ from mjdrive.vehicle.tire import TireModel
 from mjdrive.vehicle.validation_driver import ValidationDriver, straight_offset_path
 from mjdrive.world.road_file import load_road
 
-# Bound: 0.3 m/s^2 is 15 % of the 2 m/s^2 cornering level, well above the facet kinks the
-# 0.05 deg normal tolerance allows (0.04 m/s^2 here) and far below the 1-2 m/s^2 seam spikes.
-SPIKE_BOUND_MPS2 = 0.3
-LOAD_RATIO_BOUND = 1.6  # peak / median normal load per wheel (a seam hit gave 3-4)
+# 0.05 m/s^2: the residual of smooth cornering on a median filter (measured 0.003-0.01);
+# the tiling's seams gave 1-2 m/s^2 before issue 3's fix and 0.04 after it.
+SPIKE_BOUND_MPS2 = 0.05
+LOAD_RATIO_BOUND = 1.3  # peak / median normal load per wheel (a seam hit gave 3-4)
 
 
-def test_no_lateral_spike_at_seams_on_banked_curve():
+def _contacts_per_wheel(plant) -> np.ndarray:
+    d, ix = plant.data, plant.index
+    wheels = np.maximum(*(ix.geom_to_wheel[d.contact.geom[: d.ncon, j]] for j in (0, 1)))
+    return np.bincount(wheels[wheels >= 0], minlength=4)
+
+
+def _own_plane(plant) -> bool:
+    """Every tire contact is with the plane of that tire's corner."""
+    d, m, ix = plant.data, plant.model, plant.index
+    for i in range(d.ncon):
+        g = d.contact.geom[i]
+        wheel = max(ix.geom_to_wheel[g[0]], ix.geom_to_wheel[g[1]])
+        other = g[1] if ix.geom_to_wheel[g[0]] >= 0 else g[0]
+        if m.geom_bodyid[other] != m.body(f"road_contact_{('fl', 'fr', 'rl', 'rr')[wheel]}").id:
+            return False
+    return True
+
+
+def test_there_are_no_seams_on_the_banked_curve():
     params = load_vehicle("sedan")
     road = load_road("banked-curve")
     v = 100.0 / 3.6
     lane = road.lane_center_t_m(0)
-    start = 580.0
+    start = 480.0  # clothoid (300-550 m, bank ramp) into the arc
     plant = Plant(
         road=road,
         params=params,
         initial=InitialState(station_m=start, lateral_offset_m=lane, speed_mps=v),
         sensors=SensorConfig.default(),
         rng=np.random.default_rng(0),
-        surface_options={"s_range": (start - 30.0, start + 280.0), "markings": False},
     )
-    assert plant.surface.piece_count > 20  # there are seams to cross
+    assert plant.surface.piece_count == 0  # nothing is tiled
     driver = ValidationDriver(
         params=params, road=road, path=straight_offset_path(lane), speed_mps=v, dt_s=0.01
     )
     n = plant.steps_for_period(0.01)
-    ay, load = [], []
+    ay, az, load, counts = [], [], [], []
     truth = plant.truth()
     while truth.station_m < start + 220.0:
         command = driver.command(truth)
@@ -52,19 +71,25 @@ def test_no_lateral_spike_at_seams_on_banked_curve():
             plant.step(command)
             truth = plant.truth()
             ay.append(truth.ay_mps2)
+            az.append(plant.data.qacc[plant.index.root_dof + 2])
             load.append(truth.wheel_normal_load_n)
-    ay = np.array(ay[250:])  # after 0.5 s of settling
+            counts.append(_contacts_per_wheel(plant))
+            assert _own_plane(plant)
+    ay, az = np.array(ay[250:]), np.array(az[250:])  # after 0.5 s of settling
     load = np.array(load[250:])
-    residual = ay - median_filter(ay, size=51, mode="nearest")
+    assert np.all(np.array(counts) == 1)  # one contact per wheel at every step: no seams
     assert abs(np.median(ay)) > 0.5  # really cornering on the bank
-    assert np.max(np.abs(residual)) < SPIKE_BOUND_MPS2
+    for signal in (ay, az):
+        residual = signal - median_filter(signal, size=51, mode="nearest")
+        assert np.max(np.abs(residual)) < SPIKE_BOUND_MPS2
     assert np.max(load / np.median(load, axis=0)) < LOAD_RATIO_BOUND
     assert np.min(load) > 0.0  # no wheel leaves the road
+    assert plant.contacts.failures == 0
 
 
-def test_native_slow_update_matches_numpy_across_seams():
+def test_native_slow_update_matches_numpy_on_the_planes():
     """The compiled every-5-steps update (contact normals, TireModel.slow_update) equals the
-    numpy code on the same state, including steps where a wheel touches two pieces."""
+    numpy code on the same state, on a bank ramp where the planes turn every step."""
     params = load_vehicle("sedan")
     road = load_road("banked-curve")
     plant = Plant(
@@ -73,7 +98,6 @@ def test_native_slow_update_matches_numpy_across_seams():
         initial=InitialState(station_m=540.0, lateral_offset_m=-1.8, speed_mps=27.0),
         sensors=SensorConfig.default(),
         rng=np.random.default_rng(1),
-        surface_options={"s_range": (520.0, 620.0), "markings": False},
     )
     if not plant.native_tire_kernel:
         return  # no C compiler here: the numpy path is the only one (test_plant_basic)
@@ -88,17 +112,16 @@ def test_native_slow_update_matches_numpy_across_seams():
         native_slow()
 
     plant._native_slow = spy
-    multi = 0
     for k in range(1, 1001):
         plant.step(bus.DriverCommand(road_wheel_angle_rad=0.002, throttle=0.3))
         if k % NORMAL_REFRESH_STEPS:
             continue
         d, ix = plant.data, plant.index
-        wheels = np.maximum(*(ix.geom_to_wheel[d.contact.geom[: d.ncon, j]] for j in (0, 1)))
-        multi += int(np.any(np.bincount(wheels[wheels >= 0], minlength=4) > 1))
+        assert np.all(_contacts_per_wheel(plant) == 1)
         normals = ix.contact_normals(d)
-        touching = normals[:, 2] != 0.0  # a wheel in the air keeps its last normal
-        assert np.allclose(plant.normal[touching], normals[touching], rtol=0.0, atol=1e-12)
+        assert np.allclose(plant.normal, normals, rtol=0.0, atol=1e-12)
+        # the contact normal is the analytic road normal at the wheel's foot point
+        assert np.allclose(normals, plant.contacts.normal, rtol=0.0, atol=1e-9)
         # redo this step's slow_update in numpy from the deflections the tire step left
         reference.rho[...] = captured["rho"]
         reference.slow_update(
@@ -107,4 +130,3 @@ def test_native_slow_update_matches_numpy_across_seams():
         )
         for name in ("_decay", "_gain", "_k", "_tau_over_dt", "rho"):
             assert np.allclose(getattr(reference, name), getattr(plant.tires, name), rtol=1e-12)
-    assert multi > 0  # seams were crossed

@@ -94,6 +94,10 @@ class LaneCamera:
         stations = np.clip(truth.station_m + distances, 0.0, self._road.length_m)
         kappa = np.asarray(self._road.plan_view.evaluate(stations).curvature_1pm, dtype=float)
         kappa_lane = kappa / np.maximum(1.0 - kappa * self._lane.centre_offset_m, 1e-3)
+        # the camera sees the lane in the road plane: a plan curvature kappa on a bank phi
+        # curves in that plane by kappa cos(phi) (the geodesic curvature; 0.5 % at 6 deg,
+        # half at the speedway's 60 deg)
+        kappa_lane = kappa_lane * np.cos(self._road.superelevation.evaluate(stations))
         noise = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,

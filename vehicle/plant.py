@@ -32,7 +32,7 @@ from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 from mjdrive.models.sedan_mjcf import PHYSICS_STEP_S, build_sedan, corner_geometry, sprung_cg_m
 from mjdrive.vehicle import bus
 from mjdrive.vehicle.chassis import ChassisIndex, ackermann_angles_rad
-from mjdrive.vehicle.plant_native import bind_loop
+from mjdrive.vehicle.plant_native import bind_loop, load_plant_library_or_none
 from mjdrive.vehicle.plant_state import settle_and_place, steps_for_period
 from mjdrive.vehicle.plant_truth import ideal_signals, vehicle_pose, vehicle_truth
 from mjdrive.vehicle.powertrain import Powertrain, PowertrainOutput
@@ -40,7 +40,8 @@ from mjdrive.vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
 from mjdrive.vehicle.tire import TireModel
 from mjdrive.vehicle.tire_native import bind_kernel
 from mjdrive.vehicle.truth import GroundTruth, VehiclePose
-from mjdrive.world.surface import add_road_surface
+from mjdrive.vehicle.wheel_contact import WheelContacts, add_contact_planes
+from mjdrive.world.surface import add_road_surface, add_road_visual
 
 __all__ = ["InitialState", "Plant", "steps_for_period"]
 
@@ -61,11 +62,13 @@ class InitialState:
 class Plant:
     """One ego vehicle on one road. `step` advances physics; `sense`/`truth` read it.
 
-    `road` is a `world.road.Road` (its surface is built with `world.surface`). `extra_bodies`
+    `road` is a `world.road.Road`. The wheels touch it through `surface_options["contact"]`:
+    "planes" (default; `vehicle.wheel_contact`: a plane per wheel at the analytic road point
+    under it, placed every physics step; the other options go to `world.surface.add_road_visual`,
+    e.g. `visual=True` for a visual-only road mesh) or "tiles" (the convex tiling of
+    `world.surface.add_road_surface`, e.g. with `s_range`). `extra_bodies`
     is a callable, or a sequence of them, each given the dm_control mjcf root before compiling
-    (to add other vehicles, e.g. mocap bodies). `surface_options` are passed to
-    `world.surface.add_road_surface` (for example `s_range` to build only the stations a run
-    can reach). `model`/`data` are the MuJoCo handles.
+    (to add other vehicles, e.g. mocap bodies). `model`/`data` are the MuJoCo handles.
     """
 
     def __init__(
@@ -87,7 +90,17 @@ class Plant:
         self.physics_step_s = float(physics_step_s)
         root = build_sedan(params)
         root.option.timestep = self.physics_step_s
-        self.surface = add_road_surface(root, road, **(surface_options or {}))
+        options = dict(surface_options or {})
+        self.contact_mode = options.pop("contact", "planes")
+        if self.contact_mode == "planes":
+            add_contact_planes(root)
+            self.surface = add_road_visual(root, road, **options)
+        elif self.contact_mode == "tiles":
+            self.surface = add_road_surface(root, road, **options)
+        else:
+            raise ValueError(
+                f"surface_options['contact'] must be 'planes' or 'tiles', got {self.contact_mode!r}"
+            )
         hooks = (
             []
             if extra_bodies is None
@@ -98,6 +111,13 @@ class Plant:
         self.model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
         self.data = mujoco.MjData(self.model)
         self.index = ChassisIndex(self.model, params)
+        self.contacts = (
+            WheelContacts(
+                model=self.model, data=self.data, road=road, lib=load_plant_library_or_none()
+            )
+            if self.contact_mode == "planes"
+            else None
+        )
         # Constraint time constants follow the step (MuJoCo needs >= 2 steps).
         h2 = 2.0 * self.physics_step_s
         self.model.dof_solref[self.index.spin_dofs, 0] = h2
@@ -230,6 +250,8 @@ class Plant:
         """One physics step; the hot path (vectorised over the wheels, locals cached)."""
         m, d, ix = self.model, self.data, self.index
         self._steering_step()
+        if self.contacts is not None:
+            self.contacts.place()
         mujoco.mj_step1(m, d)
         if self._native is not None:
             self._native()  # the same arithmetic as the numpy block below, compiled

@@ -37,9 +37,10 @@ from pathlib import Path
 import mujoco
 
 from mjdrive.vehicle import powertrain_native as pn
-from mjdrive.vehicle import tire_native
+from mjdrive.vehicle import tire_native, wheel_contact_native
 from mjdrive.vehicle.native_build import load_library
 from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
+from mjdrive.vehicle.wheel_contact_native import CONTACT_SOURCE
 
 LOOP_SOURCE = r"""
 #include <stddef.h>
@@ -61,6 +62,7 @@ typedef struct {
     TireArgs *tire; const PtParams *pp; PtState *ps;
     double *ctrl; const double *qvel; double *qfrc; double *armature; double *frictionloss;
     const double *touch; double *load_n; SlowArgs *slow;
+    ContactArgs *contact; mj_fn kinematics;  /* contact planes (NULL: none) */
     double dt, steer_cmd, throttle, brake_bar;
     double max_angle, max_rate, lag_factor, wheelbase, track;
     double steer, steer_target, driveline_inertia, rr_torque;
@@ -106,6 +108,11 @@ int plant_steps(LoopArgs *a, int n) {
     a->slow_due = 0;
     for (int k = 0; k < n; ++k) {
         steering(a);
+        if (a->contact) {  /* the wheel contact planes at the current configuration */
+            a->kinematics(a->m, a->d);
+            mjData *dd = (mjData *)a->d;
+            contact_place(a->contact, dd->xpos, dd->mocap_pos, dd->mocap_quat);
+        }
         a->step1(a->m, a->d);
         tire_step(a->tire);
         double vx = a->tire->speed[0];
@@ -169,6 +176,8 @@ class LoopArgs(ctypes.Structure):
                 "touch",
                 "load_n",
                 "slow",
+                "contact",
+                "kinematics",
             )
         ]
         + [
@@ -199,9 +208,9 @@ class LoopArgs(ctypes.Structure):
     )
 
 
-def _mujoco_steps() -> tuple[int, int, int] | None:
-    """Addresses of `mj_step1`, `mj_step2` and `mju_quat2Mat` in the libmujoco the bindings
-    loaded, or None."""
+def _mujoco_steps() -> tuple[int, int, int, int] | None:
+    """Addresses of `mj_step1`, `mj_step2`, `mju_quat2Mat` and `mj_kinematics` in the
+    libmujoco the bindings loaded, or None."""
     libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
     if not libs:
         return None
@@ -216,12 +225,13 @@ def _mujoco_steps() -> tuple[int, int, int] | None:
         ctypes.cast(lib.mj_step1, ctypes.c_void_p).value,
         ctypes.cast(lib.mj_step2, ctypes.c_void_p).value,
         ctypes.cast(lib.mju_quat2Mat, ctypes.c_void_p).value,
+        ctypes.cast(lib.mj_kinematics, ctypes.c_void_p).value,
     )
 
 
 def load_plant_library():
     """The library with the tire kernel, `pt_step` and `plant_steps`, or None."""
-    source = tire_native.SOURCE + pn.SOURCE + LOOP_SOURCE + READ_SOURCE
+    source = tire_native.SOURCE + pn.SOURCE + CONTACT_SOURCE + LOOP_SOURCE + READ_SOURCE
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mujoco.h").exists():
         return None
@@ -229,6 +239,7 @@ def load_plant_library():
     if lib is None:
         return None
     tire_native.declare(lib)
+    wheel_contact_native.declare(lib)
     lib.pt_step.restype = None
     lib.plant_steps.argtypes = [ctypes.POINTER(LoopArgs), ctypes.c_int]
     lib.plant_steps.restype = ctypes.c_int
@@ -247,10 +258,15 @@ def load_plant_library():
     return lib
 
 
+def load_plant_library_or_none():
+    """`load_plant_library()` when MuJoCo's library can be called into, else None."""
+    return load_plant_library() if _mujoco_steps() is not None else None
+
+
 class NativeLoop:
     """`plant_steps` bound to one `Plant`; `run(n)` advances n physics steps."""
 
-    def __init__(self, *, plant, lib, steps: tuple[int, int, int], refresh_steps: int) -> None:
+    def __init__(self, *, plant, lib, steps: tuple[int, int, int, int], refresh_steps: int) -> None:
         kernel = tire_native.bind_kernel(plant, lib=lib)
         if kernel is None:
             raise ValueError("plant buffers are not contiguous float64")
@@ -264,6 +280,10 @@ class NativeLoop:
         plant._native_slow = native_slow  # as tire_native's, reading the contacts in C
         self._own_slow = native_slow  # run inside plant_steps unless replaced (a hook)
         m, d, ix, p = plant.model, plant.data, plant.index, plant.params
+        contacts = plant.contacts if plant.contacts is not None and plant.contacts.native else None
+        if plant.contacts is not None and contacts is None:
+            raise ValueError("the contact planes are not bound to the compiled kernel")
+        self._contacts = contacts
         self._plant = plant
         self.params, arrays = pn.build_params(plant.powertrain)
         self.state = pn.PtState()
@@ -285,6 +305,8 @@ class NativeLoop:
             touch=d.sensordata.ctypes.data + 8 * ix.touch_slice.start,
             load_n=plant.load_n.ctypes.data,
             slow=ctypes.addressof(plant._native_keepalive[2]),
+            contact=None if contacts is None else ctypes.addressof(contacts.args),
+            kinematics=steps[3],
             dt=plant.physics_step_s,
             max_angle=st.max_road_wheel_angle_rad,
             max_rate=st.max_rate_radps,
@@ -343,6 +365,8 @@ class NativeLoop:
             if a.slow_due:
                 plant._native_slow()
         pn.store_state(self.state, pt)
+        if self._contacts is not None:
+            self._contacts.check()
         plant._steer, plant._steer_target = a.steer, a.steer_target
         plant._steps, plant._driveline_inertia = a.steps, a.driveline_inertia
 
@@ -361,4 +385,10 @@ def bind_loop(plant, *, refresh_steps: int) -> NativeLoop | None:
         return None
 
 
-__all__ = ["LoopArgs", "NativeLoop", "bind_loop", "load_plant_library"]
+__all__ = [
+    "LoopArgs",
+    "NativeLoop",
+    "bind_loop",
+    "load_plant_library",
+    "load_plant_library_or_none",
+]

@@ -53,12 +53,17 @@ def settle_and_place(plant, initial) -> None:
     saved_loss = m.dof_frictionloss[ix.spin_dofs].copy()
     m.dof_frictionloss[ix.spin_dofs] = LOCK_TORQUE_NM
     h = plant.physics_step_s
+    contacts = plant.contacts
+    if contacts is not None:
+        contacts.reset(initial.station_m)
     mujoco.mj_forward(m, d)
     plant.normal[:] = frame.normal
     plant.refresh_normals()
     plant.load_n = ix.loads(d)
     plant.tires.slow_update(load_n=plant.load_n, speed_x_mps=np.zeros(4))
     for _ in range(round(SETTLE_S / h)):
+        if contacts is not None:
+            contacts.place()
         mujoco.mj_step1(m, d)
         kin = ix.corner_kinematics(d, plant.normal)
         force = plant.tires.step(load_n=plant.load_n, slip_mps=kin.slip_mps)
@@ -75,5 +80,7 @@ def settle_and_place(plant, initial) -> None:
         plant.tires.reset()
         plant.tires.slow_update(load_n=plant.load_n, speed_x_mps=np.full(4, initial.speed_mps))
     plant.powertrain.reset(vehicle_speed_mps=max(initial.speed_mps, 0.0), gear=initial.gear)
+    if contacts is not None:
+        contacts.place()
     mujoco.mj_forward(m, d)
     d.xfrc_applied[:] = 0.0

@@ -204,6 +204,74 @@ def add_road_surface(
     )
 
 
+def _grid_triangles(road: Road, s0: float, s1: float, step_m: float, lateral: int) -> np.ndarray:
+    """Triangles (n, 3, 3) of the paved surface over [s0, s1]: a grid of exact surface points
+    every `step_m` along s and `lateral` columns across (visual only)."""
+    s = np.linspace(s0, s1, max(2, int(math.ceil((s1 - s0) / step_m)) + 1))
+    t = np.linspace(*road.drivable_t_m, lateral)
+    S, T = np.meshgrid(s, t, indexing="ij")
+    p = road.point(S, T)
+    xyz = np.stack([p.x_m, p.y_m, p.z_m], axis=-1)
+    a, b = xyz[:-1, :-1], xyz[1:, :-1]
+    c, d = xyz[1:, 1:], xyz[:-1, 1:]
+    return np.concatenate([np.stack([a, b, c], -2), np.stack([a, c, d], -2)]).reshape(-1, 3, 3)
+
+
+@functools.lru_cache(maxsize=16)
+def _visual_chunks(road: Road, s_lo: float, s_hi: float) -> tuple[tuple[bytes, np.ndarray], ...]:
+    """STL bytes and origin of each 250 m chunk of surface + markings (cached per road)."""
+    out = []
+    for c0 in np.arange(s_lo, s_hi, _CHUNK_M):
+        c1 = min(c0 + _CHUNK_M, s_hi)
+        tris = np.concatenate([_grid_triangles(road, c0, c1, 2.0, 5), _markings(road, c0, c1)])
+        origin = tris[0, 0].copy()
+        out.append((_stl(tris - origin), origin))
+    return tuple(out)
+
+
+def add_road_visual(
+    root: mjcf.RootElement,
+    road: Road,
+    *,
+    visual: bool = False,
+    s_range: tuple[float, float] | None = None,
+    name_prefix: str = "road",
+) -> RoadSurfaceInfo:
+    """With the wheel contact planes (`vehicle.wheel_contact`) physics needs no road geoms;
+    `visual=True` adds the road surface and its markings as visual-only meshes (contype =
+    conaffinity = 0, group 2) for MuJoCo's viewer, over `s_range` (default: all), built once
+    per road and cached. Without it nothing is built: the cost does not depend on the road."""
+    t0 = time.perf_counter()
+    n = 0
+    if visual:
+        s_lo, s_hi = s_range if s_range is not None else (0.0, road.length_m)
+        for k, (stl, origin) in enumerate(_visual_chunks(road, float(s_lo), float(s_hi))):
+            asset = mjcf.Asset(contents=stl, extension=".stl")
+            mesh = root.asset.add(
+                "mesh", name=f"{name_prefix}_visual{k}", file=asset, inertia="shell"
+            )
+            root.worldbody.add(
+                "geom",
+                name=f"{name_prefix}_visual{k}",
+                type="mesh",
+                mesh=mesh,
+                pos=origin,
+                contype=0,
+                conaffinity=0,
+                group=MARKING_GROUP,
+                rgba=[0.5, 0.5, 0.52, 1.0],
+                mass=0,
+            )
+            n += 1
+    return RoadSurfaceInfo(
+        piece_count=0,
+        max_height_error_m=0.0,
+        max_normal_error_rad=0.0,
+        build_time_s=time.perf_counter() - t0,
+        marking_geom_count=n,
+    )
+
+
 def measure_surface_error(
     model: mujoco.MjModel, data: mujoco.MjData, road: Road, *, s_m: np.ndarray, t_m: np.ndarray
 ) -> SurfaceError:

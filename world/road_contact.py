@@ -1,0 +1,134 @@
+"""The analytic road under a wheel: the foot point of a sphere centre on the exact surface.
+
+A rigid sphere of centre c touches the surface P(s, t) (`world.road`) where c - P is along the
+surface normal, i.e. at the stationary point of |c - P(s, t)|^2:
+
+    g(s, t) = [(c - P) . P_s, (c - P) . P_t] = 0.
+
+`foot_points` solves it by Gauss-Newton, (s, t) += G^-1 g with G = [[P_s.P_s, P_s.P_t],
+[P_t.P_s, P_t.P_t]] (the first fundamental form; the neglected term (c - P) . P_ss is the
+sphere radius times the normal curvature, ~0.3 m x 0.014 1/m on a 60 deg bank at R = 125 m, so
+each iteration shrinks the error ~250 times), warm-started from the last solution. The plane
+tangent to the surface there (normal n = P_s x P_t / |...|) is the contact surface a wheel
+feels (`vehicle.wheel_contact`): exact in height and normal at the contact point.
+
+`pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
+quadrature nodes) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
+which repeats `Road.frame` and this solver operation for operation. Their size is the road's
+record count (a plan-view knot per 0.1 rad of heading or 50 m), not a surface tessellation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjdrive.world import planview
+from mjdrive.world.road import Road
+
+MAX_ITERATIONS = 20
+STEP_TOLERANCE_M = 1e-10
+MAX_STEP_M = 5.0  # a Newton step is clipped to this (a far start stays on its branch)
+
+
+@dataclass(frozen=True)
+class FootPoints:
+    """Per sphere: road coordinates (s, t), surface point, unit normal, iterations used and
+    whether the step fell below `STEP_TOLERANCE_M` within `MAX_ITERATIONS`."""
+
+    s_m: np.ndarray
+    t_m: np.ndarray
+    position: np.ndarray
+    normal: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+
+
+def _clip(x: np.ndarray) -> np.ndarray:
+    return np.minimum(np.maximum(x, -MAX_STEP_M), MAX_STEP_M)
+
+
+def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray) -> FootPoints:
+    """Closest surface points to `centres` (n, 3), from the start (s0, t0) (n,) each.
+
+    Every sphere iterates until its own step is below `STEP_TOLERANCE_M` (the others are not
+    moved), as the compiled solver does per wheel.
+    """
+    c = np.asarray(centres, dtype=float)
+    s = np.array(s0, dtype=float)
+    t = np.array(t0, dtype=float)
+    n = len(s)
+    active = np.ones(n, dtype=bool)
+    iterations = np.zeros(n, dtype=int)
+    for _ in range(MAX_ITERATIONS):
+        f = road.frame(s[active], t[active])
+        d = c[active] - f.position
+        ps, pt = f.d_ds, f.d_dt
+        a11 = np.sum(ps * ps, axis=-1)
+        a12 = np.sum(ps * pt, axis=-1)
+        a22 = np.sum(pt * pt, axis=-1)
+        b1 = np.sum(d * ps, axis=-1)
+        b2 = np.sum(d * pt, axis=-1)
+        det = a11 * a22 - a12 * a12
+        ds = _clip((a22 * b1 - a12 * b2) / det)
+        dt = _clip((a11 * b2 - a12 * b1) / det)
+        s[active] += ds
+        t[active] += dt
+        iterations[active] += 1
+        done = np.maximum(np.abs(ds), np.abs(dt)) < STEP_TOLERANCE_M
+        idx = np.flatnonzero(active)
+        active[idx[done]] = False
+        if not active.any():
+            break
+    f = road.frame(s, t)
+    normal = np.cross(f.d_ds, f.d_dt)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    return FootPoints(
+        s_m=s,
+        t_m=t,
+        position=f.position,
+        normal=normal,
+        iterations=iterations,
+        converged=~active,
+    )
+
+
+def plane_quaternion(normal: np.ndarray) -> np.ndarray:
+    """(w, x, y, z) quaternions (n, 4) of the shortest rotation taking +z to `normal` (n, 3):
+    the frame of a plane geom whose normal is `normal`."""
+    nx, ny, nz = normal[..., 0], normal[..., 1], normal[..., 2]
+    q = np.stack([1.0 + nz, -ny, nx, np.zeros_like(nz)], axis=-1)
+    return q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+
+
+@dataclass(frozen=True)
+class PackedRoad:
+    """The road as flat float64 arrays (C order): `knots` (n, 6) rows (s, x, y, heading,
+    curvature, curvature rate); `elevation`, `superelevation` (m, 5) rows (s, a, b, c, d);
+    `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]."""
+
+    knots: np.ndarray
+    elevation: np.ndarray
+    superelevation: np.ndarray
+    quadrature: np.ndarray
+
+
+def pack_road(road: Road) -> PackedRoad:
+    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses)."""
+    pv = road.plan_view
+    knots = np.ascontiguousarray(
+        np.stack([pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd], axis=1), dtype=float
+    )
+
+    def records(profile) -> np.ndarray:
+        return np.ascontiguousarray(
+            np.column_stack([profile.s_m, profile.coefficients]), dtype=float
+        )
+
+    return PackedRoad(
+        knots=knots,
+        elevation=records(road.elevation),
+        superelevation=records(road.superelevation),
+        quadrature=np.ascontiguousarray(np.stack([planview._GL_X, planview._GL_W]), dtype=float),
+    )
