@@ -2,13 +2,15 @@
 
 Run: `.venv/bin/python -m mjdrive.benchmarks.bench_road` (or `mjdrive bench road`). The roads
 are `public-road`'s 11 km alignment (curves R = 600-2000 m, clothoids, bank ramps, grades)
-repeated end to end and cut to length (`long_road`). For each length: the time to load the road
-and build a `Plant` on it (road, MJCF with the wheel contact planes, compile, settle) and that
-build's peak Python allocation (tracemalloc) - both should be flat in length, since the
-physics never tessellates the road (`vehicle.wheel_contact`); the per-step cost of placing
-the four planes (foot-point solves) and the worst contact height / normal error over a short
-drive. For reference the tiling (`world.surface.add_road_surface`, the former contact) is
-built over the first 1 km with its default tolerances. Timings on a loaded machine are noisy.
+repeated end to end and cut to length (`long_road`). For each length: the time (untraced) and
+the peak Python allocation (tracemalloc, a second pass) of loading the road (its records,
+O(length): plan-view knots every <= 50 m, profile records, the 2 m projection table) and of
+building a `Plant` on it (MJCF with the wheel contact planes, compile, settle; flat in length,
+since the physics never tessellates the road, `vehicle.wheel_contact`), and their sum
+`road_build_s_*`; the per-call cost of placing the four planes from Python and the worst
+contact height / normal error over a short drive. For reference the tiling
+(`world.surface.add_road_surface`, the former contact) is built over the first 1 km with its
+default tolerances. Timings on a loaded machine are noisy.
 """
 
 from __future__ import annotations
@@ -75,12 +77,8 @@ def long_road(length_m: float) -> Road:
     )
 
 
-def _build(length_m: float) -> tuple[Plant, float, float]:
-    """(plant, wall seconds, peak MB allocated) for loading the road and building the plant."""
-    tracemalloc.start()
-    t0 = time.perf_counter()
-    road = long_road(length_m)
-    plant = Plant(
+def _plant(road: Road) -> Plant:
+    return Plant(
         road=road,
         params=load_vehicle("sedan"),
         initial=InitialState(
@@ -89,10 +87,27 @@ def _build(length_m: float) -> tuple[Plant, float, float]:
         sensors=SensorConfig.default(),
         rng=np.random.default_rng(0),
     )
-    wall = time.perf_counter() - t0
-    _, peak = tracemalloc.get_traced_memory()
+
+
+def _build(length_m: float) -> tuple[Plant, dict[str, float]]:
+    """The plant and, separately for loading the road (its records: plan-view knots, profiles,
+    the 2 m projection table) and building the plant on it, wall seconds (an untraced pass)
+    and peak MB allocated (a second pass under tracemalloc, which slows allocation)."""
+    out = {}
+    t0 = time.perf_counter()
+    road = long_road(length_m)
+    out["load_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plant = _plant(road)
+    out["plant_s"] = time.perf_counter() - t0
+    tracemalloc.start()
+    road = long_road(length_m)
+    out["load_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
+    tracemalloc.reset_peak()
+    _plant(road)
+    out["plant_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
-    return plant, wall, peak / 1e6
+    return plant, out
 
 
 def _placement_us(plant: Plant, calls: int = 2000) -> float:
@@ -110,9 +125,12 @@ def bench_road(lengths_km: tuple[int, ...] = LENGTHS_KM, drive_steps: int = 500)
     """Flat numeric results (seconds, MB, microseconds, metres, degrees)."""
     out: dict[str, float] = {}
     for km in lengths_km:
-        plant, wall, peak = _build(1000.0 * km)
-        out[f"road_build_s_{km}km"] = wall
-        out[f"road_build_peak_mb_{km}km"] = peak
+        plant, cost = _build(1000.0 * km)
+        out[f"road_build_s_{km}km"] = cost["load_s"] + cost["plant_s"]
+        out[f"road_load_s_{km}km"] = cost["load_s"]
+        out[f"road_plant_build_s_{km}km"] = cost["plant_s"]
+        out[f"road_load_peak_mb_{km}km"] = cost["load_peak_mb"]
+        out[f"road_plant_build_peak_mb_{km}km"] = cost["plant_peak_mb"]
         out[f"road_model_geoms_{km}km"] = float(plant.model.ngeom)
     worst = np.zeros(3)
     for _ in range(drive_steps):

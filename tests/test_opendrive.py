@@ -12,8 +12,8 @@ DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
 FILES = sorted(DATA.glob("*.xodr"))
 
 
-def test_all_five_files_load():
-    assert len(FILES) == 5
+def test_all_files_load():
+    assert len(FILES) == 6  # the five esmini files and speedway.xodr (issue 20)
     for f in FILES:
         r = load_road(f)
         assert r.length_m > 0 and r.lane_count >= 1

@@ -172,3 +172,42 @@ def test_speedway_turn_at_neutral_speed():
     assert abs(truth.lateral_offset_m - road.lane_center_t_m(0)) < 0.3
     ratio = truth.wheel_normal_load_n.sum() / plant.static_load_n.sum()
     assert 1.8 < ratio < 2.2
+
+
+def test_speedway_file_is_the_generated_track():
+    """data/roads/speedway.xodr is what world/roads/make_speedway.py writes: a closed 2 km lap,
+    60 deg banks on R = 125 m, neutral speed sqrt(g R tan 60 deg) = 166 km/h."""
+    from mjdrive.world.roads.make_speedway import xodr_text
+
+    path = ROADS / "speedway.xodr"
+    assert path.read_text() == xodr_text()
+    road = load_road(path)
+    assert abs(road.length_m - 2000.0) < 1e-9
+    x, y, h = road.plan_view.end_pose
+    assert math.hypot(x, y) < 1e-6 and abs(h - 2 * math.pi) < 1e-9
+    s = np.linspace(0.0, 2000.0, 4001)
+    p = road.point(s, 0.0)
+    assert abs(np.max(np.abs(p.bank_rad)) - math.radians(60.0)) < 1e-12
+    k = np.max(p.curvature_1pm)
+    assert abs(1.0 / k - 125.0) < 1e-9
+    neutral_kph = math.sqrt(9.81 * 125.0 * math.tan(math.radians(60.0))) * 3.6
+    assert abs(neutral_kph - 166.0) < 0.5
+
+
+@pytest.mark.slow
+def test_speedway_scenario_runs_a_short_stretch():
+    """`xodr-speedway` (dual UKF + RHSC at 166 km/h) builds and drives 12 s from s = 100 m,
+    through the first clothoid (500-607 m) into the 60 deg arc."""
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.runner import ScenarioRun
+
+    scenario = resolve_scenario("xodr-speedway", ["duration_s=12", "initial.station_m=100"])
+    run = ScenarioRun(scenario)
+    assert run.plant.contacts is not None and run.plant.surface.piece_count == 0
+    result = run.run()
+    assert result.completed
+    offset = result.trace.column("truth/lateral_offset_m")
+    station = result.trace.column("truth/station_m")
+    assert station[-1] > 600.0  # into the 60 deg arc
+    assert np.all(np.isfinite(offset)) and np.max(np.abs(offset)) < 3.0
+    assert run.plant.contacts.failures == 0

@@ -83,9 +83,15 @@ class Road:
     def __post_init__(self) -> None:
         if self.length_m < 0:
             object.__setattr__(self, "length_m", self.plan_view.length_m)
-        s = np.linspace(0.0, self.length_m, max(2, int(np.ceil(self.length_m / 2.0)) + 1))
-        pv = self.plan_view.evaluate(s)
-        object.__setattr__(self, "_table", (s, pv.x_m, pv.y_m))
+
+    def _search_table(self) -> tuple:
+        """The 2 m table of the reference line for an unguided `project`, built on first use
+        (it is O(length); a plant never needs it: issue 20)."""
+        if not self._table:
+            s = np.linspace(0.0, self.length_m, max(2, int(np.ceil(self.length_m / 2.0)) + 1))
+            pv = self.plan_view.evaluate(s)
+            object.__setattr__(self, "_table", (s, pv.x_m, pv.y_m))
+        return self._table
 
     # -- lanes -------------------------------------------------------------------------------
     @property
@@ -181,7 +187,7 @@ class Road:
         (steps are limited to 25 m), so it cannot jump to a far station that is equally near.
         """
         if s_guess is None:
-            ts, tx, ty = self._table
+            ts, tx, ty = self._search_table()
             s = float(ts[np.argmin((tx - x) ** 2 + (ty - y) ** 2)])
         else:
             s = float(min(max(s_guess, -10.0), self.length_m + 10.0))

@@ -4,8 +4,8 @@ Every "ours" is computed here. `xodr-speedway` (data/roads/speedway.xodr: 2 km, 
 turns of R = 125 m, 107 m clothoids) runs with the dual UKF and the RHSC at its neutral speed;
 during the run the contact surface each tire touches is compared with the analytic road at
 MuJoCo's contact points after every plant step (10 ms: `vehicle.wheel_contact.contact_errors`)
-and every step with a wheel touching more or less than exactly one surface is counted (a seam
-event would be a second one). The physics model of a 1 km and of a 100 km road
+and the steps where a wheel touches two surfaces at once (a seam) or none (in the air) are
+counted. The physics model of a 1 km and of a 100 km road
 (`benchmarks.bench_road.long_road`) are compared by size. Targets from issue 20. `quick`
 drives the speedway's first turn only (25 s).
 """
@@ -37,16 +37,16 @@ def _speedway_run(quick: bool) -> dict[str, float]:
     run = ScenarioRun(scenario)
     plant = run.plant
     worst = np.zeros(2)
-    events = 0
+    events = np.zeros(2)  # steps with a wheel on two or more surfaces (a seam), or on none
     step = plant.step
 
     def checked_step(command, n_steps: int = 1) -> None:
-        nonlocal events
         step(command, n_steps)
         e = contact_errors(plant.model, plant.data, plant.road, plant.index)
         if e.size:
             worst[:] = np.maximum(worst, e[:, 1:].max(axis=0))
-        events += int(np.any(np.bincount(e[:, 0].astype(int), minlength=4) != 1))
+        count = np.bincount(e[:, 0].astype(int), minlength=4)
+        events[:] += (np.any(count > 1), np.any(count == 0))
 
     plant.step = checked_step
     result = run.run()
@@ -62,7 +62,8 @@ def _speedway_run(quick: bool) -> dict[str, float]:
         **metrics,
         "height_error_m": float(worst[0]),
         "normal_error_deg": math.degrees(worst[1]),
-        "contact_events": float(events),
+        "seam_events": float(events[0]),
+        "airborne_steps": float(events[1]),
         "distance_m": float(station[-1] - station[0]),
         "failures": float(plant.contacts.failures),
     }
@@ -111,11 +112,12 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
         ),
         ResultRow(
             case=CASE,
-            quantity=f"plant steps with a wheel not on exactly one surface (seams), {run}",
+            quantity=f"10 ms steps with a wheel on two surfaces at once (seams), {run}",
             thesis="-",
-            ours=f"{r['contact_events']:.0f} (foot-point failures {r['failures']:.0f})",
+            ours=f"{r['seam_events']:.0f} (foot-point failures {r['failures']:.0f}; steps with "
+            f"a wheel in the air {r['airborne_steps']:.0f})",
             target="0",
-            met=r["contact_events"] == 0 and r["failures"] == 0,
+            met=r["seam_events"] == 0 and r["failures"] == 0,
         ),
         ResultRow(
             case=CASE,
