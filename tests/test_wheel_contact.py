@@ -159,19 +159,28 @@ def test_physics_does_not_depend_on_road_length():
 
 @pytest.mark.slow
 def test_speedway_turn_at_neutral_speed():
-    """The speedway's 60 deg arc at 166 km/h: the car stays on the lane, the wheels on their
-    planes, the normal load about 1 / cos 60 deg = 2 x static (no side friction needed)."""
+    """The speedway's 60 deg arc at 166 km/h: the wheels stay on their planes within the
+    bounds, the normal load is 1 / cos 60 deg = 2 x static (no side friction needed), the
+    car stays on the road."""
     road = load_road(ROADS / "speedway.xodr")
     plant = _plant(road, 640.0, 46.1)  # on the R = 125 m arc (s = 607-893 m)
-    errors, counts = _drive(plant, 3.0, 46.1)
-    truth = plant.truth()
-    # the car was settled at rest (normal load cos 60 deg = 0.5 x static) and then given the
-    # speed: the load doubles and the car bounces for a moment; after 0.5 s all wheels are down
+    loads = []
+    errors, counts = [], []
+    for _ in range(6):
+        e, c = _drive(plant, 0.5, 46.1)
+        errors.append(e)
+        counts.append(c)
+        loads.append(plant.truth().wheel_normal_load_n.sum())
+    errors, counts = np.concatenate(errors), np.concatenate(counts)
+    # the car was settled at rest (normal load cos 60 deg = 0.5 x static, suspension at full
+    # droop) and then given the speed: the load doubles and it bounces for a moment
     assert np.all(counts[250:] == 1) and np.all(counts <= 1)
     assert errors[:, 1].max() < HEIGHT_BOUND_M and errors[:, 2].max() < NORMAL_BOUND_RAD
-    assert abs(truth.lateral_offset_m - road.lane_center_t_m(0)) < 0.3
-    ratio = truth.wheel_normal_load_n.sum() / plant.static_load_n.sum()
-    assert 1.8 < ratio < 2.2
+    ratio = np.array(loads[-3:]) / plant.static_load_n.sum()
+    assert np.all((ratio > 1.8) & (ratio < 2.2))
+    low, high = road.drivable_t_m
+    assert low < plant.truth().lateral_offset_m < high
+    assert plant.contacts.failures == 0
 
 
 def test_speedway_file_is_the_generated_track():

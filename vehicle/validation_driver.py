@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mjdrive.models.params import VehicleParams
+from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 from mjdrive.vehicle.bus import DriverCommand
 from mjdrive.vehicle.truth import GroundTruth
 
@@ -75,10 +75,18 @@ class ValidationDriver:
         self._speed = float(speed_mps)
 
     def _road_curvature(self, s: float) -> float:
+        """Curvature of the road in its own plane: the plan curvature times cos(bank) (the
+        geodesic curvature; on a 60 deg bank the car turns at half the plan curvature)."""
         pv = getattr(self._road, "plan_view", None)
         if pv is not None and hasattr(pv, "pose"):
-            return float(pv.pose(s)[3])
-        return float(self._road.point(s, 0.0).curvature_1pm)
+            kappa = float(pv.pose(s)[3])
+        else:
+            kappa = float(self._road.point(s, 0.0).curvature_1pm)
+        return kappa * math.cos(self._bank(s))
+
+    def _bank(self, s: float) -> float:
+        profile = getattr(self._road, "superelevation", None)
+        return 0.0 if profile is None else float(profile.value_and_slope(s)[0])
 
     def command(self, truth: GroundTruth, *, gear: int | None = None) -> DriverCommand:
         """Steering from the path error; throttle from the speed error."""
@@ -89,8 +97,11 @@ class ValidationDriver:
         e_y = truth.lateral_offset_m - self._path.offset(s)
         e_psi = truth.heading_error_rad - math.atan(self._path.slope(s))
         kappa_now = self._road_curvature(s) + self._path.curvature(s)
+        # understeer on the tires' lateral demand: v^2 kappa plus the bank's gravity pull
+        demand = v * v * kappa + GRAVITY_MPS2 * math.sin(self._bank(ahead))
         delta = (
-            (self._p.chassis.wheelbase_m + self._k_us * v * v) * kappa
+            self._p.chassis.wheelbase_m * kappa
+            + self._k_us * demand
             - e_psi
             - math.atan(self._k_y * e_y / (v + 2.0))
             - self._k_r * (truth.yaw_rate_radps - v * kappa_now)

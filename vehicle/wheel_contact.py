@@ -91,9 +91,17 @@ class WheelContacts:
         self._warned = False
         self._lib = lib
         self.args = None
-        if lib is not None:
-            self._packed = pack_road(road)
-            pk = self._packed
+        packed = pack_road(road) if lib is not None else None
+        if lib is not None and packed is None:
+            warnings.warn(
+                f"road contact: road '{road.name}' has surface features the compiled evaluator "
+                "does not reproduce; the contact planes (and so the whole plant step) run in "
+                "Python",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        if packed is not None:
+            self._packed = pk = packed
             self.args = ContactArgs(
                 knots=pk.knots.ctypes.data,
                 elev=pk.elevation.ctypes.data,

@@ -114,8 +114,31 @@ class PackedRoad:
     quadrature: np.ndarray
 
 
-def pack_road(road: Road) -> PackedRoad:
-    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses)."""
+# The Road fields the compiled evaluator reproduces; a road with more (a lateral shape, lane
+# heights) or another `frame` is evaluated in Python only (`pack_road` returns None).
+PACKED_FIELDS = frozenset(
+    {
+        "name",
+        "plan_view",
+        "elevation",
+        "superelevation",
+        "lane_count",
+        "lane_width_m",
+        "right_edge_t_m",
+        "shoulder_m",
+        "length_m",
+        "source",
+        "_table",
+    }
+)
+
+
+def pack_road(road: Road) -> PackedRoad | None:
+    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses), or None
+    if the road's surface has features the compiled `Road.frame` does not reproduce."""
+    fields = set(getattr(type(road), "__dataclass_fields__", {}))
+    if type(road).frame is not Road.frame or fields != PACKED_FIELDS:
+        return None
     pv = road.plan_view
     knots = np.ascontiguousarray(
         np.stack([pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd], axis=1), dtype=float
