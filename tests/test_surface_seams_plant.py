@@ -11,6 +11,7 @@ the bounds below.
 """
 
 import numpy as np
+import pytest
 from scipy.ndimage import median_filter
 
 from mjdrive.models.params import load_vehicle
@@ -45,6 +46,7 @@ def _own_plane(plant) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_there_are_no_seams_on_the_banked_curve():
     params = load_vehicle("sedan")
     road = load_road("banked-curve")

@@ -136,6 +136,7 @@ def test_compiled_placement_agrees_with_python():
         np.testing.assert_allclose(plant.data.mocap_quat, quat, rtol=0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_physics_does_not_depend_on_road_length():
     """A 1 km and a 100 km road give the same compiled model (the same geoms and bodies):
     the road is not tessellated for physics."""
