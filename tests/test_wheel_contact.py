@@ -221,3 +221,22 @@ def test_speedway_scenario_runs_a_short_stretch():
     assert station[-1] > 600.0  # into the 60 deg arc
     assert np.all(np.isfinite(offset)) and np.max(np.abs(offset)) < 3.0
     assert run.plant.contacts.failures == 0
+
+
+def test_visual_road_mesh_is_visual_only():
+    """`visual=True` adds the road surface and markings for MuJoCo's viewer; they collide with
+    nothing, so the physics is the same with and without them."""
+    road = load_road("lk-curve")
+    plant = Plant(
+        road=road,
+        params=load_vehicle("sedan"),
+        initial=InitialState(station_m=100.0, lateral_offset_m=road.lane_center_t_m(0)),
+        sensors=SensorConfig.default(),
+        rng=np.random.default_rng(0),
+        surface_options={"visual": True, "s_range": (0.0, 600.0)},
+    )
+    m = plant.model
+    visual = [i for i in range(m.ngeom) if m.geom(i).name.startswith("road_visual")]
+    assert len(visual) == plant.surface.marking_geom_count == 3  # 250 m chunks
+    assert all(m.geom_contype[i] == 0 and m.geom_conaffinity[i] == 0 for i in visual)
+    assert all(m.geom_group[i] == 2 for i in visual)

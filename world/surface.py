@@ -1,5 +1,9 @@
 """The road surface in MuJoCo: convex collision pieces plus visual lane markings (dm_control mjcf).
 
+The plant's wheels touch the analytic road through per-wheel contact planes
+(`vehicle.wheel_contact`, the default); the tiling below is the `contact = "tiles"` option,
+kept for comparison, and `add_road_visual` builds the visual-only mesh for MuJoCo's viewer.
+
 Pieces come from `world.surface_mesh.tessellate` (adaptive, skirted convex pieces whose top faces
 have their corners on the exact surface). Each piece is a mesh geom positioned at its first top
 corner, with vertices stored relative to it as a binary STL asset (MuJoCo keeps mesh vertices in
