@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from mjdrive.benchmarks.bench_acc import bench_acc
 from mjdrive.benchmarks.bench_robustness import bench_robustness
 
@@ -21,3 +23,16 @@ def test_acc_bench_reports_the_contract_keys():
         assert math.isfinite(out[key]) and out[key] > 0.0
     assert out["nmpc_solves"] >= 15 and out["nmpc_fallbacks"] == 0.0
     assert out["nmpc_gear_step_solves"] >= 15
+
+
+@pytest.mark.slow
+def test_road_bench_reports_every_length():
+    from mjdrive.benchmarks.bench_road import bench_road
+
+    out = bench_road(lengths_km=(1, 10), drive_steps=50)
+    for km in (1, 10):
+        for key in ("road_build_s", "road_load_peak_mb", "road_plant_build_peak_mb"):
+            assert math.isfinite(out[f"{key}_{km}km"]) and out[f"{key}_{km}km"] > 0.0
+    assert out["road_model_geoms_1km"] == out["road_model_geoms_10km"]
+    assert out["road_contact_height_error_m"] < 1e-4
+    assert out["road_tiles_pieces_1km"] > 100
