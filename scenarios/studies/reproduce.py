@@ -69,6 +69,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "estimation": _rows_from("mjdrive.scenarios.studies.estimation_rows"),
     "traffic": _rows_from("mjdrive.scenarios.studies.traffic_rows"),
     "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
+    "contact": _rows_from("mjdrive.scenarios.studies.contact_rows"),
 }
 
 
