@@ -3,6 +3,7 @@ and a wheel that carries the scenarios, roads and data it needs."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -11,6 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+PACKAGE_FOLDERS = ("models", "world", "vehicle", "estimation", "control", "scenarios", "data")
 
 
 def _python(code: str, cwd: Path, env: dict[str, str] | None = None) -> str:
@@ -45,12 +47,29 @@ def test_a_models_folder_in_the_working_directory_does_not_shadow(tmp_path: Path
     assert name == "lk-bank"
 
 
+def _source_copy(target: Path) -> Path:
+    """The project's files (git's tracked and untracked-but-not-ignored ones, as a fresh clone
+    would hold them plus the work in progress) copied to `target`, so that building a wheel
+    leaves no `build/` in the checkout and takes no stale file from one."""
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout.split("\0")  # fmt: skip
+    for name in filter(None, listed):
+        source = ROOT / name
+        if source.is_file():
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target / name)
+    return target
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("wheel")
+    source = _source_copy(tmp_path_factory.mktemp("source"))
     done = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(folder), str(ROOT)],
+         "-w", str(folder), str(source)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if done.returncode != 0:
@@ -71,9 +90,15 @@ def test_wheel_holds_the_packages_scenarios_roads_and_data(wheel: Path) -> None:
         "mjdrive/data/engine/si_3p0l_v6_bsfc_gpkwh.csv",
         "mjdrive/data/traffic/fhwa_acc_platoon_10hz.csv",
         "mjdrive/data/roads/crest-curve.xodr",
+        "mjdrive/world/roads/public-road.toml",
     ):
         assert expected in names, expected
     assert not any(n.startswith(("models/", "control/", "tests/")) for n in names)
+    tracked = subprocess.run(
+        ["git", "ls-files", *PACKAGE_FOLDERS], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    missing = [f for f in tracked if f"mjdrive/{f}" not in names]
+    assert not missing, f"files the wheel leaves out: {missing}"
 
 
 @pytest.mark.slow
