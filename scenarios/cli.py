@@ -78,7 +78,24 @@ def _cmd_road(args: argparse.Namespace) -> int:
     from mjdrive.world.road_file import load_road
     from mjdrive.world.sampling import sample_road
 
-    road = load_road(args.road)
+    if str(args.road).endswith(".xodr"):
+        from mjdrive.world.network_listing import format_network, network_dict
+        from mjdrive.world.opendrive import route_road
+        from mjdrive.world.opendrive_network import load_network
+
+        net = load_network(args.road)
+        if not args.route and len(net.roads) > 1:
+            if args.json:
+                Path(args.json).write_text(json.dumps(network_dict(net), indent=1) + "\n")
+                print(f"{net.file}: network listing written to {args.json}")
+            else:
+                print(format_network(net))
+            return 0
+        road = route_road(
+            net, route=args.route.split(",") if args.route else None, lane=args.lane
+        )
+    else:
+        road = load_road(args.road)
     samples = sample_road(road, args.step)
     if args.json:
         Path(args.json).write_text(json.dumps(samples.to_json_dict(), indent=1) + "\n")
@@ -146,6 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
     road.add_argument("road")
     road.add_argument("--step", type=float, default=10.0, metavar="M")
     road.add_argument("--json", metavar="PATH")
+    road.add_argument(
+        "--route", metavar="IDS", help="an .xodr network: sample the route through these road ids"
+    )
+    road.add_argument("--lane", type=int, metavar="ID", help="the route's start lane (e.g. -1)")
     road.set_defaults(func=_cmd_road)
 
     validate = sub.add_parser("validate", help="validate the plant against closed-form references")
@@ -165,9 +186,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, *_args, **_kwargs) -> None:
+    """Warnings (e.g. OpenDRIVE elements not read) as one plain line on stderr."""
+    print(f"mjdrive: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.showwarning = _show_warning
     try:
         return args.func(args)
     except _known_errors() as exc:

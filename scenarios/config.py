@@ -33,7 +33,10 @@ DEFAULTS: dict[str, Any] = {
     "road": {
         "name": "flat-straight",
         "file": "",
-        "lane": 0,
+        "lane": 0,  # TOML roads: 0 = rightmost; .xodr: OpenDRIVE id (-1), 0 = nearest driving
+        "route": [],  # .xodr networks: road ids in driving order (docs/roads.md)
+        "start_road": "",  # ... or a start road (with road.lane) and a goal road
+        "goal_road": "",
         "surface_height_error_m": 0.002,
         "surface_normal_error_deg": 0.05,
     },
@@ -66,6 +69,7 @@ DEFAULTS: dict[str, Any] = {
         "speed_profile": [],  # [[station_m, speed_kph], ...], overrides set_speed_kph
         "brake_events": [],  # [[start_s, decel_mps2, duration_s], ...]
         "lane_change": [],  # [[start_station_m, lateral_target_m, length_m], ...]
+        "set_speed_from_road": False,  # .xodr: the road type speed records set the speed
     },
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "acc": {"prediction": "car_following", "config": {}},

@@ -31,7 +31,7 @@ def record_row(
 ) -> None:
     trace.begin_row(truth.time_s)
     station, heading_error = truth.station_m, truth.heading_error_rad
-    offset = truth.lateral_offset_m - lane.centre_offset_m
+    offset = truth.lateral_offset_m - lane.centre_at(station)
     s = trace.scalar
     s("truth/station_m", station)
     s("truth/lateral_offset_m", offset)

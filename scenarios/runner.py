@@ -64,8 +64,12 @@ class RunResult:
     timings: dict[str, list[float]] = field(default_factory=dict)
 
 
-def ego_lane(road, lane: int) -> LaneGeometry:
-    """The ego's lane (0 = rightmost, as in right-hand traffic)."""
+def ego_lane(road, lane: int, station_m: float = 0.0) -> LaneGeometry:
+    """The ego's lane (TOML roads: 0 = rightmost, as in right-hand traffic; OpenDRIVE roads:
+    the route's ego lane, chosen when the route was built, followed along the road)."""
+    if road.lanes is not None:
+        centre, width, _, _ = road.lanes.ego(station_m)
+        return LaneGeometry(centre_offset_m=centre, width_m=width, lanes=road.lanes)
     if not 0 <= lane < road.lane_count:
         raise ScenarioError(
             f"scenario: 'road.lane' = {lane} does not exist; "
@@ -96,7 +100,40 @@ def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams
 
 def load_scenario_road(scenario: dict[str, Any]):
     spec = scenario["road"]
-    return load_road(spec["file"] or spec["name"])
+    path = spec["file"] or spec["name"]
+    if not str(path).endswith(".xodr"):
+        if spec["route"] or spec["start_road"] or spec["goal_road"]:
+            raise ScenarioError(
+                "scenario: 'road.route', 'road.start_road' and 'road.goal_road' need an "
+                f"OpenDRIVE road.file (.xodr), got '{path}'"
+            )
+        return load_road(path)
+    from mjdrive.world.opendrive import load_opendrive
+
+    return load_opendrive(
+        path,
+        route=[str(r) for r in spec["route"]] or None,
+        lane=spec["lane"] or None,
+        start_road=spec["start_road"] or None,
+        goal_road=spec["goal_road"] or None,
+    )
+
+
+def road_speed_profile(road) -> list[list[float]]:
+    """`driver.speed_profile` rows [station_m, speed_kph] from the route's road type speed
+    records: a lower limit is reached 50 m before its record, a higher one 50 m after."""
+    rows: list[list[float]] = []
+    for station, speed in road.lanes.speed_records():
+        kph = speed / KPH
+        if rows and kph < rows[-1][1]:
+            rows.append([max(station - 50.0, rows[-1][0]), rows[-1][1]])
+            rows.append([station, kph])
+        elif rows:
+            rows.append([station, rows[-1][1]])
+            rows.append([station + 50.0, kph])
+        else:
+            rows.append([station, kph])
+    return rows
 
 
 def _sensor_config(scenario: dict[str, Any]):
@@ -118,7 +155,14 @@ class ScenarioRun:
         self.scenario = scenario
         seeds = np.random.SeedSequence(scenario["seed"]).spawn(4)
         self.road = load_scenario_road(scenario)
-        self.lane = ego_lane(self.road, scenario["road"]["lane"])
+        self.lane = ego_lane(self.road, scenario["road"]["lane"], scenario["initial"]["station_m"])
+        if scenario["driver"]["set_speed_from_road"]:
+            if self.road.lanes is None or not self.road.lanes.speed_records():
+                raise ScenarioError(
+                    "scenario: 'driver.set_speed_from_road' needs an OpenDRIVE road with road "
+                    "type <speed> records along the route"
+                )
+            scenario["driver"]["speed_profile"] = road_speed_profile(self.road)
         plant_params, nominal = build_params(scenario)
         self.nominal = nominal
         init = scenario["initial"]

@@ -1,4 +1,5 @@
-"""The five esmini OpenDRIVE files: geometry, elevation and the superelevation sign."""
+"""The esmini OpenDRIVE files with a vertical and lateral profile: geometry, elevation and the
+superelevation sign (networks, paramPoly3 and lanes: tests/test_opendrive_network.py)."""
 
 import math
 from pathlib import Path
@@ -12,9 +13,21 @@ DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
 FILES = sorted(DATA.glob("*.xodr"))
 
 
-def test_all_five_files_load():
-    assert len(FILES) == 5
-    for f in FILES:
+PROFILE_FILES = [
+    DATA / f"{n}.xodr"
+    for n in (
+        "crest-curve",
+        "curves_elevation",
+        "slope_up_leaning_right",
+        "straight_500_superelevation_elevation",
+        "straight_500_superelevation_elevation_curve",
+    )
+]
+
+
+def test_all_five_profile_files_load():
+    assert set(PROFILE_FILES) <= set(FILES)
+    for f in PROFILE_FILES:
         r = load_road(f)
         assert r.length_m > 0 and r.lane_count >= 1
 
@@ -58,6 +71,9 @@ def test_geometry_start_poses_agree_with_integrated_ends():
 def test_unsupported_geometry_rejected(tmp_path):
     text = (DATA / "slope_up_leaning_right.xodr").read_text()
     bad = tmp_path / "bad.xodr"
+    bad.write_text(text.replace('<arc curvature="0.0"/>', '<clothoid2 a="0"/>'))
+    with pytest.raises(RoadFileError, match="bad.xodr.*unsupported <clothoid2>"):
+        load_road(bad)
     bad.write_text(text.replace('<arc curvature="0.0"/>', '<paramPoly3 aU="0"/>'))
-    with pytest.raises(RoadFileError, match="bad.xodr.*paramPoly3"):
+    with pytest.raises(RoadFileError, match="bad.xodr.*paramPoly3.*missing attribute 'bU'"):
         load_road(bad)

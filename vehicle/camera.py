@@ -46,10 +46,23 @@ class CameraConfig:
 
 @dataclass(frozen=True, slots=True)
 class LaneGeometry:
-    """Where the ego lane is: its centre's lateral offset from the road reference line."""
+    """Where the ego lane is: its centre's lateral offset from the road reference line (at the
+    start). With `lanes` (`world.route_lanes.RouteLanes`, OpenDRIVE roads) the centre and width
+    follow the lane along the road: lane offsets, width polynomials, merges."""
 
     centre_offset_m: float
     width_m: float
+    lanes: object | None = None
+
+    def centre_at(self, station_m: float) -> float:
+        if self.lanes is None:
+            return self.centre_offset_m
+        return self.lanes.ego_centre_m(station_m)
+
+    def width_at(self, station_m: float) -> float:
+        if self.lanes is None:
+            return self.width_m
+        return self.lanes.ego(station_m)[1]
 
 
 class LaneCamera:
@@ -87,19 +100,44 @@ class LaneCamera:
         """Measure the lane from the true pose (`vehicle.truth.GroundTruth`: station, offset from
         the reference line, heading error, speed)."""
         cfg = self._config
-        offset = truth.lateral_offset_m - self._lane.centre_offset_m
+        lane = self._lane
         speed_mps = truth.speed_mps
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
         distances = np.linspace(0.0, horizon, cfg.preview_points)
         stations = np.clip(truth.station_m + distances, 0.0, self._road.length_m)
         kappa = np.asarray(self._road.plan_view.evaluate(stations).curvature_1pm, dtype=float)
-        kappa_lane = kappa / np.maximum(1.0 - kappa * self._lane.centre_offset_m, 1e-3)
+        if lane.lanes is None:
+            offset = truth.lateral_offset_m - lane.centre_offset_m
+            heading_error = truth.heading_error_rad
+            kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
+            width = lane.width_m
+        else:
+            offset, heading_error, kappa_lane = self._lane_centre(truth, stations, kappa)
+            width = lane.width_at(truth.station_m)
         noise = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
             lateral_offset_m=offset + noise[0],
-            heading_error_rad=truth.heading_error_rad + noise[1],
+            heading_error_rad=heading_error + noise[1],
             preview_distance_m=distances,
             curvature_1pm=kappa_lane + noise[2],
-            lane_width_m=self._lane.width_m,
+            lane_width_m=width,
         )
+
+    def _lane_centre(self, truth, stations: np.ndarray, kappa: np.ndarray):
+        """Offset, heading error and curvature ahead relative to the lane's true centre
+        c(s) = r(s) + tau(s) N(s): heading atan(tau' / (1 - k tau)) off the reference line,
+        curvature ((1 - k tau)(k (1 - k tau) + tau'') + tau' (k' tau + 2 k tau'))
+        / ((1 - k tau)^2 + tau'^2)^(3/2) (k' dropped: the reference line's curvature rate
+        times tau is below the camera's curvature noise)."""
+        lanes = self._lane.lanes
+        tau, d1, _ = lanes.ego_centre_derivatives(truth.station_m)
+        k0 = float(kappa[0])
+        offset = truth.lateral_offset_m - tau
+        heading_error = truth.heading_error_rad - float(np.arctan2(d1, 1.0 - k0 * tau))
+        out = np.empty_like(kappa)
+        for i, (s, k) in enumerate(zip(stations.tolist(), kappa.tolist(), strict=True)):
+            t, t1, t2 = lanes.ego_centre_derivatives(s)
+            f = 1.0 - k * t
+            out[i] = (f * (k * f + t2) + 2.0 * k * t1 * t1) / max(f * f + t1 * t1, 1e-6) ** 1.5
+        return offset, heading_error, out

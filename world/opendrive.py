@@ -1,145 +1,66 @@
-"""OpenDRIVE import: a single-road subset of ASAM OpenDRIVE 1.4-1.6 `.xodr` files.
+"""OpenDRIVE import: a road, or a route through a network, of an ASAM OpenDRIVE `.xodr` file.
 
-Read: planView geometries (line, arc, spiral) with their start poses, elevationProfile and
-lateralProfile/superelevation records (cubic in s, radians; positive superelevation lets the road
-fall to the right, which is our bank sign), and the first laneSection's driving lanes (constant
-widths). Junctions, several roads, paramPoly3/poly3 geometry, laneOffset and variable lane widths
-are rejected with a RoadFileError naming the element.
+`world.opendrive_network` reads the file (roads, links, lanes, junctions; what is not read is
+named in one warning), `world.opendrive_route` chains roads into a route and follows the ego
+lane, `world.route_road` turns the route into one `Road` (checked for continuity at every
+joint) whose `lanes` (`world.route_lanes.RouteLanes`) give every lane border and the ego lane's
+true centre along it. A single-road file is the route of its one road.
 """
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import numpy as np
-
-from mjdrive.world.planview import PlanView, Segment
-from mjdrive.world.profiles import CubicProfile
+from mjdrive.world.opendrive_network import OpenDriveNetwork, load_network
+from mjdrive.world.opendrive_route import route_from_ids, shortest_route
 from mjdrive.world.road import Road
 from mjdrive.world.road_file import RoadFileError
+from mjdrive.world.route_road import build_route_road
 
 
-def _num(el: ET.Element, key: str, *, file: str, default: float | None = None) -> float:
-    raw = el.get(key)
-    if raw is None:
-        if default is None:
-            raise RoadFileError(f"{file}: <{el.tag}> is missing attribute '{key}' (a number)")
-        return default
-    try:
-        v = float(raw)
-    except ValueError as exc:
-        raise RoadFileError(f"{file}: <{el.tag} {key}='{raw}'>: expected a number") from exc
-    if not math.isfinite(v):
-        raise RoadFileError(f"{file}: <{el.tag} {key}='{raw}'>: expected a finite number")
-    return v
-
-
-def _profile(parent: ET.Element | None, tag: str, *, file: str) -> CubicProfile:
-    rows = [] if parent is None else parent.findall(tag)
-    if not rows:
-        return CubicProfile.zero()
-    s = [_num(r, "s", file=file) for r in rows]
-    if any(b <= a for a, b in zip(s, s[1:], strict=False)):
-        raise RoadFileError(f"{file}: <{tag}> records: expected strictly increasing s, got {s}")
-    coef = [[_num(r, k, file=file, default=0.0) for k in "abcd"] for r in rows]
-    return CubicProfile(s_m=np.array(s), coefficients=np.array(coef))
-
-
-def _segments(road: ET.Element, *, file: str) -> list[Segment]:
-    plan = road.find("planView")
-    if plan is None or not plan.findall("geometry"):
-        raise RoadFileError(f"{file}: <road> has no <planView><geometry> records")
-    out = []
-    for g in plan.findall("geometry"):
-        length = _num(g, "length", file=file)
-        if length <= 0:
-            raise RoadFileError(f"{file}: <geometry s='{g.get('s')}'>: expected length > 0")
-        kind = g[0].tag if len(g) else "?"
-        if kind == "line":
-            k0 = k1 = 0.0
-        elif kind == "arc":
-            k0 = k1 = _num(g[0], "curvature", file=file)
-        elif kind == "spiral":
-            k0, k1 = _num(g[0], "curvStart", file=file), _num(g[0], "curvEnd", file=file)
-        else:
+def route_road(
+    net: OpenDriveNetwork,
+    *,
+    route: list[str] | None = None,
+    lane: int | None = None,
+    start_road: str | None = None,
+    goal_road: str | None = None,
+    start_station_m: float = 0.0,
+    shoulder_m: float = 1.0,
+) -> Road:
+    """The `Road` of a route: an explicit list of road ids (optionally from `lane`), or the
+    shortest route from `start_road` in `lane` to `goal_road`; a one-road file needs neither."""
+    if route and (start_road or goal_road):
+        raise RoadFileError(f"{net.file}: give either a route or a start and goal road, not both")
+    if start_road or goal_road:
+        if not (start_road and goal_road and lane):
             raise RoadFileError(
-                f"{file}: <geometry s='{g.get('s')}'>: unsupported <{kind}> "
-                "(expected <line>, <arc> or <spiral>)"
+                f"{net.file}: a route search needs a start road, a lane (OpenDRIVE id, e.g. -1) "
+                "and a goal road"
             )
-        out.append(
-            Segment(
-                kind=kind if kind != "arc" or k0 else "line",
-                length_m=length,
-                curvature_start_1pm=k0,
-                curvature_end_1pm=k1,
-                x_m=_num(g, "x", file=file),
-                y_m=_num(g, "y", file=file),
-                heading_rad=_num(g, "hdg", file=file),
-            )
+        steps = shortest_route(
+            net, start=start_road, lane=lane, goal=goal_road, station_m=start_station_m
         )
-    return out
-
-
-def _lanes(road: ET.Element, *, file: str) -> tuple[int, float, float]:
-    """(driving lane count, lane width, t of the right edge of the rightmost driving lane)."""
-    lanes = road.find("lanes")
-    if lanes is not None and lanes.find("laneOffset") is not None:
-        raise RoadFileError(f"{file}: <laneOffset> is not supported (expected none)")
-    section = None if lanes is None else lanes.find("laneSection")
-    if section is None:
-        raise RoadFileError(f"{file}: <road> has no <lanes><laneSection>")
-    widths = {}
-    for lane in section.iter("lane"):
-        lane_id = int(lane.get("id", "0"))
-        if lane_id == 0 or lane.get("type") != "driving":
-            continue
-        w = lane.find("width")
-        if w is None:
-            raise RoadFileError(f"{file}: <lane id='{lane_id}'> has no <width>")
-        if any(_num(w, k, file=file, default=0.0) != 0.0 for k in "bcd"):
-            raise RoadFileError(
-                f"{file}: <lane id='{lane_id}'><width>: expected a constant width (b=c=d=0)"
-            )
-        widths[lane_id] = _num(w, "a", file=file)
-    if not widths:
-        raise RoadFileError(f"{file}: the first <laneSection> has no driving lanes")
-    values = sorted(set(widths.values()))
-    if values[-1] - values[0] > 1e-9:
-        raise RoadFileError(f"{file}: driving lanes of different widths {values} (expected one)")
-    ids = sorted(widths)
-    if ids != list(range(ids[0], ids[0] + len(ids))) and not (
-        set(ids) == set(range(ids[0], 0)) | set(range(1, ids[-1] + 1))
-    ):
-        raise RoadFileError(f"{file}: driving lanes {ids} are not contiguous")
-    n_right = sum(1 for i in ids if i < 0)
-    return len(ids), values[0], -n_right * values[0]
-
-
-def load_opendrive(path: str | Path, *, shoulder_m: float = 1.0) -> Road:
-    """Load the single road of an `.xodr` file."""
-    file = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise RoadFileError(f"{file}: not valid XML ({exc})") from exc
-    roads = root.findall("road")
-    if len(roads) != 1:
-        raise RoadFileError(f"{file}: expected exactly one <road>, found {len(roads)}")
-    road = roads[0]
-    segments = _segments(road, file=file)
-    count, width, right_edge = _lanes(road, file=file)
-    pv = PlanView(segments)
-    return Road(
-        name=road.get("name") or Path(path).stem,
-        plan_view=pv,
-        elevation=_profile(road.find("elevationProfile"), "elevation", file=file),
-        superelevation=_profile(road.find("lateralProfile"), "superelevation", file=file),
-        lane_count=count,
-        lane_width_m=width,
-        right_edge_t_m=right_edge,
-        shoulder_m=shoulder_m,
-        length_m=_num(road, "length", file=file, default=pv.length_m),
-        source=file,
+    elif route:
+        steps = route_from_ids(net, [str(r) for r in route], lane=lane)
+    elif len(net.roads) == 1:
+        steps = route_from_ids(net, list(net.roads), lane=lane)
+    else:
+        raise RoadFileError(
+            f"{net.file}: a network of {len(net.roads)} roads needs a route (road.route = "
+            "[road ids]) or road.start_road, road.lane and road.goal_road; roads: "
+            + ", ".join(net.roads)
+        )
+    ids = [s.road.road_id for s in steps]
+    only = next(iter(net.roads.values()))
+    name = (
+        (only.name or Path(net.file).stem)
+        if len(net.roads) == 1
+        else (f"{Path(net.file).stem}:" + "-".join(ids))
     )
+    return build_route_road(steps, file=net.file, name=name, shoulder_m=shoulder_m)
+
+
+def load_opendrive(path: str | Path, *, shoulder_m: float = 1.0, **route) -> Road:
+    """Load an `.xodr` file as a `Road` (see `route_road` for the route keywords)."""
+    return route_road(load_network(path), shoulder_m=shoulder_m, **route)

@@ -23,13 +23,15 @@ _GL_NODES = tuple(zip(_GL_X.tolist(), _GL_W.tolist(), strict=True))
 _MAX_KNOT_HEADING_RAD = 0.1
 _MAX_KNOT_SPACING_M = 50.0
 
-SEGMENT_TYPES = ("line", "arc", "spiral")
+SEGMENT_TYPES = ("line", "arc", "spiral")  # the TOML types; OpenDRIVE adds poly3, paramPoly3
 
 
 @dataclass(frozen=True)
 class Segment:
     """One planView geometry record. `x_m`, `y_m`, `heading_rad` are the start pose; None means
-    "continue from the end of the previous segment" (TOML roads chain; OpenDRIVE gives poses)."""
+    "continue from the end of the previous segment" (TOML roads chain; OpenDRIVE gives poses).
+    A segment with a `curve` (`world.planview_curves`: poly3, paramPoly3, an offset curve) is
+    evaluated by that object; its curvature fields are then informational."""
 
     kind: str
     length_m: float
@@ -38,6 +40,7 @@ class Segment:
     x_m: float | None = None
     y_m: float | None = None
     heading_rad: float | None = None
+    curve: object | None = None
 
 
 @dataclass(frozen=True)
@@ -78,10 +81,22 @@ class PlanView:
         starts = []
         s = 0.0
         x, y, h = x0_m, y0_m, heading0_rad
+        curves: list = []  # per knot: the curve object evaluating it, or None
         for seg in segments:
             if seg.x_m is not None:
                 x, y, h = seg.x_m, seg.y_m, seg.heading_rad
             starts.append(s)
+            if seg.curve is not None:
+                ks.append(s)
+                kx.append(x)
+                ky.append(y)
+                kh.append(h)
+                kk.append(0.0)
+                kd.append(0.0)
+                curves.append(seg.curve)
+                x, y, h, kprev = seg.curve.pose(seg.length_m)
+                s += seg.length_m
+                continue
             dk = (seg.curvature_end_1pm - seg.curvature_start_1pm) / seg.length_m
             kmax = max(abs(seg.curvature_start_1pm), abs(seg.curvature_end_1pm))
             n = max(
@@ -107,6 +122,7 @@ class PlanView:
                     xk, yk = float(xk), float(yk)
                     hk = hk + kprev * h_step + 0.5 * dk * h_step**2
                 ks.append(s + u0)
+                curves.append(None)
                 kx.append(xk)
                 ky.append(yk)
                 kh.append(hk)
@@ -139,6 +155,8 @@ class PlanView:
         self._knots_list = ks
         self._kx_list, self._ky_list, self._kh_list = kx, ky, kh
         self._kk_list, self._kd_list = kk, kd
+        self._curves = curves
+        self._curve_knots = [i for i, c in enumerate(curves) if c is not None]
 
     def evaluate(self, s_m: np.ndarray | float) -> PlanSample:
         """Pose at stations s; beyond the ends the first/last segment is extrapolated."""
@@ -147,18 +165,30 @@ class PlanView:
         u = s - self._ks[i]
         k0, dk, h0 = self._kk[i], self._kd[i], self._kh[i]
         x, y = _advance(self._kx[i], self._ky[i], h0, k0, dk, u)
+        heading, kappa, rate = h0 + k0 * u + 0.5 * dk * u * u, k0 + dk * u, dk + 0.0 * u
+        for j in self._curve_knots:
+            mask = i == j
+            if np.any(mask):
+                cx, cy, ch, ck, cd = self._curves[j].evaluate(u[mask])
+                x, y, heading, kappa, rate = (
+                    np.array(a, dtype=float) for a in (x, y, heading, kappa, rate)
+                )
+                x[mask], y[mask], heading[mask], kappa[mask], rate[mask] = cx, cy, ch, ck, cd
         return PlanSample(
             x_m=x,
             y_m=y,
-            heading_rad=h0 + k0 * u + 0.5 * dk * u * u,
-            curvature_1pm=k0 + dk * u,
-            curvature_rate_1pm2=dk,
+            heading_rad=heading,
+            curvature_1pm=kappa,
+            curvature_rate_1pm2=rate,
         )
 
     def pose(self, s_m: float) -> tuple[float, float, float, float]:
         """Scalar fast path of `evaluate`: (x, y, heading, curvature) at one station."""
         i = min(max(bisect.bisect_right(self._knots_list, s_m) - 1, 0), len(self._knots_list) - 1)
         u = s_m - self._knots_list[i]
+        curve = self._curves[i]
+        if curve is not None:
+            return curve.pose(u)
         h0, k0, dk = self._kh_list[i], self._kk_list[i], self._kd_list[i]
         cx = cy = 0.0
         for xi, wi in _GL_NODES:

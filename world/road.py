@@ -78,6 +78,7 @@ class Road:
     shoulder_m: float = 1.0
     length_m: float = field(default=-1.0)
     source: str = ""
+    lanes: object | None = None  # world.route_lanes.RouteLanes for OpenDRIVE roads and routes
     _table: tuple = field(default=(), repr=False)
 
     def __post_init__(self) -> None:

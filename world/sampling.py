@@ -26,14 +26,16 @@ class RoadSamples:
     curvature_1pm: np.ndarray
     grade_rad: np.ndarray
     bank_rad: np.ndarray
+    road_id: tuple[str, ...] = ()  # OpenDRIVE roads: the road and ego lane of each sample
+    lane_id: tuple[int, ...] = ()
 
     def to_json_dict(self) -> dict:
-        """{"length_m": L, "samples": [{s_m, x_m, ..., bank_rad}, ...]}."""
+        """{"length_m": L, "samples": [{s_m, x_m, ..., bank_rad[, road_id, lane_id]}, ...]}."""
         cols = [getattr(self, f).tolist() for f in FIELDS]
-        return {
-            "length_m": self.length_m,
-            "samples": [dict(zip(FIELDS, row, strict=True)) for row in zip(*cols, strict=True)],
-        }
+        samples = [dict(zip(FIELDS, row, strict=True)) for row in zip(*cols, strict=True)]
+        for row, rid, lid in zip(samples, self.road_id, self.lane_id, strict=False):
+            row["road_id"], row["lane_id"] = rid, lid
+        return {"length_m": self.length_m, "samples": samples}
 
     def format_table(self) -> str:
         """A fixed-width text table, with the road length and angles also in degrees."""
@@ -59,7 +61,10 @@ def sample_road(road: Road, step_m: float) -> RoadSamples:
     if len(s) == 0 or road.length_m - s[-1] > 1e-9:
         s = np.append(s, road.length_m)
     p = road.point(s, 0.0)
+    ego = [road.lanes.ego(float(v)) for v in s] if road.lanes is not None else []
     return RoadSamples(
+        road_id=tuple(e[2] for e in ego),
+        lane_id=tuple(int(e[3]) for e in ego),
         name=road.name,
         length_m=float(road.length_m),
         s_m=s,

@@ -90,8 +90,34 @@ def _ribbons(road: Road, spans: list[tuple[float, float, float]], step: float) -
     return np.concatenate([xyz[q[:, [0, 1, 2]]], xyz[q[:, [0, 2, 3]]]])
 
 
+def _route_markings(road: Road, s0: float, s1: float, step: float = 1.0) -> np.ndarray:
+    """Markings along the true lane borders of an OpenDRIVE road (`Road.lanes`): solid outer
+    edges of the driving lanes, dashed lines between them; each border is followed through
+    width changes and lane offsets, a line that starts or ends (a lane that begins or ends)
+    stops where its neighbour sample is more than 0.3 m away."""
+    half = 0.5 * MARKING_WIDTH_M
+    s = np.append(np.arange(s0, s1, step), s1)
+    lines = [road.lanes.lane_lines(float(v)) for v in s]
+    qs, qt = [], []
+    for i in range(len(s) - 1):
+        for t, edge in lines[i]:
+            match = [u for u, _ in lines[i + 1] if abs(u - t) < 0.3]
+            if not match or (not edge and s[i] % 12.0 >= 3.0):
+                continue
+            u = match[0]
+            qs += [s[i], s[i + 1], s[i + 1], s[i]]
+            qt += [t - half, u - half, u + half, t + half]
+    if not qs:
+        return np.zeros((0, 3, 3))
+    p = road.point(np.array(qs), np.array(qt))
+    xyz = (np.stack([p.x_m, p.y_m, p.z_m], axis=-1) + MARKING_LIFT_M * p.normal).reshape(-1, 4, 3)
+    return np.concatenate([xyz[:, [0, 1, 2]], xyz[:, [0, 2, 3]]])
+
+
 def _markings(road: Road, s0: float, s1: float) -> np.ndarray:
     """All marking triangles in [s0, s1]: solid edges, dashed lane lines (3 m dash, 12 m cycle)."""
+    if road.lanes is not None:
+        return _route_markings(road, s0, s1)
     edges = [(s0, s1, road.right_edge_t_m), (s0, s1, road.left_edge_t_m)]
     dashes = []
     for lane in range(1, road.lane_count):
@@ -177,6 +203,8 @@ def add_road_surface(
         s_lo, s_hi = s_range if s_range is not None else (0.0, road.length_m)
         for k, c0 in enumerate(np.arange(s_lo, s_hi, _CHUNK_M)):
             tris = _markings(road, c0, min(c0 + _CHUNK_M, s_hi))
+            if len(tris) == 0:
+                continue
             origin = tris[0, 0].copy()
             asset = mjcf.Asset(contents=_stl(tris - origin), extension=".stl")
             mesh = root.asset.add(

@@ -1,0 +1,245 @@
+"""OpenDRIVE as real tools write it: paramPoly3/poly3, lane offsets and sections, routes."""
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from mjdrive.world.opendrive import load_opendrive, route_road
+from mjdrive.world.opendrive_network import OpenDriveIgnoredWarning, load_network
+from mjdrive.world.road_file import RoadFileError, load_road
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
+MERGE = DATA / "highway_example_with_merge_and_split.xodr"
+TOWN = DATA / "fabriksgatan.xodr"
+
+
+def _quiet(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OpenDriveIgnoredWarning)
+        return load_network(path)
+
+
+def test_every_file_loads():
+    files = sorted(DATA.glob("*.xodr"))
+    assert len(files) >= 13
+    for f in files:
+        net = _quiet(f)
+        if len(net.roads) == 1:
+            road = route_road(net)
+            assert road.length_m > 0 and road.lanes is not None
+    chain = route_road(_quiet(DATA / "consecutive_roads.xodr"), route=["0", "1", "2", "3"])
+    assert chain.length_m == pytest.approx(
+        sum(r.length_m for r in _quiet(DATA / "consecutive_roads.xodr").roads.values())
+    )
+
+
+def test_ignored_elements_named_in_one_warning():
+    with pytest.warns(OpenDriveIgnoredWarning) as rec:
+        load_network(TOWN)
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert "fabriksgatan.xodr" in msg and "objects" in msg and "signals" in msg
+    assert "height" in msg  # lane height is not read (yet): named, not silently dropped
+
+
+def _closed_form(g, p):
+    u = sum(g[f"{c}U"] * p**i for i, c in enumerate("abcd"))
+    v = sum(g[f"{c}V"] * p**i for i, c in enumerate("abcd"))
+    h = g["hdg"]
+    return g["x"] + math.cos(h) * u - math.sin(h) * v, g["y"] + math.sin(h) * u + math.cos(h) * v
+
+
+def test_param_poly3_matches_its_closed_form():
+    """jolengatan.xodr (pRange arcLength): position = closed form at p(s), s = arc length."""
+    net = _quiet(DATA / "jolengatan.xodr")
+    road = route_road(net)
+    pv = road.plan_view
+    checked = 0
+    for seg, s0 in zip(pv.segments, pv.segment_starts_m, strict=True):
+        c = seg.curve
+        g = {f"{k}U": c.u[i] for i, k in enumerate("abcd")}
+        g |= {f"{k}V": c.v[i] for i, k in enumerate("abcd")}
+        g |= {"x": c.x0, "y": c.y0, "hdg": c.hdg}
+        for frac in (0.0, 0.31, 0.77, 1.0):
+            s = s0 + frac * seg.length_m * (1 - 1e-12)
+            p = c.parameter(s - s0)
+            x, y = _closed_form(g, p)
+            pt = road.point(s)
+            assert math.hypot(pt.x_m - x, pt.y_m - y) < 1e-9
+            arc = quad(lambda q, c=c: float(c._speed(np.asarray(q))), 0.0, p, epsabs=1e-13)[0]
+            assert arc / c.scale == pytest.approx(s - s0, abs=1e-9)
+            du = c.u[1] + 2 * c.u[2] * p + 3 * c.u[3] * p * p
+            dv = c.v[1] + 2 * c.v[2] * p + 3 * c.v[3] * p * p
+            dh = (pt.heading_rad - c.hdg - math.atan2(dv, du) + math.pi) % (2 * math.pi) - math.pi
+            assert abs(dh) < 1e-12
+            checked += 1
+        assert abs(c.scale - 1.0) < 1e-4  # the stated length is the arc length to 1e-4
+    assert checked == 4 * 19
+
+
+def _single_road(tmp_path, geometry: str, length: float) -> Path:
+    f = tmp_path / "one.xodr"
+    f.write_text(
+        f"""<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="{length}" junction="-1"><planView>
+<geometry s="0" x="3" y="4" hdg="0.4" length="{length}">{geometry}</geometry></planView>
+<lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+<right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></right>
+</laneSection></lanes></road></OpenDRIVE>"""
+    )
+    return f
+
+
+def test_param_poly3_normalized_and_poly3(tmp_path):
+    coeffs = dict(aU=0, bU=40.0, cU=-3.0, dU=1.0, aV=0, bV=0.0, cV=6.0, dV=-2.0)
+    attrs = " ".join(f'{k}="{v}"' for k, v in coeffs.items())
+    # true arc length of p in [0, 1], so that the stated length is exact
+    du = np.polynomial.Polynomial([40.0, -6.0, 3.0])
+    dv = np.polynomial.Polynomial([0.0, 12.0, -6.0])
+    length = quad(lambda p: math.hypot(du(p), dv(p)), 0, 1, epsabs=1e-14)[0]
+    road = load_opendrive(
+        _single_road(tmp_path, f'<paramPoly3 pRange="normalized" {attrs}/>', length)
+    )
+    g = coeffs | {"x": 3.0, "y": 4.0, "hdg": 0.4}
+    end = road.point(length)
+    x, y = _closed_form(g, 1.0)
+    assert math.hypot(end.x_m - x, end.y_m - y) < 1e-9
+    mid = road.plan_view.segments[0].curve.parameter(0.5 * length)
+    x, y = _closed_form(g, mid)
+    p = road.point(0.5 * length)
+    assert math.hypot(p.x_m - x, p.y_m - y) < 1e-12
+    # poly3: v = a + b u + c u^2 + d u^3 along u, ending where the arc length is the length
+    road = load_opendrive(_single_road(tmp_path, '<poly3 a="0" b="0" c="0.002" d="-1e-5"/>', 80))
+    c = road.plan_view.segments[0].curve
+    arc = quad(lambda u: math.sqrt(1 + (0.004 * u - 3e-5 * u * u) ** 2), 0, c.p_end)[0]
+    assert arc == pytest.approx(80.0, abs=1e-9)
+    u = c.p_end
+    x, y = _closed_form(
+        {
+            "aU": 0,
+            "bU": 1,
+            "cU": 0,
+            "dU": 0,
+            "aV": 0,
+            "bV": 0,
+            "cV": 0.002,
+            "dV": -1e-5,
+            "x": 3,
+            "y": 4,
+            "hdg": 0.4,
+        },
+        u,
+    )
+    assert math.hypot(road.point(80.0).x_m - x, road.point(80.0).y_m - y) < 1e-9
+
+
+def test_lane_offset_and_width_polynomials_hand_computed():
+    # lane_width_and_offset.xodr: laneOffset = s, lane -1 width = s: its centre is at t = s/2
+    road = load_road(DATA / "lane_width_and_offset.xodr")
+    for s in (1.0, 4.0, 7.5):
+        tau, width, rid, lane = road.lanes.ego(s)
+        assert (tau, width, rid, lane) == (pytest.approx(s / 2), pytest.approx(s), "4", -1)
+        p = road.point(s, tau)
+        x = 10 + s * math.cos(1) - 0.5 * s * math.sin(1)
+        y = -10 + s * math.sin(1) + 0.5 * s * math.cos(1)
+        assert math.hypot(p.x_m - x, p.y_m - y) < 1e-12
+    # four_lanes_with_offset.xodr: laneOffset 5, shoulder 2, two 3 m driving lanes
+    road = load_road(DATA / "four_lanes_with_offset.xodr")
+    b = road.lanes.borders(50.0)
+    assert b[-1] == (5.0, 3.0) and b[-2] == (3.0, 0.0) and b[-3] == (0.0, -3.0)
+    assert road.lanes.ego(50.0)[:2] == (1.5, 3.0)  # lane -2: the first driving lane
+
+
+def test_lane_sections_two_plus_one_follow_the_links():
+    """two_plus_one.xodr: lane -1 becomes -2 where a lane opens inside it (s = 125-175 m); the
+    laneOffset grows exactly as the new lane, so the ego lane's centre stays at t = -1.75."""
+    road = load_road(DATA / "two_plus_one.xodr")
+    ids = {road.lanes.ego(s)[3] for s in (10.0, 100.0)}
+    assert ids == {-1}
+    for s in (130.0, 150.0, 170.0, 250.0, 330.0, 370.0, 450.0):
+        tau, width, _, _ = road.lanes.ego(s)
+        assert tau == pytest.approx(-1.75, abs=1e-12) and width == pytest.approx(3.5)
+    assert road.lanes.ego(150.0)[3] == -2 and road.lanes.ego(450.0)[3] == -1
+    ds = 25.0  # at s = 150: laneOffset = lane -1 width = 0.0042 ds^2 - 5.6e-5 ds^3 = 1.75
+    assert road.lanes.borders(150.0)[-1] == (pytest.approx(1.75), pytest.approx(0.0))
+    assert 0.0042 * ds**2 - 5.6e-5 * ds**3 == pytest.approx(1.75)
+
+
+def _continuity(road, joints):
+    for s in joints:
+        a, b = road.point(s - 1e-7), road.point(s + 1e-7)
+        assert math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < 1e-3
+        assert abs((a.heading_rad - b.heading_rad + math.pi) % (2 * math.pi) - math.pi) < 1e-4
+        ca, cb = road.lanes.ego_centre_m(s - 1e-7), road.lanes.ego_centre_m(s + 1e-7)
+        assert abs(ca - cb) < 1e-3
+    # and sampled densely: no step anywhere (chord ~ station step)
+    s = np.linspace(0.0, road.length_m, 4001)
+    p = road.point(s)
+    steps = np.hypot(np.diff(p.x_m), np.diff(p.y_m))
+    assert np.max(np.abs(steps - np.diff(s))) < 2e-3
+
+
+def test_merge_route_is_continuous_and_follows_lanes():
+    road = route_road(_quiet(MERGE), route=["8", "7", "1", "3", "0"])
+    pieces = road.lanes.pieces
+    assert [p.step.road.road_id for p in pieces] == ["8", "7", "1", "3", "0"]
+    assert [p.step.direction for p in pieces] == [-1, -1, -1, -1, -1]  # RHT: left lanes
+    _continuity(road, [p.s0_m for p in pieces[1:]])
+    on_ramp = pieces[2]
+    assert [(sp.lane_id, sp.merge_into) for sp in on_ramp.step.spans] == [
+        (3, None),
+        (3, 2),
+        (2, None),
+    ]
+    assert road.lanes.ego(pieces[-1].s0_m + 50.0)[3] == 2
+    # the shortest route from the motorway's lane -1 to road 5 goes through junctions 1 and 2
+    fwd = route_road(_quiet(MERGE), start_road="0", lane=-1, goal_road="5")
+    assert [p.step.road.road_id for p in fwd.lanes.pieces] == ["0", "3", "1", "6", "5"]
+    _continuity(fwd, [p.s0_m for p in fwd.lanes.pieces[1:]])
+    with pytest.raises(RoadFileError, match="lane -4 does not exist"):
+        route_road(_quiet(MERGE), start_road="0", lane=-4, goal_road="2")  # opens at s = 50 m
+    exit_ = route_road(_quiet(MERGE), start_road="0", lane=-4, goal_road="2", start_station_m=60.0)
+    assert [p.step.road.road_id for p in exit_.lanes.pieces] == ["0", "4", "2"]
+
+
+def test_town_junction_route_is_continuous():
+    net = _quiet(TOWN)
+    for goal, via in (("0", "14"), ("1", "15"), ("3", "16")):
+        road = route_road(net, start_road="2", lane=-1, goal_road=goal)
+        assert [p.step.road.road_id for p in road.lanes.pieces] == ["2", via, goal]
+        _continuity(road, [p.s0_m for p in road.lanes.pieces[1:]])
+        assert road.lanes.pieces[1].offset_m == pytest.approx(1.75)  # laneOffset 1.75
+
+
+def test_missing_link_and_wrong_way_refused():
+    net = _quiet(MERGE)
+    with pytest.raises(RoadFileError, match="road '8'.*road '1'"):
+        route_road(net, route=["8", "1"])
+    with pytest.raises(RoadFileError, match="no road with id"):
+        route_road(net, route=["8", "99"])
+    with pytest.raises(RoadFileError, match="other way"):
+        route_road(net, route=["0", "3"], lane=1)
+    with pytest.raises(RoadFileError, match="needs a route"):
+        load_road(MERGE)
+
+
+def test_discontinuous_joint_names_both_roads(tmp_path):
+    text = MERGE.read_text().replace('x="246.3758385261654"', 'x="246.3858385261654"')
+    bad = tmp_path / "gap.xodr"
+    bad.write_text(text)
+    with pytest.raises(RoadFileError, match="road '3' -> road '1'.*10.00 mm"):
+        route_road(_quiet(bad), start_road="0", lane=-1, goal_road="1")
+
+
+def test_reversed_road_is_the_same_curve():
+    net = _quiet(MERGE)
+    fwd = route_road(net, route=["0"], lane=-1)
+    back = route_road(net, route=["0"], lane=1)
+    s = np.linspace(0.0, fwd.length_m, 37)
+    a, b = fwd.point(s, 1.0), back.point(fwd.length_m - s, -1.0)
+    assert np.max(np.hypot(a.x_m - b.x_m, a.y_m - b.y_m)) < 1e-9
+    assert np.allclose(b.curvature_1pm, -a.curvature_1pm, atol=1e-12)
