@@ -243,3 +243,113 @@ def test_reversed_road_is_the_same_curve():
     a, b = fwd.point(s, 1.0), back.point(fwd.length_m - s, -1.0)
     assert np.max(np.hypot(a.x_m - b.x_m, a.y_m - b.y_m)) < 1e-9
     assert np.allclose(b.curvature_1pm, -a.curvature_1pm, atol=1e-12)
+
+
+BANKED = DATA / "banked_network.xodr"
+
+
+def test_banked_network_file_is_what_its_script_writes(tmp_path):
+    import importlib.util
+    import xml.etree.ElementTree as ET
+
+    spec = importlib.util.spec_from_file_location("mk", DATA / "make_banked_network.py")
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    out = tmp_path / "n.xodr"
+    mk.build().write(out, encoding="utf-8", xml_declaration=True)
+    assert ET.tostring(ET.parse(out).getroot()) == ET.tostring(ET.parse(BANKED).getroot())
+
+
+def test_banked_network_profiles_continuous_across_links_and_reversal():
+    road = load_road_quiet_route(BANKED, ["1", "2", "3"])
+    assert [p.step.direction for p in road.lanes.pieces] == [1, -1, 1]
+    for s in (400.0, 800.0):  # the two links; road 2 is driven against its s
+        a, b = road.point(s - 1e-6, 2.0), road.point(s + 1e-6, 2.0)
+        assert abs(a.z_m - b.z_m) < 1e-5 and abs(a.bank_rad - b.bank_rad) < 1e-6
+        assert abs(a.grade_rad - b.grade_rad) < 1e-6
+    # the route's profile as the script states it: z(600) = 3 + 0.03 * 300, bank -0.045 on the arc
+    assert road.point(600.0).z_m == pytest.approx(12.0, abs=1e-9)
+    assert road.point(450.0).bank_rad == pytest.approx(-0.045, abs=1e-12)
+    assert road.point(575.0).bank_rad == pytest.approx(-0.0225, abs=1e-12)  # mid exit ramp
+
+
+def load_road_quiet_route(path, route):
+    return route_road(_quiet(path), route=route)
+
+
+def test_crossfall_is_surface_geometry():
+    """Crown 0.02 rad both sides on the straight: h = -|t| tan(0.02); on the banked arc the
+    crown is gone. The normal is the exact surface normal (finite differences agree)."""
+    road = load_road_quiet_route(BANKED, ["1", "2", "3"])
+    for t in (-3.0, 2.5):
+        dz = road.point(50.0, t).z_m - road.point(50.0, 0.0).z_m
+        assert dz == pytest.approx(-abs(t) * math.tan(0.02), abs=1e-12)
+    assert road.point(400.0, 3.0).z_m - road.point(400.0, 0.0).z_m == pytest.approx(
+        3.0 * math.cos(math.atan(0.03)) * math.sin(-0.045), abs=1e-12)  # no crown: e_t only
+    for s, t in ((175.0, 2.0), (625.0, -3.0), (1050.0, 1.5)):  # ramps of crown and bank
+        h = 1e-5
+        p = road.point(s, t)
+        ds = np.subtract(*[(q.x_m, q.y_m, q.z_m) for q in (road.point(s + h, t),
+                                                         road.point(s - h, t))]) / (2 * h)
+        dt = np.subtract(*[(q.x_m, q.y_m, q.z_m) for q in (road.point(s, t + h),
+                                                         road.point(s, t - h))]) / (2 * h)
+        n = np.cross(ds, dt)
+        assert np.degrees(np.arccos(np.dot(n / np.linalg.norm(n), p.normal))) < 1e-5
+        f = road.project(p.x_m, p.y_m, s_guess=s + 3.0)
+        assert (f.s_m, f.t_m) == (pytest.approx(s, abs=1e-9), pytest.approx(t, abs=1e-9))
+
+
+def test_crossfall_surface_mesh_within_tolerance():
+    from mjdrive.world.surface_mesh import tessellate
+
+    road = load_road_quiet_route(BANKED, ["1", "2", "3"])
+    pieces = tessellate(road, max_height_error_m=0.002, max_normal_error_rad=math.radians(0.05),
+                        s_range=(120.0, 220.0))
+    assert pieces  # the crown's crease is a strip edge: the mesh meets the tolerances
+    assert road.lateral_creases_t_m() == [0.0]
+
+
+def test_speed_records_and_lane_ids():
+    from mjdrive.scenarios.runner import road_speed_profile
+
+    road = load_road_quiet_route(BANKED, ["1", "2", "3"])
+    assert road.lanes.speed_records() == [(0.0, pytest.approx(100 / 3.6)),
+                                          (400.0, pytest.approx(80 / 3.6)),
+                                          (800.0, pytest.approx(90 / 3.6))]
+    prof = road_speed_profile(road)
+    assert prof[0] == [0.0, pytest.approx(100.0)] and prof[1] == [350.0, pytest.approx(100.0)]
+    assert prof[-1] == [850.0, pytest.approx(90.0)]  # higher limits are taken after the record
+    # OpenDRIVE ids: -1 is the first lane right of the reference line; road 2 is driven in 1
+    assert [road.lanes.ego(s)[3] for s in (100.0, 600.0, 1000.0)] == [-1, 1, -1]
+    assert road.lanes.ego(100.0)[0] == pytest.approx(-1.75)
+    second = route_road(_quiet(BANKED), route=["1", "2", "3"], lane=-2)
+    assert [second.lanes.ego(s)[3] for s in (100.0, 600.0, 1000.0)] == [-2, 2, -2]
+    assert second.lanes.ego(600.0)[0] == pytest.approx(-5.25)
+
+
+def test_camera_follows_the_true_lane_centre():
+    """On lane_width_and_offset.xodr the lane centre moves by 0.5 m per metre: a car on that
+    centre, aligned with it, sees zero offset and zero heading error."""
+    from types import SimpleNamespace
+
+    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.vehicle.camera import CameraConfig, LaneCamera
+
+    road = load_road(DATA / "two_plus_one.xodr")  # the ego lane -1 -> -2 -> -1, centre -1.75
+    lane = ego_lane(road, -1, 100.0)
+    cam = LaneCamera(road=road, lane=lane, config=CameraConfig().scaled(0.0),
+                     rng=np.random.default_rng(0))
+    for s in (140.0, 160.0, 340.0):
+        truth = SimpleNamespace(lateral_offset_m=-1.75, station_m=s, speed_mps=20.0,
+                                heading_error_rad=0.0)
+        out = cam.observe(time_s=s, truth=truth)
+        assert abs(out.lateral_offset_m) < 1e-9 and abs(out.heading_error_rad) < 1e-6
+        assert out.lane_width_m == pytest.approx(3.5)
+    road = load_road(DATA / "lane_width_and_offset.xodr")
+    lane = ego_lane(road, 0, 2.0)
+    cam = LaneCamera(road=road, lane=lane, config=CameraConfig().scaled(0.0),
+                     rng=np.random.default_rng(0))
+    truth = SimpleNamespace(lateral_offset_m=2.5, station_m=5.0, speed_mps=1.0,
+                            heading_error_rad=math.atan(0.5))
+    out = cam.observe(time_s=0.0, truth=truth)
+    assert abs(out.lateral_offset_m) < 1e-9 and abs(out.heading_error_rad) < 1e-6

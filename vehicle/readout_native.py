@@ -156,13 +156,16 @@ class NativeReader:
             pv is not None and hasattr(pv, "pose") and hasattr(plant.road, "elevation")
         )
 
-    def _road_angles(self, road, station: float) -> tuple[float, float, float]:
+    def _road_angles(self, road, station: float, offset: float) -> tuple[float, float, float]:
         """(heading, bank, grade) at a station; writes the road normal for `plant_truth_fill`.
         The normal of `vehicle.truth.road_frame_fast` (same scalar evaluators and formula),
         without building the whole `RoadFrame`."""
         _, _, heading, _ = road.plan_view.pose(station)
         _, dz = road.elevation.value_and_slope(station)
         bank, _ = road.superelevation.value_and_slope(station)
+        crossfall = getattr(road, "crossfall", None)
+        if crossfall is not None:  # the local bank of the crowned cross-section
+            bank += crossfall.bank_offset(station, offset)
         grade = math.atan(dz)
         ch, sh = math.cos(heading), math.sin(heading)
         cg, sg = math.cos(grade), math.sin(grade)
@@ -201,7 +204,7 @@ class NativeReader:
         proj = road.project(x, y, s_guess=s_guess)
         station, offset = float(proj.s_m), float(proj.t_m)
         if self._scalar_road:
-            heading, bank, grade = self._road_angles(road, station)
+            heading, bank, grade = self._road_angles(road, station, offset)
         else:
             frame = road_frame_fast(road, station_m=station, offset_m=offset)
             self._normal[:] = frame.normal

@@ -122,6 +122,12 @@ def road_frame_fast(road, *, station_m: float, offset_m: float) -> RoadFrame:
     z, dz = road.elevation.value_and_slope(station_m)
     bank, _ = road.superelevation.value_and_slope(station_m)
     grade = math.atan(dz)
+    lever = offset_m
+    crossfall = getattr(road, "crossfall", None)
+    if crossfall is not None:  # the surface under the car: its position and its local bank
+        p = road.point(station_m, offset_m)
+        bank += crossfall.bank_offset(station_m, offset_m)
+        x, y, z, lever = float(p.x_m), float(p.y_m), float(p.z_m), 0.0
     ch, sh = math.cos(heading), math.sin(heading)
     cg, sg = math.cos(grade), math.sin(grade)
     cb, sb = math.cos(bank), math.sin(bank)
@@ -130,7 +136,7 @@ def road_frame_fast(road, *, station_m: float, offset_m: float) -> RoadFrame:
     return RoadFrame(
         station_m=station_m,
         offset_m=offset_m,
-        position_m=np.array([x, y, z]) + offset_m * left,
+        position_m=np.array([x, y, z]) + lever * left,
         tangent=np.array([ch * cg, sh * cg, sg]),
         left=left,
         normal=np.array([sh * sb - sg * cb * ch, -sg * cb * sh - ch * sb, cg * cb]),

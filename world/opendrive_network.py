@@ -1,7 +1,7 @@
 """OpenDRIVE networks: every `<road>` of a file with its links, lanes and the `<junction>`s.
 
 Read (ASAM OpenDRIVE 1.4-1.6): planView geometry (line, arc, spiral, poly3, paramPoly3 in both
-pRange forms), elevationProfile, lateralProfile/superelevation, road links (predecessor,
+pRange forms), elevationProfile, lateralProfile/superelevation and crossfall, road links (predecessor,
 successor, contactPoint), road type speed records, lanes/laneOffset, every laneSection with its
 lanes' width polynomials (sOffset records) and lane links, junction connections with laneLinks,
 the road `rule` (RHT/LHT). Every other element is ignored and named in one warning per file
@@ -44,6 +44,7 @@ READ_ELEMENTS = frozenset(
         "elevation",
         "lateralProfile",
         "superelevation",
+        "crossfall",
         "lanes",
         "laneOffset",
         "laneSection",
@@ -152,6 +153,8 @@ class OdrRoad:
     predecessor: LinkRef | None
     successor: LinkRef | None
     speeds: tuple[tuple[float, float], ...] = ()  # (s_m, max speed m/s), road type records
+    crossfall_left: CubicProfile = field(default_factory=CubicProfile.zero)  # rad, t > 0 side
+    crossfall_right: CubicProfile = field(default_factory=CubicProfile.zero)
     _section_s: list = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
@@ -324,6 +327,25 @@ def _speeds(road: ET.Element, *, file: str) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+def _crossfall(lateral: ET.Element | None, *, file: str, rid: str) -> tuple:
+    """(left, right) crossfall profiles from `<crossfall side=...>` records."""
+    rows = [] if lateral is None else lateral.findall("crossfall")
+    for r in rows:
+        if r.get("side", "both") not in ("left", "right", "both"):
+            raise RoadFileError(
+                f"{file}: <road id='{rid}'><crossfall side='{r.get('side')}'>: expected left, "
+                "right or both"
+            )
+    return tuple(
+        cubic_records(
+            [r for r in rows if r.get("side", "both") in (side, "both")],
+            file=file,
+            tag=f"road id='{rid}' crossfall side={side}",
+        )
+        for side in ("left", "right")
+    )
+
+
 def _road(road: ET.Element, *, file: str, rule_default: str) -> OdrRoad:
     rid = road.get("id")
     if rid is None:
@@ -367,6 +389,8 @@ def _road(road: ET.Element, *, file: str, rule_default: str) -> OdrRoad:
             where=f"<road id='{rid}'><successor>",
         ),
         speeds=_speeds(road, file=file),
+        crossfall_left=(cross := _crossfall(lateral, file=file, rid=rid))[0],
+        crossfall_right=cross[1],
     )
 
 

@@ -79,6 +79,7 @@ class Road:
     length_m: float = field(default=-1.0)
     source: str = ""
     lanes: object | None = None  # world.route_lanes.RouteLanes for OpenDRIVE roads and routes
+    crossfall: object | None = None  # world.crossfall.Crossfall (OpenDRIVE lateralProfile)
     _table: tuple = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
@@ -99,6 +100,10 @@ class Road:
         if not 0 <= lane < self.lane_count:
             raise ValueError(f"lane must be in 0..{self.lane_count - 1}, got {lane}")
         return self.right_edge_t_m + (lane + 0.5) * self.lane_width_m
+
+    def lateral_creases_t_m(self) -> list[float]:
+        """Lateral stations where the cross-section has a crease (a crossfall crown at t = 0)."""
+        return [] if self.crossfall is None or self.crossfall.is_zero else [0.0]
 
     @property
     def drivable_t_m(self) -> tuple[float, float]:
@@ -135,10 +140,19 @@ class Road:
         r = np.stack([pv.x_m, pv.y_m, z], axis=-1)
         dr = np.stack([tx, ty, dz], axis=-1)
         tt = t[..., None]
+        position, d_ds, d_dt = r + tt * et, dr + tt * det, et
+        if self.crossfall is not None:  # + h e_h (world/crossfall.py)
+            from mjdrive.world.crossfall import frame_normal_and_rate
+
+            h, dh_ds, dh_dt = self.crossfall.height(s, t)
+            e_h, de_h = frame_normal_and_rate(pv.heading_rad, g, phi, k, dg, dphi)
+            position = position + h[..., None] * e_h
+            d_ds = d_ds + dh_ds[..., None] * e_h + h[..., None] * de_h
+            d_dt = d_dt + dh_dt[..., None] * e_h
         return SurfaceFrame(
-            position=r + tt * et,
-            d_ds=dr + tt * det,
-            d_dt=et,
+            position=position,
+            d_ds=d_ds,
+            d_dt=d_dt,
             heading_rad=pv.heading_rad,
             curvature_1pm=k,
             grade_rad=g,
@@ -198,7 +212,7 @@ class Road:
             s += step
             if abs(step) < 1e-9:
                 break
-        if self.superelevation.is_zero:
+        if self.superelevation.is_zero and self.crossfall is None:
             return FrenetPoint(s_m=s, t_m=lat)
         t = lat
         for _ in range(8):  # 2-D Newton on P_xy(s, t) = (x, y) with the banked cross-section
@@ -219,4 +233,15 @@ class Road:
             det = sx * ey - sy * ex
             s -= (fx * ey - fy * ex) / det
             t -= (sx * fy - sy * fx) / det
+        if self.crossfall is not None:  # the height along e_h moves the point sideways too
+            for _ in range(3):
+                f = self.frame(s, t)
+                fx, fy = float(f.position[0]) - x, float(f.position[1]) - y
+                if fx * fx + fy * fy < 1e-22:
+                    break
+                sx, sy = float(f.d_ds[0]), float(f.d_ds[1])
+                ex, ey = float(f.d_dt[0]), float(f.d_dt[1])
+                det = sx * ey - sy * ex
+                s -= (fx * ey - fy * ex) / det
+                t -= (sx * fy - sy * fx) / det
         return FrenetPoint(s_m=s, t_m=t)

@@ -9,7 +9,7 @@ written by RoadRunner place a junction road's reference line on its lane centre.
 c != 0 is the offset curve of its road (`OffsetCurve`). Elevation is re-expanded about each
 piece start (exact Taylor shift of the cubics; reversed records have their odd terms negated),
 superelevation is multiplied by the direction (the route's left is the road's right when
-driven backwards).
+driven backwards) and crossfall swaps its sides there (`world.crossfall`).
 
 Joints are checked: the route's reference line must be continuous to 1 mm in position (z
 included) and 1e-4 rad in heading, else a RoadFileError names both roads.
@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from mjdrive.world.crossfall import Crossfall
 from mjdrive.world.opendrive_network import OdrRoad
 from mjdrive.world.opendrive_route import RouteStep
 from mjdrive.world.planview import PlanView, Segment
@@ -126,6 +127,7 @@ def build_route_road(
     segments: list[Segment] = []
     pieces: list[RoutePiece] = []
     elevation, superelevation = [], []
+    cross_left, cross_right = [], []
     s_route = 0.0
     shifts = _lane_shifts(steps)
     for step, c in zip(steps, shifts, strict=True):
@@ -155,6 +157,17 @@ def build_route_road(
         segments.extend(segs)
         elevation += _piece_records(road.elevation, road.length_m, d, s_route, 1.0)
         superelevation += _piece_records(road.superelevation, road.length_m, d, s_route, float(d))
+        left, right = road.crossfall_left, road.crossfall_right
+        if d < 0:  # driven backwards the road's left side is the route's right
+            left, right = right, left
+        if c != 0.0 and not (left.is_zero and right.is_zero):
+            raise RoadFileError(
+                f"{file}: route: road '{road.road_id}' has a crossfall but is driven {c:+.2f} m "
+                "off its reference line (its crown); mjdrive needs the crown on the route's "
+                "reference line there"
+            )
+        cross_left += _piece_records(left, road.length_m, d, s_route, 1.0)
+        cross_right += _piece_records(right, road.length_m, d, s_route, 1.0)
         pieces.append(RoutePiece(step=step, s0_m=s_route, length_m=length, offset_m=c, curve=curve))
         s_route += length
     pv = PlanView(segments)
@@ -172,6 +185,7 @@ def build_route_road(
     _check_joints(route, pieces, file=file)
     lanes = RouteLanes(tuple(pieces))
     lo, hi, count = lanes.driving_envelope()
+    crossfall = Crossfall(left=_profile(cross_left), right=_profile(cross_right))
     return Road(
         name=name,
         plan_view=pv,
@@ -183,6 +197,7 @@ def build_route_road(
         shoulder_m=shoulder_m,
         source=file,
         lanes=lanes,
+        crossfall=None if crossfall.is_zero else crossfall,
     )
 
 

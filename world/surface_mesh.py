@@ -93,11 +93,20 @@ def _quad_top(c00, c01, c10, c11, q):
 
 
 def _interval_errors(road: Road, s_a: float, s_b: float, t_lo: float, t_hi: float, m: int):
-    """Max height and normal error of m equal strips over [s_a, s_b] x [t_lo, t_hi]."""
+    """Max height and normal error of m equal strips over [s_a, s_b] x [t_lo, t_hi] (strips
+    also end on the road's lateral creases, e.g. a crossfall crown)."""
     tb = np.linspace(t_lo, t_hi, m + 1)
+    creases = [c for c in road.lateral_creases_t_m() if t_lo < c < t_hi]
+    for c in creases:  # move the nearest inner strip edge onto the crease, or add one
+        j = int(np.argmin(np.abs(tb - c)))
+        if 0 < j < len(tb) - 1 and abs(tb[j] - c) < 0.25 * (t_hi - t_lo) / m:
+            tb[j] = c
+        else:
+            tb = np.sort(np.append(tb, c))
+    m = len(tb) - 1
     inset = 1e-7 * max(1.0, abs(s_b))
     ss = np.linspace(s_a + inset, s_b - inset, _NS)  # one-sided at profile breaks
-    frac = np.linspace(0.0, 1.0, _NT)
+    frac = np.linspace(1e-9, 1.0 - 1e-9, _NT)  # one-sided at lateral creases
     tt = tb[:-1, None] + np.outer(np.diff(tb), frac)  # (m, NT)
     S, T = np.meshgrid(ss, np.arange(m * _NT), indexing="ij")
     p = road.point(S, tt.ravel()[T])
@@ -129,6 +138,8 @@ def _rates(road: Road, s_a: float, s_b: float, half_width: float) -> tuple[float
     sin_g = dz / np.sqrt(1.0 + dz * dz)
     g_s = np.sqrt(ddz**2 + dphi**2 + k**2 * (np.sin(phi) ** 2 + sin_g**2))
     g_t = np.abs(dphi + k * dz)
+    if road.crossfall is not None:  # the crossfall rate twists each side like a bank ramp
+        g_s, g_t = g_s + road.crossfall.rate(s), g_t + road.crossfall.rate(s)
     c_s = np.abs(ddz) + np.abs(k * np.tan(phi)) + np.abs(ddphi) * half_width
     return float(g_s.max()), float(g_t.max()), float(c_s.max())
 
@@ -173,6 +184,7 @@ def tessellate(
                 road.plan_view.curvature_breaks_m(),
                 road.elevation.s_m,
                 road.superelevation.s_m,
+                road.crossfall.s_m if road.crossfall is not None else [],
                 [s_end],
             ]
         )

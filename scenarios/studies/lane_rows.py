@@ -24,6 +24,8 @@ class LaneRun:
     metrics: dict[str, float]
     time_s: np.ndarray
     offset_m: np.ndarray
+    station_m: np.ndarray | None = None
+    road: object | None = None
 
 
 def run_lane_scenario(name: str, overrides: list[str] | None = None) -> LaneRun:
@@ -45,6 +47,8 @@ def run_lane_scenario(name: str, overrides: list[str] | None = None) -> LaneRun:
         metrics=metrics,
         time_s=result.trace.time_s,
         offset_m=result.trace.column("truth/lateral_offset_m"),
+        station_m=result.trace.column("truth/station_m"),
+        road=result.road,
     )
 
 
