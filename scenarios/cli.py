@@ -91,9 +91,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
             else:
                 print(format_network(net))
             return 0
-        road = route_road(
-            net, route=args.route.split(",") if args.route else None, lane=args.lane
-        )
+        road = route_road(net, route=args.route.split(",") if args.route else None, lane=args.lane)
     else:
         road = load_road(args.road)
     samples = sample_road(road, args.step)

@@ -285,14 +285,17 @@ def test_crossfall_is_surface_geometry():
         dz = road.point(50.0, t).z_m - road.point(50.0, 0.0).z_m
         assert dz == pytest.approx(-abs(t) * math.tan(0.02), abs=1e-12)
     assert road.point(400.0, 3.0).z_m - road.point(400.0, 0.0).z_m == pytest.approx(
-        3.0 * math.cos(math.atan(0.03)) * math.sin(-0.045), abs=1e-12)  # no crown: e_t only
+        3.0 * math.cos(math.atan(0.03)) * math.sin(-0.045), abs=1e-12
+    )  # no crown: e_t only
     for s, t in ((175.0, 2.0), (625.0, -3.0), (1050.0, 1.5)):  # ramps of crown and bank
         h = 1e-5
         p = road.point(s, t)
-        ds = np.subtract(*[(q.x_m, q.y_m, q.z_m) for q in (road.point(s + h, t),
-                                                         road.point(s - h, t))]) / (2 * h)
-        dt = np.subtract(*[(q.x_m, q.y_m, q.z_m) for q in (road.point(s, t + h),
-                                                         road.point(s, t - h))]) / (2 * h)
+        ds = np.subtract(
+            *[(q.x_m, q.y_m, q.z_m) for q in (road.point(s + h, t), road.point(s - h, t))]
+        ) / (2 * h)
+        dt = np.subtract(
+            *[(q.x_m, q.y_m, q.z_m) for q in (road.point(s, t + h), road.point(s, t - h))]
+        ) / (2 * h)
         n = np.cross(ds, dt)
         assert np.degrees(np.arccos(np.dot(n / np.linalg.norm(n), p.normal))) < 1e-5
         f = road.project(p.x_m, p.y_m, s_guess=s + 3.0)
@@ -303,8 +306,12 @@ def test_crossfall_surface_mesh_within_tolerance():
     from mjdrive.world.surface_mesh import tessellate
 
     road = load_road_quiet_route(BANKED, ["1", "2", "3"])
-    pieces = tessellate(road, max_height_error_m=0.002, max_normal_error_rad=math.radians(0.05),
-                        s_range=(120.0, 220.0))
+    pieces = tessellate(
+        road,
+        max_height_error_m=0.002,
+        max_normal_error_rad=math.radians(0.05),
+        s_range=(120.0, 220.0),
+    )
     assert pieces  # the crown's crease is a strip edge: the mesh meets the tolerances
     assert road.lateral_creases_t_m() == [0.0]
 
@@ -313,9 +320,11 @@ def test_speed_records_and_lane_ids():
     from mjdrive.scenarios.runner import road_speed_profile
 
     road = load_road_quiet_route(BANKED, ["1", "2", "3"])
-    assert road.lanes.speed_records() == [(0.0, pytest.approx(100 / 3.6)),
-                                          (400.0, pytest.approx(80 / 3.6)),
-                                          (800.0, pytest.approx(90 / 3.6))]
+    assert road.lanes.speed_records() == [
+        (0.0, pytest.approx(100 / 3.6)),
+        (400.0, pytest.approx(80 / 3.6)),
+        (800.0, pytest.approx(90 / 3.6)),
+    ]
     prof = road_speed_profile(road)
     assert prof[0] == [0.0, pytest.approx(100.0)] and prof[1] == [350.0, pytest.approx(100.0)]
     assert prof[-1] == [850.0, pytest.approx(90.0)]  # higher limits are taken after the record
@@ -337,19 +346,23 @@ def test_camera_follows_the_true_lane_centre():
 
     road = load_road(DATA / "two_plus_one.xodr")  # the ego lane -1 -> -2 -> -1, centre -1.75
     lane = ego_lane(road, -1, 100.0)
-    cam = LaneCamera(road=road, lane=lane, config=CameraConfig().scaled(0.0),
-                     rng=np.random.default_rng(0))
+    cam = LaneCamera(
+        road=road, lane=lane, config=CameraConfig().scaled(0.0), rng=np.random.default_rng(0)
+    )
     for s in (140.0, 160.0, 340.0):
-        truth = SimpleNamespace(lateral_offset_m=-1.75, station_m=s, speed_mps=20.0,
-                                heading_error_rad=0.0)
+        truth = SimpleNamespace(
+            lateral_offset_m=-1.75, station_m=s, speed_mps=20.0, heading_error_rad=0.0
+        )
         out = cam.observe(time_s=s, truth=truth)
         assert abs(out.lateral_offset_m) < 1e-9 and abs(out.heading_error_rad) < 1e-6
         assert out.lane_width_m == pytest.approx(3.5)
     road = load_road(DATA / "lane_width_and_offset.xodr")
     lane = ego_lane(road, 0, 2.0)
-    cam = LaneCamera(road=road, lane=lane, config=CameraConfig().scaled(0.0),
-                     rng=np.random.default_rng(0))
-    truth = SimpleNamespace(lateral_offset_m=2.5, station_m=5.0, speed_mps=1.0,
-                            heading_error_rad=math.atan(0.5))
+    cam = LaneCamera(
+        road=road, lane=lane, config=CameraConfig().scaled(0.0), rng=np.random.default_rng(0)
+    )
+    truth = SimpleNamespace(
+        lateral_offset_m=2.5, station_m=5.0, speed_mps=1.0, heading_error_rad=math.atan(0.5)
+    )
     out = cam.observe(time_s=0.0, truth=truth)
     assert abs(out.lateral_offset_m) < 1e-9 and abs(out.heading_error_rad) < 1e-6

@@ -50,8 +50,9 @@ class Crossfall:
 
     def rate(self, s: np.ndarray) -> float:
         """max |cf'| over stations s (the twist a mesh has to follow)."""
-        return float(np.max(np.abs(np.concatenate([self.left.evaluate(s, 1),
-                                                   self.right.evaluate(s, 1)]))))
+        return float(
+            np.max(np.abs(np.concatenate([self.left.evaluate(s, 1), self.right.evaluate(s, 1)])))
+        )
 
     @property
     def s_m(self) -> np.ndarray:

@@ -1,11 +1,11 @@
 """OpenDRIVE networks: every `<road>` of a file with its links, lanes and the `<junction>`s.
 
 Read (ASAM OpenDRIVE 1.4-1.6): planView geometry (line, arc, spiral, poly3, paramPoly3 in both
-pRange forms), elevationProfile, lateralProfile/superelevation and crossfall, road links (predecessor,
-successor, contactPoint), road type speed records, lanes/laneOffset, every laneSection with its
-lanes' width polynomials (sOffset records) and lane links, junction connections with laneLinks,
-the road `rule` (RHT/LHT). Every other element is ignored and named in one warning per file
-(`OpenDriveNetwork.ignored`).
+pRange forms), elevationProfile, lateralProfile/superelevation and crossfall, road links
+(predecessor, successor, contactPoint), road type speed records, lanes/laneOffset, every
+laneSection with its lanes' width polynomials (sOffset records) and lane links, junction
+connections with laneLinks, the road `rule` (RHT/LHT). Every other element is ignored and
+named in one warning per file (`OpenDriveNetwork.ignored`).
 """
 
 from __future__ import annotations
