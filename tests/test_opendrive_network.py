@@ -366,3 +366,43 @@ def test_camera_follows_the_true_lane_centre():
     )
     out = cam.observe(time_s=0.0, truth=truth)
     assert abs(out.lateral_offset_m) < 1e-9 and abs(out.heading_error_rad) < 1e-6
+
+
+def test_road_command_lists_networks_and_samples_routes(capsys, tmp_path):
+    import json
+
+    from mjdrive.scenarios.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", OpenDriveIgnoredWarning)
+        assert main(["road", str(MERGE)]) == 0
+    out = capsys.readouterr()
+    assert "9 roads, 2 junctions" in out.out and "from road 8 via road 7" in out.out
+    assert "not read (ignored): roadMark" in out.out
+    assert "mjdrive: warning:" in out.err and "roadMark" in out.err
+    target = tmp_path / "route.json"
+    assert (
+        main(["road", str(MERGE), "--route", "8,7,1,3,0", "--step", "25", "--json", str(target)])
+        == 0
+    )
+    data = json.loads(target.read_text())
+    assert data["length_m"] == pytest.approx(
+        route_road(_quiet(MERGE), route=["8", "7", "1", "3", "0"]).length_m
+    )
+    first, last = data["samples"][0], data["samples"][-1]
+    assert (first["road_id"], first["lane_id"]) == ("8", 1)
+    assert (last["road_id"], last["lane_id"]) == ("0", 2)
+    assert main(["road", str(MERGE), "--route", "8,1"]) == 2
+    assert "road '8' has no link to road '1'" in capsys.readouterr().err
+
+
+def test_route_keys_need_an_opendrive_file():
+    from mjdrive.scenarios.config import ScenarioError, resolve_scenario
+    from mjdrive.scenarios.runner import load_scenario_road
+
+    sc = resolve_scenario("lk-curve", ['road.route=["1"]'])
+    with pytest.raises(ScenarioError, match="road.route.*OpenDRIVE"):
+        load_scenario_road(sc)
+    sc = resolve_scenario("xodr-merge", ['road.route=["8", "1"]'])
+    with pytest.raises(RoadFileError, match="road '8'.*road '1'"):
+        load_scenario_road(sc)
