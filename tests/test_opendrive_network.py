@@ -406,3 +406,32 @@ def test_route_keys_need_an_opendrive_file():
     sc = resolve_scenario("xodr-merge", ['road.route=["8", "1"]'])
     with pytest.raises(RoadFileError, match="road '8'.*road '1'"):
         load_scenario_road(sc)
+
+
+@pytest.mark.slow
+def test_banked_network_mujoco_surface_across_links_and_crown():
+    """The compiled MuJoCo surface of the banked network over the crown removal (s = 150-200 m)
+    and the reversed link at s = 400 m stays within 2 mm / 0.05 deg of the analytic surface."""
+    import mujoco
+    from dm_control import mjcf
+
+    from mjdrive.world.surface import add_road_surface, measure_surface_error
+
+    road = load_road_quiet_route(BANKED, ["1", "2", "3"])
+    lo, hi = road.drivable_t_m
+    for s_range in ((140.0, 210.0), (380.0, 420.0)):
+        root = mjcf.RootElement()
+        info = add_road_surface(root, road, s_range=s_range)
+        assert info.max_height_error_m <= 0.002
+        assert info.max_normal_error_rad <= math.radians(0.05)
+        model = mjcf.Physics.from_mjcf_model(root).model.ptr
+        err = measure_surface_error(
+            model,
+            mujoco.MjData(model),
+            road,
+            s_m=np.arange(s_range[0] + 1.37, s_range[1] - 1.0, 0.7),
+            t_m=np.linspace(lo + 0.013, hi - 0.013, 13) + 0.0371,
+        )
+        assert err.missed_count == 0
+        assert err.max_height_error_m < 0.002
+        assert err.max_normal_error_rad < math.radians(0.05)

@@ -91,6 +91,9 @@ def road_frame(road, *, station_m: float, offset_m: float) -> RoadFrame:
     p = road.point(station_m, offset_m)
     heading = float(p.heading_rad)
     bank = float(p.bank_rad)
+    crossfall = getattr(road, "crossfall", None)
+    if crossfall is not None:  # the local bank of a crowned cross-section (world/crossfall.py)
+        bank += crossfall.bank_offset(station_m, offset_m)
     grade = float(p.grade_rad)
     rot = road_rotation(heading_rad=heading, grade_rad=grade, bank_rad=bank)
     return RoadFrame(
