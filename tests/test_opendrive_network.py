@@ -302,6 +302,7 @@ def test_crossfall_is_surface_geometry():
         assert (f.s_m, f.t_m) == (pytest.approx(s, abs=1e-9), pytest.approx(t, abs=1e-9))
 
 
+@pytest.mark.slow
 def test_crossfall_surface_mesh_within_tolerance():
     from mjdrive.world.surface_mesh import tessellate
 

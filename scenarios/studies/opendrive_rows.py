@@ -4,7 +4,8 @@ Each row runs its built-in scenario on the MuJoCo plant and reads the true lane 
 lane's true centre, `world.route_lanes`), the road the car reached and, on the banked network,
 the dual UKF's errors. The thesis drove no OpenDRIVE maps: its column quotes the nearest
 figure (RHSC lane keeping, dual-UKF accuracy on I-580, digest sec. 6); the targets are the
-lane-keeping and estimation targets of issues 5 and 6. `quick` shortens every run to 20 s.
+lane-keeping and estimation targets of issues 5 and 6. `quick` shortens every run to 20 s
+(xodr-town then starts at route station 150 m, so it still crosses the junction).
 """
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ def _joint_gap_mm(road) -> float:
     return max(gaps)
 
 
-def _lane_rows(name: str, case: str, quick: bool) -> list[ResultRow]:
-    run = run_lane_scenario(name, ["duration_s=20"] if quick else [])
+def _lane_rows(name: str, case: str, quick: bool, quick_start_m: float) -> list[ResultRow]:
+    """`quick` runs 20 s from `quick_start_m`, placed so that the run still drives through
+    the route's junction."""
+    sets = ["duration_s=20", f"initial.station_m={quick_start_m}"] if quick else []
+    run = run_lane_scenario(name, sets)
     gap = _joint_gap_mm(run.road)
     ids = "-".join(run.road.lanes.road_ids)
     joint = ResultRow(
@@ -92,8 +96,10 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
     """Rows of xodr-merge, xodr-town and xodr-banked."""
     return [
         *_lane_rows(
-            "xodr-merge", "xodr-merge (esmini motorway: on-ramp, junction, lane ends)", quick
+            "xodr-merge", "xodr-merge (esmini motorway: on-ramp, junction, lane ends)", quick, 10.0
         ),
-        *_lane_rows("xodr-town", "xodr-town (fabriksgatan: paramPoly3, junction, 40 km/h)", quick),
+        *_lane_rows(
+            "xodr-town", "xodr-town (fabriksgatan: paramPoly3, junction, 40 km/h)", quick, 150.0
+        ),
         *_banked_rows(quick),
     ]
