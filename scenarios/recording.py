@@ -66,6 +66,32 @@ def _blueprint(trace: Trace) -> rrb.Blueprint:
     )
 
 
+def _route_lane_lines(road, stations: np.ndarray) -> list[np.ndarray]:
+    """Polylines along every driving-lane border; a border that appears, ends or jumps by more
+    than 0.3 m between samples starts a new polyline."""
+    open_lines: list[tuple[float, list[tuple[float, float]]]] = []
+    done: list[list[tuple[float, float]]] = []
+    for s in stations.tolist():
+        taus = [tau for tau, _ in road.lanes.lane_lines(s)]
+        nxt = []
+        for tau in taus:
+            match = next((ln for ln in open_lines if abs(ln[0] - tau) < 0.3), None)
+            pts = match[1] if match is not None else []
+            if match is not None:
+                open_lines.remove(match)
+            nxt.append((tau, [*pts, (s, tau)]))
+        done += [pts for _, pts in open_lines]
+        open_lines = nxt
+    done += [pts for _, pts in open_lines]
+    out = []
+    for pts in done:
+        if len(pts) > 1:
+            s, tau = np.array(pts).T
+            p = road.point(s, tau)
+            out.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))
+    return out
+
+
 def _road_geometry(road, rec: rr.RecordingStream) -> None:
     stations = np.linspace(0.0, road.length_m, max(2, int(road.length_m / 5.0) + 1))
     low, high = road.drivable_t_m
@@ -89,7 +115,9 @@ def _road_geometry(road, rec: rr.RecordingStream) -> None:
         static=True,
     )
     lines = []
-    for k in range(road.lane_count + 1):
+    if road.lanes is not None:  # OpenDRIVE: the true lane borders (world.route_lanes)
+        lines = _route_lane_lines(road, stations)
+    for k in range(road.lane_count + 1 if road.lanes is None else 0):
         t = road.right_edge_t_m + k * road.lane_width_m
         p = road.point(stations, np.full_like(stations, t))
         lines.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))

@@ -436,3 +436,13 @@ def test_banked_network_mujoco_surface_across_links_and_crown():
         assert err.missed_count == 0
         assert err.max_height_error_m < 0.002
         assert err.max_normal_error_rad < math.radians(0.05)
+
+
+def test_left_hand_traffic_drives_the_left_lanes(tmp_path):
+    lht = tmp_path / "lht.xodr"
+    lht.write_text(BANKED.read_text().replace('rule="RHT"', 'rule="LHT"'))
+    road = route_road(_quiet(lht), route=["1", "2", "3"])
+    assert [road.lanes.ego(s)[3] for s in (100.0, 600.0, 1000.0)] == [1, -1, 1]
+    assert road.lanes.ego(100.0)[0] == pytest.approx(1.75)  # left of the reference line
+    with pytest.raises(RoadFileError, match="other way"):
+        route_road(_quiet(lht), route=["1", "2", "3"], lane=-1)
