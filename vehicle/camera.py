@@ -131,13 +131,12 @@ class LaneCamera:
         / ((1 - k tau)^2 + tau'^2)^(3/2) (k' dropped: the reference line's curvature rate
         times tau is below the camera's curvature noise)."""
         lanes = self._lane.lanes
-        tau, d1, _ = lanes.ego_centre_derivatives(truth.station_m)
+        tau, t1, t2 = lanes.ego_centre_derivatives(stations)
         k0 = float(kappa[0])
-        offset = truth.lateral_offset_m - tau
-        heading_error = truth.heading_error_rad - float(np.arctan2(d1, 1.0 - k0 * tau))
-        out = np.empty_like(kappa)
-        for i, (s, k) in enumerate(zip(stations.tolist(), kappa.tolist(), strict=True)):
-            t, t1, t2 = lanes.ego_centre_derivatives(s)
-            f = 1.0 - k * t
-            out[i] = (f * (k * f + t2) + 2.0 * k * t1 * t1) / max(f * f + t1 * t1, 1e-6) ** 1.5
+        offset = truth.lateral_offset_m - self._lane.centre_at(truth.station_m)
+        heading_error = truth.heading_error_rad - float(np.arctan2(t1[0], 1.0 - k0 * tau[0]))
+        f = 1.0 - kappa * tau
+        out = (f * (kappa * f + t2) + 2.0 * kappa * t1 * t1) / np.maximum(
+            f * f + t1 * t1, 1e-6
+        ) ** 1.5
         return offset, heading_error, out
