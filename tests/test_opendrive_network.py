@@ -446,3 +446,26 @@ def test_left_hand_traffic_drives_the_left_lanes(tmp_path):
     assert road.lanes.ego(100.0)[0] == pytest.approx(1.75)  # left of the reference line
     with pytest.raises(RoadFileError, match="other way"):
         route_road(_quiet(lht), route=["1", "2", "3"], lane=-1)
+
+
+def test_lateral_shape_is_surface_geometry(tmp_path):
+    """A crown written as `shape` records (slope 0.02 at s = 0, 0.01 at s = 100, linear in s
+    between): h at (50, 5) = -0.075 m by hand; the normal is the surface's."""
+    f = _single_road(tmp_path, "<line/>", 100.0)
+    shapes = (
+        '<lateralProfile><shape s="0" t="-10" a="-0.2" b="0.02"/><shape s="0" t="0" a="0" '
+        'b="-0.02"/><shape s="100" t="-10" a="-0.1" b="0.01"/><shape s="100" t="0" a="0" '
+        'b="-0.01"/></lateralProfile>'
+    )
+    f.write_text(f.read_text().replace("</planView>", "</planView>" + shapes))
+    road = load_opendrive(f)
+    assert road.lateral_creases_t_m() == [-10.0, 0.0]
+    assert road.point(50.0, 5.0).z_m == pytest.approx(-0.075, abs=1e-12)
+    assert road.point(50.0, -5.0).z_m == pytest.approx(-0.075, abs=1e-12)
+    assert road.point(0.0, 3.0).z_m == pytest.approx(-0.06, abs=1e-12)
+    h = 1e-5
+    for s, t in ((30.0, 2.0), (70.0, -4.0)):
+        ds = (road.frame(s + h, t).position - road.frame(s - h, t).position) / (2 * h)
+        dt = (road.frame(s, t + h).position - road.frame(s, t - h).position) / (2 * h)
+        n = np.cross(ds, dt)
+        assert np.degrees(np.arccos(np.dot(n / np.linalg.norm(n), road.point(s, t).normal))) < 1e-5

@@ -163,9 +163,9 @@ class NativeReader:
         _, _, heading, _ = road.plan_view.pose(station)
         _, dz = road.elevation.value_and_slope(station)
         bank, _ = road.superelevation.value_and_slope(station)
-        crossfall = getattr(road, "crossfall", None)
-        if crossfall is not None:  # the local bank of the crowned cross-section
-            bank += crossfall.bank_offset(station, offset)
+        lateral = getattr(road, "lateral", None)
+        if lateral is not None:  # the local bank of the cross-section (crossfall, shape)
+            bank += lateral.bank_offset(station, offset)
         grade = math.atan(dz)
         ch, sh = math.cos(heading), math.sin(heading)
         cg, sg = math.cos(grade), math.sin(grade)

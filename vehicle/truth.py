@@ -91,9 +91,9 @@ def road_frame(road, *, station_m: float, offset_m: float) -> RoadFrame:
     p = road.point(station_m, offset_m)
     heading = float(p.heading_rad)
     bank = float(p.bank_rad)
-    crossfall = getattr(road, "crossfall", None)
-    if crossfall is not None:  # the local bank of a crowned cross-section (world/crossfall.py)
-        bank += crossfall.bank_offset(station_m, offset_m)
+    lateral = getattr(road, "lateral", None)
+    if lateral is not None:  # the local bank of the cross-section (crossfall, shape)
+        bank += lateral.bank_offset(station_m, offset_m)
     grade = float(p.grade_rad)
     rot = road_rotation(heading_rad=heading, grade_rad=grade, bank_rad=bank)
     return RoadFrame(
@@ -126,10 +126,10 @@ def road_frame_fast(road, *, station_m: float, offset_m: float) -> RoadFrame:
     bank, _ = road.superelevation.value_and_slope(station_m)
     grade = math.atan(dz)
     lever = offset_m
-    crossfall = getattr(road, "crossfall", None)
-    if crossfall is not None:  # the surface under the car: its position and its local bank
+    lateral = getattr(road, "lateral", None)
+    if lateral is not None:  # the surface under the car: its position and its local bank
         p = road.point(station_m, offset_m)
-        bank += crossfall.bank_offset(station_m, offset_m)
+        bank += lateral.bank_offset(station_m, offset_m)
         x, y, z, lever = float(p.x_m), float(p.y_m), float(p.z_m), 0.0
     ch, sh = math.cos(heading), math.sin(heading)
     cg, sg = math.cos(grade), math.sin(grade)

@@ -1,7 +1,7 @@
 """OpenDRIVE networks: every `<road>` of a file with its links, lanes and the `<junction>`s.
 
 Read (ASAM OpenDRIVE 1.4-1.6): planView geometry (line, arc, spiral, poly3, paramPoly3 in both
-pRange forms), elevationProfile, lateralProfile/superelevation and crossfall, road links
+pRange forms), elevationProfile, lateralProfile (superelevation, crossfall, shape), road links
 (predecessor, successor, contactPoint), road type speed records, lanes/laneOffset, every
 laneSection with its lanes' width polynomials (sOffset records) and lane links, junction
 connections with laneLinks, the road `rule` (RHT/LHT). Every other element is ignored and
@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.world.lateral_shape import RoadShape
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.planview_curves import ParamCubic, find_interval
 from mjdrive.world.profiles import CubicProfile
@@ -45,6 +46,7 @@ READ_ELEMENTS = frozenset(
         "lateralProfile",
         "superelevation",
         "crossfall",
+        "shape",
         "lanes",
         "laneOffset",
         "laneSection",
@@ -155,6 +157,7 @@ class OdrRoad:
     speeds: tuple[tuple[float, float], ...] = ()  # (s_m, max speed m/s), road type records
     crossfall_left: CubicProfile = field(default_factory=CubicProfile.zero)  # rad, t > 0 side
     crossfall_right: CubicProfile = field(default_factory=CubicProfile.zero)
+    shape: RoadShape | None = None  # lateralProfile/shape records
     _section_s: list = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
@@ -346,6 +349,26 @@ def _crossfall(lateral: ET.Element | None, *, file: str, rid: str) -> tuple:
     )
 
 
+def _shape(lateral: ET.Element | None, *, file: str, rid: str) -> RoadShape | None:
+    """Lateral shape records grouped by s (t increasing within a group)."""
+    rows = [] if lateral is None else lateral.findall("shape")
+    if not rows:
+        return None
+    groups: dict[float, list] = {}
+    for r in rows:
+        vals = [_num(r, k, file=file, default=0.0 if k in "bcd" else None) for k in "stabcd"]
+        groups.setdefault(vals[0], []).append(tuple(vals[1:]))
+    out = []
+    for s in sorted(groups):
+        recs = sorted(groups[s])
+        if any(b[0] <= a[0] for a, b in zip(recs, recs[1:], strict=False)):
+            raise RoadFileError(
+                f"{file}: <road id='{rid}'><shape s='{s:g}'>: expected strictly increasing t"
+            )
+        out.append((s, tuple(recs)))
+    return RoadShape(groups=tuple(out))
+
+
 def _road(road: ET.Element, *, file: str, rule_default: str) -> OdrRoad:
     rid = road.get("id")
     if rid is None:
@@ -391,6 +414,7 @@ def _road(road: ET.Element, *, file: str, rule_default: str) -> OdrRoad:
         speeds=_speeds(road, file=file),
         crossfall_left=(cross := _crossfall(lateral, file=file, rid=rid))[0],
         crossfall_right=cross[1],
+        shape=_shape(lateral, file=file, rid=rid),
     )
 
 

@@ -79,7 +79,7 @@ class Road:
     length_m: float = field(default=-1.0)
     source: str = ""
     lanes: object | None = None  # world.route_lanes.RouteLanes for OpenDRIVE roads and routes
-    crossfall: object | None = None  # world.crossfall.Crossfall (OpenDRIVE lateralProfile)
+    lateral: object | None = None  # world.lateral_shape.RouteLateral: crossfall and shape
     _table: tuple = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
@@ -102,8 +102,9 @@ class Road:
         return self.right_edge_t_m + (lane + 0.5) * self.lane_width_m
 
     def lateral_creases_t_m(self) -> list[float]:
-        """Lateral stations where the cross-section has a crease (a crossfall crown at t = 0)."""
-        return [] if self.crossfall is None or self.crossfall.is_zero else [0.0]
+        """Lateral stations where the cross-section has a crease (a crossfall crown at t = 0, the
+        record t's of a lateral shape)."""
+        return [] if self.lateral is None else self.lateral.creases_t_m()
 
     @property
     def drivable_t_m(self) -> tuple[float, float]:
@@ -141,10 +142,10 @@ class Road:
         dr = np.stack([tx, ty, dz], axis=-1)
         tt = t[..., None]
         position, d_ds, d_dt = r + tt * et, dr + tt * det, et
-        if self.crossfall is not None:  # + h e_h (world/crossfall.py)
+        if self.lateral is not None:  # + h e_h (world/crossfall.py, world/lateral_shape.py)
             from mjdrive.world.crossfall import frame_normal_and_rate
 
-            h, dh_ds, dh_dt = self.crossfall.height(s, t)
+            h, dh_ds, dh_dt = (np.asarray(v, dtype=float) for v in self.lateral.height(s, t))
             e_h, de_h = frame_normal_and_rate(pv.heading_rad, g, phi, k, dg, dphi)
             position = position + h[..., None] * e_h
             d_ds = d_ds + dh_ds[..., None] * e_h + h[..., None] * de_h
@@ -212,7 +213,7 @@ class Road:
             s += step
             if abs(step) < 1e-9:
                 break
-        if self.superelevation.is_zero and self.crossfall is None:
+        if self.superelevation.is_zero and self.lateral is None:
             return FrenetPoint(s_m=s, t_m=lat)
         t = lat
         for _ in range(8):  # 2-D Newton on P_xy(s, t) = (x, y) with the banked cross-section
@@ -233,7 +234,7 @@ class Road:
             det = sx * ey - sy * ex
             s -= (fx * ey - fy * ex) / det
             t -= (sx * fy - sy * fx) / det
-        if self.crossfall is not None:  # the height along e_h moves the point sideways too
+        if self.lateral is not None:  # the height along e_h moves the point sideways too
             for _ in range(3):
                 f = self.frame(s, t)
                 fx, fy = float(f.position[0]) - x, float(f.position[1]) - y

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from mjdrive.world.crossfall import Crossfall
+from mjdrive.world.lateral_shape import RouteLateral, ShapePiece
 from mjdrive.world.opendrive_network import OdrRoad
 from mjdrive.world.opendrive_route import RouteStep
 from mjdrive.world.planview import PlanView, Segment
@@ -127,7 +128,7 @@ def build_route_road(
     segments: list[Segment] = []
     pieces: list[RoutePiece] = []
     elevation, superelevation = [], []
-    cross_left, cross_right = [], []
+    cross_left, cross_right, shapes = [], [], []
     s_route = 0.0
     shifts = _lane_shifts(steps)
     for step, c in zip(steps, shifts, strict=True):
@@ -166,6 +167,14 @@ def build_route_road(
                 "off its reference line (its crown); mjdrive needs the crown on the route's "
                 "reference line there"
             )
+        if road.shape is not None:
+            if c != 0.0:
+                raise RoadFileError(
+                    f"{file}: route: road '{road.road_id}' has a lateral shape but is driven "
+                    f"{c:+.2f} m off its reference line; mjdrive needs it on the route's line"
+                )
+            entry = 0.0 if d > 0 else road.length_m
+            shapes.append(ShapePiece(road.shape, s_route, s_route + length, entry, d))
         cross_left += _piece_records(left, road.length_m, d, s_route, 1.0)
         cross_right += _piece_records(right, road.length_m, d, s_route, 1.0)
         pieces.append(RoutePiece(step=step, s0_m=s_route, length_m=length, offset_m=c, curve=curve))
@@ -185,7 +194,10 @@ def build_route_road(
     _check_joints(route, pieces, file=file)
     lanes = RouteLanes(tuple(pieces))
     lo, hi, count = lanes.driving_envelope()
-    crossfall = Crossfall(left=_profile(cross_left), right=_profile(cross_right))
+    lateral = RouteLateral(
+        crossfall=Crossfall(left=_profile(cross_left), right=_profile(cross_right)),
+        shapes=tuple(shapes),
+    )
     return Road(
         name=name,
         plan_view=pv,
@@ -197,7 +209,7 @@ def build_route_road(
         shoulder_m=shoulder_m,
         source=file,
         lanes=lanes,
-        crossfall=None if crossfall.is_zero else crossfall,
+        lateral=None if lateral.is_zero else lateral,
     )
 
 

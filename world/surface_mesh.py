@@ -94,7 +94,7 @@ def _quad_top(c00, c01, c10, c11, q):
 
 def _interval_errors(road: Road, s_a: float, s_b: float, t_lo: float, t_hi: float, m: int):
     """Max height and normal error of m equal strips over [s_a, s_b] x [t_lo, t_hi] (strips
-    also end on the road's lateral creases, e.g. a crossfall crown)."""
+    also end on the road's lateral creases: a crossfall crown, shape record t's)."""
     tb = np.linspace(t_lo, t_hi, m + 1)
     creases = [c for c in road.lateral_creases_t_m() if t_lo < c < t_hi]
     for c in creases:  # move the nearest inner strip edge onto the crease, or add one
@@ -138,8 +138,8 @@ def _rates(road: Road, s_a: float, s_b: float, half_width: float) -> tuple[float
     sin_g = dz / np.sqrt(1.0 + dz * dz)
     g_s = np.sqrt(ddz**2 + dphi**2 + k**2 * (np.sin(phi) ** 2 + sin_g**2))
     g_t = np.abs(dphi + k * dz)
-    if road.crossfall is not None:  # the crossfall rate twists each side like a bank ramp
-        g_s, g_t = g_s + road.crossfall.rate(s), g_t + road.crossfall.rate(s)
+    if road.lateral is not None:  # crossfall/shape rates twist the section like a bank ramp
+        g_s, g_t = g_s + road.lateral.rate(s), g_t + road.lateral.rate(s)
     c_s = np.abs(ddz) + np.abs(k * np.tan(phi)) + np.abs(ddphi) * half_width
     return float(g_s.max()), float(g_t.max()), float(c_s.max())
 
@@ -184,7 +184,7 @@ def tessellate(
                 road.plan_view.curvature_breaks_m(),
                 road.elevation.s_m,
                 road.superelevation.s_m,
-                road.crossfall.s_m if road.crossfall is not None else [],
+                road.lateral.s_m if road.lateral is not None else [],
                 [s_end],
             ]
         )
