@@ -30,7 +30,8 @@ def record_row(
     steering_ratio: float,
 ) -> None:
     trace.begin_row(truth.time_s)
-    station, heading_error = truth.station_m, truth.heading_error_rad
+    station = truth.station_m
+    heading_error = truth.heading_error_rad - lane.heading_at(station)  # to the lane's centre
     offset = truth.lateral_offset_m - lane.centre_at(station)
     s = trace.scalar
     s("truth/station_m", station)

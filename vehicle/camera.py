@@ -59,6 +59,13 @@ class LaneGeometry:
             return self.centre_offset_m
         return self.lanes.ego_centre_m(station_m)
 
+    def heading_at(self, station_m: float) -> float:
+        """Heading of the lane centre relative to the reference line, atan(dtau/ds) (the
+        factor 1 - k tau of a curved reference line is left out: the trace's heading error)."""
+        if self.lanes is None:
+            return 0.0
+        return float(np.arctan(self.lanes.ego_centre_derivatives(station_m)[1]))
+
     def width_at(self, station_m: float) -> float:
         if self.lanes is None:
             return self.width_m
