@@ -220,7 +220,9 @@ def route_from_ids(
 def shortest_route(
     net: OpenDriveNetwork, *, start: str, lane: int, goal: str, station_m: float = 0.0
 ) -> list[RouteStep]:
-    """Shortest chain of roads (by driven length) from `start` in `lane` to `goal`."""
+    """Shortest chain of roads (by driven length) from `start` in `lane` to `goal`. The route
+    covers the start road from the end it is entered at; the lane is followed from station
+    `station_m` of the start road (a lane that opens later along the road needs it)."""
     for rid in (start, goal):
         if rid not in net.roads:
             raise RoadFileError(f"{net.file}: route: no road with id '{rid}'")

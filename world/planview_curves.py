@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -202,16 +201,6 @@ class OffsetCurve:
     def pose(self, station: float) -> Pose:
         x, y, h, k, _ = self.evaluate(station)
         return float(x), float(y), float(h), float(k)
-
-
-class ClothoidPiece:
-    """A line/arc/spiral from a start pose, as an object with `evaluate` (for `OffsetCurve`)."""
-
-    def __init__(self, evaluate: Callable, length_m: float) -> None:
-        self._evaluate, self.length_m = evaluate, length_m
-
-    def evaluate(self, station):
-        return self._evaluate(station)
 
 
 def find_interval(stations: list[float], s: float) -> int:

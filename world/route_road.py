@@ -137,7 +137,7 @@ def build_route_road(
         if abs(c) < 1e-9:
             c = 0.0
             segs = list(road.plan_view.segments) if d > 0 else _reversed_segments(road)
-            length = road.length_m
+            length = sum(sg.length_m for sg in segs)  # the geometry's, not the road's attribute
         else:
             curve = OffsetCurve(_DirectedRoad(road, d), c)
             length = curve.length_m
@@ -153,8 +153,6 @@ def build_route_road(
                 )
             x, y, h, _ = curve.pose(0.0)
             segs = [Segment("offset", length, 0.0, 0.0, x, y, h, curve=curve)]
-        if sum(sg.length_m for sg in segs) != length:  # a road whose length attribute differs
-            length = sum(sg.length_m for sg in segs)
         segments.extend(segs)
         elevation += _piece_records(road.elevation, road.length_m, d, s_route, 1.0)
         superelevation += _piece_records(road.superelevation, road.length_m, d, s_route, float(d))
