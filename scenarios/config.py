@@ -33,8 +33,11 @@ DEFAULTS: dict[str, Any] = {
     "road": {
         "name": "flat-straight",
         "file": "",
-        "lane": 0,
+        "lane": 0,  # TOML roads: 0 = rightmost; .xodr: OpenDRIVE id (-1), 0 = nearest driving
         "contact": "planes",  # "planes" (analytic road under each wheel) or "tiles" (mesh)
+        "route": [],  # .xodr networks: road ids in driving order (docs/roads.md)
+        "start_road": "",  # ... or a start road (with road.lane) and a goal road
+        "goal_road": "",
         "surface_height_error_m": 0.002,
         "surface_normal_error_deg": 0.05,
     },
@@ -68,6 +71,7 @@ DEFAULTS: dict[str, Any] = {
         "brake_events": [],  # [[start_s, decel_mps2, duration_s], ...]
         "lane_change": [],  # [[start_station_m, lateral_target_m, length_m], ...]
         "curve_lateral_accel_mps2": 3.0,  # curve speed limit sqrt(a / kappa) of the previewed road
+        "set_speed_from_road": False,  # .xodr: the road type speed records set the speed
     },
     "lane_keeper": {"use_bank_estimate": True, "rhsc": {}, "lqr": {}},
     "acc": {"prediction": "car_following", "config": {}},

@@ -53,6 +53,40 @@ def _surface_normals(road, stations: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
+def _route_lane_lines(road, stations: np.ndarray) -> list[np.ndarray]:
+    """Polylines along every driving-lane border; a border that appears, ends or jumps by more
+    than 0.3 m between samples starts a new polyline."""
+    open_lines: list[tuple[float, list[tuple[float, float]]]] = []
+    done: list[list[tuple[float, float]]] = []
+    for s in stations.tolist():
+        taus = [tau for tau, _ in road.lanes.lane_lines(s)]
+        nxt = []
+        for tau in taus:
+            match = next((ln for ln in open_lines if abs(ln[0] - tau) < 0.3), None)
+            pts = match[1] if match is not None else []
+            if match is not None:
+                open_lines.remove(match)
+            nxt.append((tau, [*pts, (s, tau)]))
+        done += [pts for _, pts in open_lines]
+        open_lines = nxt
+    done += [pts for _, pts in open_lines]
+    out = []
+    for pts in done:
+        if len(pts) > 1:
+            s, tau = np.array(pts).T
+            p = road.point(s, tau)
+            out.append(np.stack([p.x_m, p.y_m, p.z_m], axis=-1))
+    return out
+
+
+def _centre(lane, stations: np.ndarray) -> np.ndarray:
+    """The ego lane centre's offset from the reference line at each station (it moves on an
+    OpenDRIVE route: lane offsets, width changes, merges)."""
+    return np.array([lane.centre_at(float(s)) for s in np.ravel(stations)]).reshape(
+        np.shape(stations)
+    )
+
+
 def send_road(rec: rr.RecordingStream, road, lane) -> None:
     """Surface mesh, lane markings and the ego lane's centre line (static)."""
     stations = np.linspace(0.0, road.length_m, max(2, int(road.length_m / 2.0) + 1))
@@ -75,8 +109,11 @@ def send_road(rec: rr.RecordingStream, road, lane) -> None:
         ),
         static=True,
     )
-    lines = [road.right_edge_t_m + k * road.lane_width_m for k in range(road.lane_count + 1)]
-    edges = [_line(road, stations, t) for t in (lines[0], lines[-1])]
+    if road.lanes is not None:  # OpenDRIVE: the true lane borders (world.route_lanes)
+        lines, edges = [], _route_lane_lines(road, stations)
+    else:
+        lines = [road.right_edge_t_m + k * road.lane_width_m for k in range(road.lane_count + 1)]
+        edges = [_line(road, stations, t) for t in (lines[0], lines[-1])]
     rec.log(
         "world/road/markings/edges",
         rr.LineStrips3D(edges, radii=0.07, colors=[235, 235, 235]),
@@ -95,7 +132,7 @@ def send_road(rec: rr.RecordingStream, road, lane) -> None:
     rec.log(
         "world/road/lane_centre",
         rr.LineStrips3D(
-            [_line(road, stations, lane.centre_offset_m)], radii=0.03, colors=[PALETTE[2]]
+            [_line(road, stations, _centre(lane, stations))], radii=0.03, colors=[PALETTE[2]]
         ),
         static=True,
     )
@@ -210,7 +247,7 @@ def send_targets(rec: rr.RecordingStream, trace: Trace, road, lane) -> None:
     strips = []
     for s0, offset in zip(station, target, strict=True):
         s = np.clip(s0 + ahead, 0.0, road.length_m)
-        strips.append(_line(road, s, lane.centre_offset_m + offset) + [0.0, 0.0, 0.02])
+        strips.append(_line(road, s, _centre(lane, s) + offset) + [0.0, 0.0, 0.02])
     index = [rr.TimeColumn(TIMELINE, duration=times)]
     rec.send_columns(
         "world/control/target",
@@ -231,7 +268,7 @@ def send_targets(rec: rr.RecordingStream, trace: Trace, road, lane) -> None:
         xy = paths[k].reshape(-1, 2)
         s0 = np.interp(path_times[k], trace.time_s, trace.column("truth/station_m"))
         s = np.clip(s0 + xy[:, 0], 0.0, road.length_m)
-        strips.append(_line(road, s, lane.centre_offset_m + xy[:, 1]) + [0.0, 0.0, 0.04])
+        strips.append(_line(road, s, _centre(lane, s) + xy[:, 1]) + [0.0, 0.0, 0.04])
     rec.send_columns(
         "world/control/predicted_path",
         indexes=[rr.TimeColumn(TIMELINE, duration=path_times[keep])],

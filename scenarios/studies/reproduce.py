@@ -70,6 +70,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "traffic": _rows_from("mjdrive.scenarios.studies.traffic_rows"),
     "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
     "contact": _rows_from("mjdrive.scenarios.studies.contact_rows"),
+    "opendrive": _rows_from("mjdrive.scenarios.studies.opendrive_rows"),
 }
 
 
