@@ -240,3 +240,15 @@ def test_visual_road_mesh_is_visual_only():
     assert len(visual) == plant.surface.marking_geom_count == 3  # 250 m chunks
     assert all(m.geom_contype[i] == 0 and m.geom_conaffinity[i] == 0 for i in visual)
     assert all(m.geom_group[i] == 2 for i in visual)
+
+
+def test_plain_roads_are_packed_for_the_compiled_placement() -> None:
+    """A TOML road, or an OpenDRIVE road of lines, arcs and spirals without crossfall, runs
+    the compiled placement; only surfaces the C evaluator cannot reproduce fall back."""
+    from mjdrive.world.road_contact import pack_road
+    from mjdrive.world.road_file import load_road
+
+    for name in ("banked-curve", "public-road"):
+        assert pack_road(load_road(name)) is not None, name
+    xodr = Path(__file__).resolve().parents[1] / "data" / "roads" / "crest-curve.xodr"
+    assert pack_road(load_road(str(xodr))) is not None

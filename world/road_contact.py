@@ -116,6 +116,9 @@ class PackedRoad:
 
 # The Road fields the compiled evaluator reproduces; a road with more (a lateral shape, lane
 # heights) or another `frame` is evaluated in Python only (`pack_road` returns None).
+# Fields that say nothing about the surface (the lanes on it), and fields the compiled evaluator
+# packs only when they are empty (`lateral`: crossfall and shape).
+SURFACE_NEUTRAL_FIELDS = frozenset({"lanes", "lateral"})
 PACKED_FIELDS = frozenset(
     {
         "name",
@@ -137,8 +140,10 @@ def pack_road(road: Road) -> PackedRoad | None:
     """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses), or None
     if the road's surface has features the compiled `Road.frame` does not reproduce."""
     fields = set(getattr(type(road), "__dataclass_fields__", {}))
-    if type(road).frame is not Road.frame or fields != PACKED_FIELDS:
+    if type(road).frame is not Road.frame or fields - SURFACE_NEUTRAL_FIELDS != PACKED_FIELDS:
         return None
+    if road.lateral is not None or road.plan_view._curve_knots:
+        return None  # crossfall or a lateral shape; a poly3 / paramPoly3 / offset-curve segment
     pv = road.plan_view
     knots = np.ascontiguousarray(
         np.stack([pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd], axis=1), dtype=float
