@@ -17,7 +17,9 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = {}
+_API = {
+    "sweep": ("mjdrive.scenarios.sweep", "sweep"),
+}
 
 
 def __getattr__(name: str) -> Any:

@@ -1,4 +1,4 @@
-"""The `mjdrive` command line: list, run, road, validate, bench, reproduce.
+"""The `mjdrive` command line: list, run, road, validate, bench, reproduce, sweep.
 
 Speeds and angles are shown in km/h and degrees here (the edge); everything below is SI.
 Known bad input prints one clear `mjdrive: error: ...` line and exits 2, without a traceback.
@@ -162,6 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--output", default="docs/results.md")
     reproduce.add_argument("--quick", action="store_true")
     reproduce.set_defaults(func=_cmd_reproduce)
+
+    from mjdrive.scenarios.sweep.command import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
     return parser
 
 

@@ -63,17 +63,24 @@ def _traffic_metrics(result: RunResult) -> dict[str, float]:
         return {}
 
 
-def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
-    scenario = result.scenario
+def run_metrics(result: RunResult) -> dict[str, float]:
+    """The metrics of a run (with its traffic metrics when it has traffic), as written to
+    `metrics.json`; also what `mjdrive sweep` tabulates per run."""
     metrics = compute_metrics(
         result.trace,
-        scenario,
+        result.scenario,
         completed=result.completed,
         wall_time_s=result.wall_time_s,
         simulated_s=result.simulated_s,
     )
-    if scenario["traffic"]:
+    if result.scenario["traffic"]:
         metrics = {**_traffic_metrics(result), **metrics}
+    return metrics
+
+
+def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
+    scenario = result.scenario
+    metrics = run_metrics(result)
     _atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     _atomic_write(
         folder / "metrics.json",

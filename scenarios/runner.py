@@ -46,7 +46,7 @@ from mjdrive.vehicle.bus import (
     finite_or_zero,
 )
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
-from mjdrive.world.road_file import load_road
+from mjdrive.world.road_cache import cached_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -96,7 +96,7 @@ def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams
 
 def load_scenario_road(scenario: dict[str, Any]):
     spec = scenario["road"]
-    return load_road(spec["file"] or spec["name"])
+    return cached_road(spec["file"] or spec["name"])
 
 
 def _sensor_config(scenario: dict[str, Any]):
