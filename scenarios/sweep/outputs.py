@@ -49,8 +49,12 @@ class Journal:
     def read(self, spec_hash: str) -> list[dict[str, Any]]:
         if not self.path.is_file():
             return []
+        text = self.path.read_text()
+        if text and not text.endswith("\n"):  # drop a torn last line before appending more
+            text = text[: text.rfind("\n") + 1]
+            write_text(self.path, text)
         rows = []
-        for line in self.path.read_text().splitlines():
+        for line in text.splitlines():
             try:
                 row = json.loads(line)
             except json.JSONDecodeError:
