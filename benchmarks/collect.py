@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "lane": "mjdrive.benchmarks.bench_lane:bench_lane",
     "lead": "mjdrive.benchmarks.bench_lead:bench_lead",
     "acc": "mjdrive.benchmarks.bench_acc:bench_acc",
+    "sweep": "mjdrive.benchmarks.bench_sweep:bench_sweep",
 }
 
 

@@ -37,6 +37,7 @@ class SweepResult:
     summary: dict[str, Any]
     wall_time_s: float
     recorded: list[Path]
+    tasks_wall_s: float = 0.0  # from the cluster being up to the last run's result
 
 
 def resolve_runs(spec: SweepSpec, folder: Path) -> tuple[list[dict[str, Any]], str]:
@@ -168,10 +169,11 @@ def run_sweep(
     bar = tqdm(total=len(payloads), initial=len(rows), unit="run", disable=not progress,
                desc=spec.name, file=sys.stderr)  # fmt: skip
     bar.set_postfix(failed=sum(r["status"] != "completed" for r in rows))
-    last_table = time.monotonic()
+    last_table, tasks_wall = time.monotonic(), 0.0
     try:
         if pending:
             with open_client(workers=workers, scheduler=scheduler) as client:
+                tasks_started = time.perf_counter()
                 futures, by_key = [], {}
                 for p in pending:
                     task = {k: p[k] for k in ("run_id", "scenario", "files")}
@@ -190,6 +192,7 @@ def run_sweep(
                     ):
                         out_files.write_table(out, rows, axis_keys)
                         last_table = time.monotonic()
+                tasks_wall = time.perf_counter() - tasks_started
     except BaseException:
         bar.close()
         if rows:  # a killed or interrupted campaign still leaves its table and summary
@@ -198,7 +201,8 @@ def run_sweep(
     bar.close()
     table, summary = _finish(out, spec, rows, axis_keys, campaign, report=True)
     recorded = record_worst(out, table, payloads, worst) if worst else []
-    return SweepResult(out, table, summary, time.perf_counter() - started, recorded)
+    wall = time.perf_counter() - started
+    return SweepResult(out, table, summary, wall, recorded, tasks_wall_s=tasks_wall)
 
 
 def _finish(folder, spec, rows, axis_keys, campaign, *, report: bool = False):

@@ -1,0 +1,92 @@
+"""Campaign benchmarks (issue 14), on the embedded Dask cluster:
+
+- `sweep_speedup_2_workers`: a 20-run sweep on 1 worker over the same on 2 workers, in one
+  bench run, timed from the cluster being up to the last result (target >= 1.8 on 2 cores);
+- `sweep_overhead_s_per_run`: on the 1-worker sweep, wall time per warm run (after the
+  first, which pays the imports, the road and the kernels) minus the run's own loop time
+  (target <= 0.5 s);
+- `sweep_worker_rss_mb_*`: each worker's resident memory over a 200-run sweep, sampled
+  every 25 runs; `sweep_worker_rss_growth_mb` is the largest growth of a worker from the
+  first sample to the last (flat: close to 0).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _spec(runs: int, duration_s: float) -> dict:
+    return {
+        "sweep": {
+            "name": "bench-sweep",
+            "base": "est-flat",
+            "set": [f"duration_s={duration_s}"],
+            "mode": "monte-carlo",
+            "samples": runs,
+            "seed": 5,
+        },
+        "axes": {
+            "sensors.noise_scale": {"log_uniform": [0.5, 3.0]},
+            "seed": {"integers": [0, 999999]},
+        },
+    }
+
+
+def _rss_mb() -> float:
+    import psutil
+
+    return psutil.Process().memory_info().rss / 1e6
+
+
+def _timed(spec: dict, workers: int, folder: Path, monitor=None):
+    from mjdrive.scenarios.sweep import parse_spec
+    from mjdrive.scenarios.sweep.engine import run_sweep
+
+    return run_sweep(
+        parse_spec(spec, source="bench_sweep"),
+        out=folder,
+        workers=workers,
+        progress=False,
+        monitor=monitor,
+    )
+
+
+def bench_sweep(
+    *, runs: int = 20, memory_runs: int = 200, duration_s: float = 5.0, sample_every: int = 25
+) -> dict[str, float]:
+    arrivals: list[float] = []
+    rss: dict[str, list[float]] = {}
+
+    def arrived(client, done: int) -> None:
+        arrivals.append(time.perf_counter())
+
+    def sampled(client, done: int) -> None:
+        if done % sample_every == 0 or done == memory_runs:
+            for worker, value in client.run(_rss_mb).items():
+                rss.setdefault(worker, []).append(value)
+
+    with tempfile.TemporaryDirectory(prefix="mjdrive-bench-sweep-") as folder:
+        one = _timed(_spec(runs, duration_s), 1, Path(folder) / "one", monitor=arrived)
+        two = _timed(_spec(runs, duration_s), 2, Path(folder) / "two")
+        memory = _timed(_spec(memory_runs, 1.0), 2, Path(folder) / "memory", monitor=sampled)
+    loops = {r["run_id"]: r["loop_time_s"] for r in one.table.to_pylist()}
+    order = sorted(loops)  # 1 worker runs them in submission order
+    warm_wall = (arrivals[-1] - arrivals[0]) / max(1, len(arrivals) - 1)
+    warm_loop = float(np.mean([loops[i] for i in order[1:]])) if len(order) > 1 else 0.0
+    first = [v[0] for v in rss.values()]
+    last = [v[-1] for v in rss.values()]
+    return {
+        "sweep_speedup_2_workers": one.tasks_wall_s / two.tasks_wall_s,
+        "sweep_wall_s_1_worker": one.tasks_wall_s,
+        "sweep_wall_s_2_workers": two.tasks_wall_s,
+        "sweep_overhead_s_per_run": warm_wall - warm_loop,
+        "sweep_runs_failed": float(one.summary["runs"] - one.summary["completed"]),
+        "sweep_worker_rss_mb_first": float(np.mean(first)),
+        "sweep_worker_rss_mb_last": float(np.mean(last)),
+        "sweep_worker_rss_growth_mb": float(max(b - a for a, b in zip(first, last, strict=True))),
+        "sweep_memory_runs": float(memory.summary["runs"]),
+    }
