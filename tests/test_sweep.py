@@ -214,3 +214,17 @@ def test_sweep_bench_reports_its_keys():
         assert math.isfinite(out[key])
     assert out["sweep_runs_failed"] == 0.0 and out["sweep_memory_runs"] == 4.0
     assert out["sweep_worker_rss_mb_first"] > 50.0  # a worker holding MuJoCo and the stack
+
+
+def test_cli_bad_spec_exits_2_and_writes_nothing(tmp_path, capsys):
+    from mjdrive.scenarios.cli import main
+
+    spec = tmp_path / "bad.toml"
+    spec.write_text('[sweep]\nbase = "lk-curve"\n\n[axes."sensors.noize_scale"]\ngrid = [1.0]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "mjdrive: error:" in err and "did you mean 'sensors.noise_scale'" in err
+    assert main(["sweep", "robust-acc", "--out", str(out), "--record", "best:3"]) == 2
+    assert "worst:K" in capsys.readouterr().err
+    assert not out.exists()

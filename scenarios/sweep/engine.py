@@ -180,7 +180,7 @@ def run_sweep(
                     futures.append(client.submit(run_task, task, key=f"{campaign}-{p['run_id']}"))
                     by_key[futures[-1].key] = p
                 for future in as_completed(futures):
-                    row = _row(by_key[future.key], future.result(), campaign)
+                    row = _row(by_key[future.key], _result(future), campaign)
                     journal.append(row)
                     rows.append(row)
                     bar.update(1)
@@ -203,6 +203,20 @@ def run_sweep(
     recorded = record_worst(out, table, payloads, worst) if worst else []
     wall = time.perf_counter() - started
     return SweepResult(out, table, summary, wall, recorded, tasks_wall_s=tasks_wall)
+
+
+def _result(future) -> dict[str, Any]:
+    """The task's row; a task Dask itself lost (its worker died, e.g. KilledWorker after a
+    crash or running out of memory) is a failed row too."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - the campaign goes on; the row names the error
+        run_id = int(str(future.key).rsplit("-", 1)[1])
+        return {
+            "run_id": run_id,
+            "status": "failed",
+            "reason": f"worker: {type(exc).__name__}: {exc}",
+        }
 
 
 def _finish(folder, spec, rows, axis_keys, campaign, *, report: bool = False):
