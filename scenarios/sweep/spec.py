@@ -10,8 +10,9 @@
     metrics = ["grade_err_rms_deg"]   # summarised and plotted (the table keeps every metric)
     worst = "grade_err_rms_deg"  # ranked by --record worst:K
     worst_is = "max"             # "max", "min" or "abs"
-    quick_set = ["duration_s=20"]     # `mjdrive reproduce --quick` overrides
-    quick_samples = 6
+    quick_set = ["duration_s=20"]     # `--quick` (and `mjdrive reproduce --quick`) overrides
+    quick_samples = 6            # --quick: monte-carlo run count, or product runs kept
+    limit = 0                    # keep at most this many runs, evenly spread (0: all)
 
     [axes."vehicle.plant_overrides.chassis.mass_kg"]
     uniform = [1320.0, 1980.0]   # or grid / choice (lists), normal = [mean, std],
