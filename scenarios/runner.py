@@ -48,7 +48,7 @@ from mjdrive.vehicle.bus import (
     finite_or_zero,
 )
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
-from mjdrive.world.road_file import load_road
+from mjdrive.world.road_cache import cached_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -123,7 +123,7 @@ def load_scenario_road(scenario: dict[str, Any]):
                 "scenario: 'road.route', 'road.start_road' and 'road.goal_road' need an "
                 f"OpenDRIVE road.file (.xodr), got '{path}'"
             )
-        return load_road(path)
+        return cached_road(path)  # parsed once per process (sweep workers)
     from mjdrive.world.opendrive import load_opendrive
 
     return load_opendrive(

@@ -71,6 +71,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
     "contact": _rows_from("mjdrive.scenarios.studies.contact_rows"),
     "opendrive": _rows_from("mjdrive.scenarios.studies.opendrive_rows"),
+    "sweep": _rows_from("mjdrive.scenarios.studies.sweep_rows"),
 }
 
 
