@@ -191,8 +191,7 @@ class RhscQp:
                 polishing=cfg.osqp_polish,
                 eps_abs=cfg.osqp_eps,
                 eps_rel=cfg.osqp_eps,
-                max_iter=cfg.osqp_max_iter,
-                time_limit=cfg.time_budget_s,
+                max_iter=cfg.osqp_max_iter,  # no OSQP time_limit: it is wall time (below)
             )
         else:
             self._solver.update(Px=px, Ax=ax)
@@ -268,11 +267,11 @@ class RhscQp:
         shifted = np.concatenate([self._prev_z[1:n_u], self._prev_z[n_u - 1 : n_u], np.zeros(n_u)])
         self._solver.warm_start(x=shifted)
         res = self._solver.solve(raise_error=False)
-        elapsed = time.perf_counter() - t0
+        # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
+        # same run however loaded the machine is
+        late = time.thread_time() - c0 > cfg.time_budget_s
         plan = np.asarray(res.x[:n_u], dtype=float)
         ok = res.info.status_val in _OK and bool(np.all(np.isfinite(plan)))
-        late = elapsed > cfg.time_budget_s
-        late = late or res.info.status_val == osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED
         status = "late" if late else res.info.status
         ok = ok and not late
         if ok:

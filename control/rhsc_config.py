@@ -56,6 +56,9 @@ class RhscConfig:
     design_e_max: float = 0.10
     min_speed_mps: float = 2.0
     speed_tolerance_mps: float = 0.25
+    # A solve whose thread CPU time exceeds this is late and falls back to the previous plan.
+    # CPU time, not wall time: in the car the solver has its core, and a simulation's results
+    # must not depend on the machine's load (wall time is still reported as solve_time_s).
     time_budget_s: float = 0.05
     osqp_eps: float = 1.0e-6
     osqp_max_iter: int = 4000
