@@ -15,6 +15,7 @@ from mjdrive.models.car_following import (
     distance_gain,
     distance_gain_base,
     free_road_acceleration,
+    idm_acceleration,
     velocity_gain,
     velocity_gain_base,
 )
@@ -27,6 +28,7 @@ __all__ = [
     "distance_gain",
     "distance_gain_base",
     "free_road_acceleration",
+    "idm_acceleration",
     "velocity_gain",
     "velocity_gain_base",
 ]

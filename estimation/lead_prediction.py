@@ -17,6 +17,7 @@ limits are not printed in the thesis; the defaults equal the true driver's defau
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -118,6 +119,8 @@ def predict_car_following(
     """Steps A-D of sec. 4.4 (eq. 4.49), propagated at `dt_s / substeps`."""
     if not estimate.has_front_of_front:
         return predict_constant_acceleration(estimate, config=config, method="car_following")
+    if math.isfinite(estimate.time_headway_s):  # the UKF's estimated tau_h (an extension)
+        params = dataclasses.replace(params, time_headway_s=estimate.time_headway_s)
     h = config.dt_s / config.substeps
     m = config.steps * config.substeps
     pending = np.asarray(estimate.pending_commands_mps2, dtype=float)

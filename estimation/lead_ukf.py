@@ -57,10 +57,21 @@ class LeadUkfConfig:
     lost_timeout_s: float = 1.0
     sigma_alpha: float = 0.7
     sigma_beta: float = 2.0
+    # Extension (not in the thesis, which fixes tau_h): the front driver's own time headway as a
+    # tenth state, x9, random walk; eq. 4.18 becomes d_des,f = d0 + x9 v_f. Off by default.
+    estimate_time_headway: bool = False
+    time_headway_bounds: tuple[float, float] = (0.3, 3.0)
+    time_headway_initial_std: float = 0.4
+    time_headway_process_std: float = 0.004
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0.0 and self.response_lag_s > 0.0 and self.reaction_delay_s >= 0.0):
             raise ValueError("LeadUkfConfig: dt_s, response_lag_s > 0 and reaction_delay_s >= 0")
+        lo, hi = self.time_headway_bounds
+        if not (0.0 < lo < hi and self.time_headway_initial_std > 0.0):
+            raise ValueError("LeadUkfConfig: time_headway_bounds 0 < lo < hi, initial std > 0")
+        if not self.time_headway_process_std > 0.0:
+            raise ValueError("LeadUkfConfig.time_headway_process_std must be > 0")
         lengths = {"process_std": 9, "measurement_std": 5, "initial_std": 9}
         for name, n in lengths.items():
             if len(getattr(self, name)) != n or min(getattr(self, name)) <= 0.0:
@@ -69,6 +80,11 @@ class LeadUkfConfig:
     @property
     def delay_steps(self) -> int:
         return int(round(self.reaction_delay_s / self.dt_s))
+
+    @property
+    def core_states(self) -> int:
+        """9 thesis states, plus x9 = tau_h when `estimate_time_headway`."""
+        return N_STATES + int(self.estimate_time_headway)
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,6 +101,7 @@ class LeadEstimate:
     covariance: np.ndarray
     pending_commands_mps2: np.ndarray
     reinitialised: bool
+    time_headway_s: float = float("nan")  # estimated tau_h (NaN: the model's fixed value)
 
     @property
     def speed_mps(self) -> float:
@@ -128,10 +145,15 @@ class LeadUkf:
 
     def __post_init__(self) -> None:
         cfg = self.config
-        self.n = n = N_STATES + STIM * cfg.delay_steps
-        self.Q = np.diag(np.concatenate([np.square(cfg.process_std), np.full(n - N_STATES, 1e-12)]))
+        self.nc = nc = cfg.core_states
+        self.n = n = nc + STIM * cfg.delay_steps
+        q_core, p_core = list(cfg.process_std), list(cfg.initial_std)
+        if cfg.estimate_time_headway:
+            q_core.append(cfg.time_headway_process_std)
+            p_core.append(cfg.time_headway_initial_std)
+        self.Q = np.diag(np.concatenate([np.square(q_core), np.full(n - nc, 1e-12)]))
         self.R = np.diag(np.square(cfg.measurement_std))
-        self.P0 = self._augment_cov(np.diag(np.square(cfg.initial_std)))
+        self.P0 = self._augment_cov(np.diag(np.square(p_core)))
         lam = cfg.sigma_alpha**2 * n - n
         self._spread = np.sqrt(n + lam)
         self.Wm = np.full(2 * n + 1, 0.5 / (n + lam))
@@ -153,21 +175,24 @@ class LeadUkf:
 
     def _augment_cov(self, P9: np.ndarray) -> np.ndarray:
         """Covariance of the augmented state when every delayed stimulus equals the current."""
-        T = np.zeros((self.n, N_STATES))
-        T[:N_STATES] = np.eye(N_STATES)
+        T = np.zeros((self.n, self.nc))
+        T[: self.nc] = np.eye(self.nc)
         for j in range(self.config.delay_steps):
-            T[N_STATES + STIM * j + np.arange(STIM), STIM_IDX] = 1.0
+            T[self.nc + STIM * j + np.arange(STIM), STIM_IDX] = 1.0
         return T @ P9 @ T.T + 1e-9 * np.eye(self.n)
 
     def _stim(self, X: np.ndarray, lag: int) -> list[np.ndarray]:
         """Stimulus columns (v_f, d, v_rel, a_ff) of steps k-lag in the augmented state."""
         if lag == 0:
             return [X[..., i] for i in STIM_IDX]
-        base = N_STATES + STIM * (lag - 1)
+        base = self.nc + STIM * (lag - 1)
         return [X[..., base + i] for i in range(STIM)]
 
     # -- model ---------------------------------------------------------------------------------
-    def _a_des(self, v, d, vr, aff, afd, afv) -> np.ndarray:
+    def _a_des(self, v, d, vr, aff, afd, afv, tau=None) -> np.ndarray:
+        """Eq. 4.21; with an estimated tau_h the gap is shifted so that d_e = d - d0 - tau v."""
+        if tau is not None:
+            d = d + (self.params.time_headway_s - tau) * v
         return desired_acceleration(
             self.params, speed_mps=v, gap_m=d, relative_speed_mps=vr, lead_accel_mps2=aff,
             af_dis=afd, af_vel=afv,
@@ -189,24 +214,25 @@ class LeadUkf:
         (first-order hold; with n_d = 0 the end value comes from a ZOH predictor pass)."""
         cfg, Ts, nd = self.config, self.config.dt_s, self.config.delay_steps
         v, a, d, vr, aff, _, j, afd, afv = X[:, :N_STATES].T
+        tau = X[:, N_STATES] if cfg.estimate_time_headway else None
         lo, hi = cfg.accel_min_mps2, cfg.accel_max_mps2
         if not with_ff:
             v_n, a_n = self._lag_step(v, a, a, a)
         elif cfg.delay_steps == 0:
-            u0 = np.clip(self._a_des(v, d, vr, aff, afd, afv), lo, hi)
+            u0 = np.clip(self._a_des(v, d, vr, aff, afd, afv, tau), lo, hi)
             v1, _ = self._lag_step(v, a, u0, u0)
             vr1 = np.maximum(v + vr + Ts * aff, 0.0) - v1
-            u1 = self._a_des(v1, d + 0.5 * Ts * (vr + vr1), vr1, aff + Ts * j, afd, afv)
+            u1 = self._a_des(v1, d + 0.5 * Ts * (vr + vr1), vr1, aff + Ts * j, afd, afv, tau)
             v_n, a_n = self._lag_step(v, a, u0, np.clip(u1, lo, hi))
         else:
-            u0 = np.clip(self._a_des(*self._stim(X, nd), afd, afv), lo, hi)
-            u1 = np.clip(self._a_des(*self._stim(X, nd - 1), afd, afv), lo, hi)
+            u0 = np.clip(self._a_des(*self._stim(X, nd), afd, afv, tau), lo, hi)
+            u1 = np.clip(self._a_des(*self._stim(X, nd - 1), afd, afv, tau), lo, hi)
             v_n, a_n = self._lag_step(v, a, u0, u1)
         a_n = np.where(v_n <= 0.0, np.maximum(a_n, 0.0), a_n)
         Xn = X.copy()
         if nd:  # shift the delayed stimuli: k-1 <- k, k-j <- k-j+1
-            Xn[:, N_STATES + STIM :] = X[:, N_STATES : self.n - STIM]
-            Xn[:, N_STATES : N_STATES + STIM] = X[:, STIM_IDX]
+            Xn[:, self.nc + STIM :] = X[:, self.nc : self.n - STIM]
+            Xn[:, self.nc : self.nc + STIM] = X[:, STIM_IDX]
         Xn[:, 0], Xn[:, 1] = v_n, a_n
         if with_ff:
             v_ff = np.maximum(v + vr + Ts * aff + 0.5 * Ts**2 * j, 0.0)
@@ -214,7 +240,7 @@ class LeadUkf:
             Xn[:, 2] = d + 0.5 * Ts * (vr + vr_n)
             Xn[:, 3] = vr_n
             Xn[:, 4] = aff + Ts * j  # eq. 4.41 corrected: x7, not x8
-            Xn[:, 5] = self._a_des(v_n, Xn[:, 2], vr_n, Xn[:, 4], afd, afv)
+            Xn[:, 5] = self._a_des(v_n, Xn[:, 2], vr_n, Xn[:, 4], afd, afv, tau)
         return Xn
 
     # -- filter --------------------------------------------------------------------------------
@@ -243,16 +269,18 @@ class LeadUkf:
         x = np.zeros(self.n)
         x[[0, 1]] = z[[0, 1]]
         x[7:9] = 1.0
+        if self.config.estimate_time_headway:
+            x[N_STATES] = self.params.time_headway_s
         if with_ff:
             x[2:5] = z[2:5]
         for j in range(self.config.delay_steps):  # no history yet: delayed stimuli = current
-            x[N_STATES + STIM * j : N_STATES + STIM * (j + 1)] = x[STIM_IDX]
+            x[self.nc + STIM * j : self.nc + STIM * (j + 1)] = x[STIM_IDX]
         self.x, self.P = x, self.P0.copy()
 
     def _init_ff(self, z: np.ndarray) -> None:
         """A new vehicle ahead of the front one: restart d, v_rel, a_ff (now and delayed)."""
         for offset, i in ((1, 2), (2, 3), (3, 4)):
-            group = [i] + [N_STATES + STIM * j + offset for j in range(self.config.delay_steps)]
+            group = [i] + [self.nc + STIM * j + offset for j in range(self.config.delay_steps)]
             self.x[group] = z[i]
             self.P[group, :] = 0.0
             self.P[:, group] = 0.0
@@ -307,12 +335,16 @@ class LeadUkf:
         self._ff_active = with_ff
         lo, hi = cfg.af_bounds
         self.x[7:9] = np.clip(self.x[7:9], lo, hi)
+        tau = None
+        if cfg.estimate_time_headway:
+            self.x[N_STATES] = np.clip(self.x[N_STATES], *cfg.time_headway_bounds)
+            tau = float(self.x[N_STATES])
         self.x[0] = max(self.x[0], 0.0)
         x = self.x
-        x[5] = float(self._a_des(x[0], x[2], x[3], x[4], x[7], x[8])) if with_ff else x[1]
+        x[5] = float(self._a_des(x[0], x[2], x[3], x[4], x[7], x[8], tau)) if with_ff else x[1]
         pending = np.array(
             [
-                float(self._a_des(*self._stim(x, lag), x[7], x[8]))
+                float(self._a_des(*self._stim(x, lag), x[7], x[8], tau))
                 for lag in range(cfg.delay_steps, -1, -1)
             ]
         )
@@ -320,6 +352,20 @@ class LeadUkf:
             time_s=t, front_track_id=self._front_id, has_front_of_front=with_ff,
             state=x[:N_STATES].copy(), covariance=self.P[:N_STATES, :N_STATES].copy(),
             pending_commands_mps2=pending if with_ff else np.full(len(pending), x[1]),
-            reinitialised=reinit,
+            reinitialised=reinit, time_headway_s=float("nan") if tau is None else tau,
         )  # fmt: skip
         return self.estimate
+
+
+def adaptive_config() -> LeadUkfConfig:
+    """The lead UKF for drivers the base model does not describe (recorded traffic; chosen
+    once for every pair and trace, docs/car-following.md §6): the front driver's own time
+    headway is estimated (x9), v_f and a_f get process noise for the model's mismatch (0.05 m/s
+    and 0.2 m/s² per step instead of 0.01 and 0.05, so the measured motion, not the model,
+    carries the kinematic states) and the AFs a wider band (0.05 to 5) with faster random walks."""
+    return LeadUkfConfig(
+        process_std=(0.05, 0.2, 0.01, 0.01, 0.1, 0.05, 0.2, 0.01, 0.01),
+        af_bounds=(0.05, 5.0),
+        estimate_time_headway=True,
+        time_headway_process_std=0.02,
+    )

@@ -160,3 +160,29 @@ def desired_acceleration_scalar(
     if relative_speed_mps < 0.0:
         k_v *= p.velocity_negative_weight
     return k_d * af_dis * d_e + k_v * af_vel * relative_speed_mps + p.accel_gain * lead_accel_mps2
+
+
+def idm_acceleration(
+    *,
+    speed_mps: ArrayLike,
+    gap_m: ArrayLike,
+    relative_speed_mps: ArrayLike,
+    accel_max_mps2: ArrayLike,
+    comfortable_decel_mps2: ArrayLike,
+    desired_speed_mps: ArrayLike,
+    min_gap_m: ArrayLike,
+    time_headway_s: ArrayLike,
+    exponent: float = 4.0,
+) -> np.ndarray:
+    """Intelligent Driver Model, eq. 4.7-4.8 with the sign corrected (docs/car-following.md):
+    d_des = d_min + max(0, tau_h v - v v_rel / (2 sqrt(a b))), v_rel = v_lead - v, and
+    a = a_max [1 - (v / v_max)^delta - (d_des / d)^2]. Vectorised over every argument; the
+    gap is floored at 0.1 m."""
+    v = np.maximum(np.asarray(speed_mps, dtype=float), 0.0)
+    a_max = np.asarray(accel_max_mps2, dtype=float)
+    root = 2.0 * np.sqrt(a_max * np.asarray(comfortable_decel_mps2, dtype=float))
+    dyn = np.asarray(time_headway_s) * v - v * np.asarray(relative_speed_mps) / root
+    d_des = np.asarray(min_gap_m) + np.maximum(dyn, 0.0)
+    gap = np.maximum(np.asarray(gap_m, dtype=float), 0.1)
+    free = 1.0 - (v / np.asarray(desired_speed_mps, dtype=float)) ** exponent
+    return a_max * (free - (d_des / gap) ** 2)

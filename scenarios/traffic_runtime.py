@@ -89,6 +89,7 @@ class TrafficRuntime:
         self._predictions: deque = deque()  # (time_s, {method: LeadPrediction})
         self._changing: set[int] = set()
         self._curvature, self._curvature_time_s = 0.0, None
+        self._noted = False  # plan notes go into the events once
 
     @property
     def vehicles(self) -> list[TrafficVehicle]:
@@ -132,19 +133,21 @@ class TrafficRuntime:
         """The in-path front vehicle's planned motion over the plan's `broadcast_horizon_s`
         (default 4 s, twice the thesis's NMPC horizon of N = 10 at 0.2 s), or None."""
         front = self.truth_front(ego)
-        if front is None or front.trace is None:
+        if front is None or (front.trace is None and front.motion is None):
             return None
-        trace = front.trace
         count = round(self.plan.broadcast_horizon_s / BROADCAST_STEP_S) + 1
         horizon = BROADCAST_STEP_S * np.arange(count)
         at = self.traffic.time_s + front.trace_time_offset_s + horizon
+        if front.motion is not None:  # a recorded vehicle's plan: its recorded future
+            rows = np.array([front.motion.at(float(t))[1:] for t in at])
+            speed, accel = rows[:, 0], rows[:, 1]
+        else:
+            speed = np.interp(at, front.trace.time_s, front.trace.speed_mps)
+            accel = front.trace.accels_at(at)
         return LeadBroadcast(
-            time_s=time_s,
-            sender_id=front.vehicle_id,
-            horizon_s=horizon,
-            speed_mps=np.interp(at, trace.time_s, trace.speed_mps),
-            acceleration_mps2=trace.accels_at(at),
-        )
+            time_s=time_s, sender_id=front.vehicle_id, horizon_s=horizon, speed_mps=speed,
+            acceleration_mps2=accel,
+        )  # fmt: skip
 
     def truth_front(self, ego) -> TrafficVehicle | None:
         """The in-path vehicle nearest ahead of the ego's front bumper (road coordinates)."""
@@ -162,6 +165,9 @@ class TrafficRuntime:
     def record(self, *, trace, ego, radar: RadarSample | None, estimates, pose_due: bool) -> None:
         now = ego.time_s
         front = self.truth_front(ego)
+        for note in self.plan.notes if not self._noted else ():
+            trace.event(now, note)
+        self._noted = True
         self._events(trace, now, ego, front, radar)
         s = trace.scalar
         nan = math.nan

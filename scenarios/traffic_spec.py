@@ -16,6 +16,9 @@ Schema (all optional except `vehicles`; speeds in km/h, lanes counted from the e
       {driver = "thesis", law = {af_dis = 1.4, af_vel = 0.7}, gap_m = 4.0, time_gap_s = 1.4},
     ]
 
+Recorded multi-vehicle traffic instead of `vehicles`: `recorded = PATH` and the keys of
+`scenarios.traffic_recorded`.
+
 Per vehicle: `driver` = "trace" (the lead trace, or its own `trace`/`column`), "profile"
 (`speed_profile = [[t_s, speed_kph], ...]`), "thesis" (ThesisDriverLaw, `law` and `params`
 = CarFollowingParams overrides), "idm" (IdmLaw, `law`), "acc" (ConstantTimeGapAcc, `law`);
@@ -37,6 +40,7 @@ import numpy as np
 
 from mjdrive.models.car_following import CarFollowingParams
 from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.traffic_recorded import RECORDED_KEYS, recorded_vehicles
 from mjdrive.vehicle.radar import RadarConfig
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
 from mjdrive.world.traffic import (
@@ -58,6 +62,7 @@ TOP_KEYS = (
     "radar",
     "broadcast_horizon_s",
     "vehicles",
+    *RECORDED_KEYS,
 )
 VEHICLE_KEYS = (
     "id", "driver", "lane", "length_m", "speed_kph", "gap_m", "time_gap_s", "ahead_of",
@@ -75,6 +80,7 @@ class TrafficPlan:
     radar: RadarConfig
     lead_trace: SpeedTrace | None
     broadcast_horizon_s: float = 4.0  # length of a trace-driven vehicle's V2V plan
+    notes: tuple[str, ...] = ()  # announced in the run's events (recorded-traffic spacing)
 
 
 def _err(key: str, expected: str, got: Any) -> ScenarioError:
@@ -201,6 +207,9 @@ def build_plan(
     horizon = _number(table, "broadcast_horizon_s", "", 4.0)
     if not 0.1 <= horizon <= 60.0:
         raise _err("broadcast_horizon_s", "in 0.1..60 s", horizon)
+    if table.get("recorded", ""):
+        return _recorded_plan(table, horizon, ego_station_m + ego_front_m, ego_front_m,
+                              lane_centre_m, smoothing)  # fmt: skip
     lead = None
     if table.get("lead_trace", ""):
         if not isinstance(table["lead_trace"], str):
@@ -281,4 +290,28 @@ def build_plan(
         radar=radar_config(table.get("radar", {}), mount_offset_m=ego_front_m),
         lead_trace=lead,
         broadcast_horizon_s=horizon,
+    )
+
+
+def _recorded_plan(table, horizon, ego_front_station_m, ego_front_m, lane_centre_m, smoothing):
+    """The plan of `traffic.recorded` (a platoon CSV): `scenarios.traffic_recorded`."""
+    if not isinstance(table["recorded"], str):
+        raise _err("recorded", "a CSV path", table["recorded"])
+    for key in ("vehicles", "lead_trace"):
+        if key in table:
+            raise ScenarioError(f"scenario: give 'traffic.recorded' or 'traffic.{key}', not both")
+    vehicles, notes = recorded_vehicles(
+        table,
+        path=resolve_path(table["recorded"]),
+        start_s=_number(table, "start_s", "", 0.0) if "start_s" in table else None,
+        smoothing_s=smoothing,
+        ego_front_station_m=ego_front_station_m,
+        lane_centre_m=lane_centre_m,
+    )
+    return TrafficPlan(
+        vehicles=vehicles,
+        radar=radar_config(table.get("radar", {}), mount_offset_m=ego_front_m),
+        lead_trace=None,
+        broadcast_horizon_s=horizon,
+        notes=notes,
     )

@@ -19,6 +19,7 @@ from mjdrive.models.car_following import (
     CarFollowingParams,
     desired_acceleration_scalar,
     free_road_acceleration,
+    idm_acceleration,
 )
 
 STANDSTILL_MPS = 1e-3
@@ -146,11 +147,16 @@ class IdmLaw:
         if stimulus.gap_m is None:
             a = self.accel_max_mps2 * free
         else:
-            v_rel = stimulus.lead_speed_mps - v
-            root = 2.0 * math.sqrt(self.accel_max_mps2 * self.comfortable_decel_mps2)
-            d_des = self.min_gap_m + max(0.0, self.time_headway_s * v - v * v_rel / root)
-            gap = max(stimulus.gap_m, 0.1)
-            a = self.accel_max_mps2 * (free - (d_des / gap) ** 2)
+            a = float(
+                idm_acceleration(
+                    speed_mps=v, gap_m=stimulus.gap_m,
+                    relative_speed_mps=stimulus.lead_speed_mps - v,
+                    accel_max_mps2=self.accel_max_mps2,
+                    comfortable_decel_mps2=self.comfortable_decel_mps2,
+                    desired_speed_mps=self.desired_speed_mps, min_gap_m=self.min_gap_m,
+                    time_headway_s=self.time_headway_s, exponent=self.exponent,
+                )
+            )  # fmt: skip
         return _hold_at_standstill(stimulus.speed_mps, max(a, self.decel_limit_mps2))
 
 

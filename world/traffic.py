@@ -126,6 +126,28 @@ def load_speed_trace(
 
 
 @dataclass(frozen=True, slots=True)
+class RecordedMotion:
+    """A recorded station-vs-time motion (`world.recorded_traffic`): station of the vehicle's
+    centre, speed and acceleration at `time_s`. The station comes from recorded spacings, the
+    speed from the recorded speeds, so the two need not integrate into each other exactly."""
+
+    time_s: np.ndarray
+    station_m: np.ndarray
+    speed_mps: np.ndarray
+    accel_mps2: np.ndarray
+
+    def at(self, time_s: float) -> tuple[float, float, float]:
+        """Station, speed and acceleration at `time_s` (ends held, zero acceleration beyond)."""
+        t = self.time_s
+        a = float(np.interp(time_s, t, self.accel_mps2)) if t[0] <= time_s <= t[-1] else 0.0
+        return (
+            float(np.interp(time_s, t, self.station_m)),
+            float(np.interp(time_s, t, self.speed_mps)),
+            a,
+        )
+
+
+@dataclass(frozen=True, slots=True)
 class LaneChange:
     """Move to lane offset `target_offset_m` starting at `start_time_s` over `duration_s`
     (a cut-in into the ego lane has target 0; a cut-out has target +/- lane width)."""
@@ -161,7 +183,8 @@ class VehicleState:
 
 @dataclass
 class TrafficVehicle:
-    """One kinematic vehicle. Give exactly one of `trace` or `law`."""
+    """One kinematic vehicle. Give exactly one of `trace`, `law` or `motion` (a recorded
+    station; `s_m` is then an offset added to it, so the ego can sit anywhere on the road)."""
 
     vehicle_id: int
     s_m: float
@@ -172,14 +195,22 @@ class TrafficVehicle:
     trace: SpeedTrace | None = None
     trace_time_offset_s: float = 0.0
     law: FollowingLaw | None = None
+    motion: RecordedMotion | None = None
     lane_changes: tuple[LaneChange, ...] = ()
     lateral_speed_mps: float = field(default=0.0, init=False)
     _lane_from: float = field(default=0.0, init=False, repr=False)
     _active: LaneChange | None = field(default=None, init=False, repr=False)
+    _origin_m: float = field(default=0.0, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if (self.trace is None) == (self.law is None):
-            raise ValueError(f"TrafficVehicle {self.vehicle_id}: give exactly one of trace, law")
+        if sum(x is not None for x in (self.trace, self.law, self.motion)) != 1:
+            raise ValueError(
+                f"TrafficVehicle {self.vehicle_id}: give exactly one of trace, law, motion"
+            )
+        self._origin_m = self.s_m
+        if self.motion is not None:
+            ds, self.speed_mps, self.accel_mps2 = self.motion.at(self.trace_time_offset_s)
+            self.s_m = self._origin_m + ds
         if self.trace is not None:
             self.speed_mps = self.trace.speed_at(self.trace_time_offset_s)
             self.accel_mps2 = self.trace.accel_at(self.trace_time_offset_s)
@@ -237,7 +268,7 @@ class Traffic:
     def step(self, dt_s: float) -> None:
         accels = []
         for v in self.vehicles:
-            if v.law is None:
+            if v.law is None:  # trace or recorded motion
                 accels.append(None)
                 continue
             lead = self.leader_of(v)
@@ -254,7 +285,10 @@ class Traffic:
             accels.append(v.law.acceleration(stim, dt_s=dt_s))
         t_next = self.time_s + dt_s
         for v, a in zip(self.vehicles, accels, strict=True):
-            if a is None:  # trace-driven: trapezoidal station update
+            if v.motion is not None:  # recorded: station from the recorded spacings
+                ds, v.speed_mps, v.accel_mps2 = v.motion.at(t_next + v.trace_time_offset_s)
+                v.s_m = v._origin_m + ds
+            elif a is None:  # trace-driven: trapezoidal station update
                 v_next = v.trace.speed_at(t_next + v.trace_time_offset_s)
                 v.s_m += 0.5 * (v.speed_mps + v_next) * dt_s
                 v.speed_mps = v_next

@@ -35,6 +35,7 @@ class PlatoonRun:
     gap_f_m: np.ndarray  # gap between f and ff
     samples: tuple[RadarSample, ...]
     ego_speed_measured_mps: np.ndarray
+    station_f_m: np.ndarray | None = None  # centre station of f
 
 
 def simulate_platoon(
@@ -55,20 +56,42 @@ def simulate_platoon(
     """Run ff -> f -> ego from equilibrium gaps (initial_gap + time_headway * v0)."""
     if not duration_s > 0.0:
         raise ValueError(f"simulate_platoon: duration_s must be > 0, got {duration_s}")
-    radar = ForwardRadar(
-        rng=rng, config=radar_config or RadarConfig(mount_offset_m=0.5 * vehicle_length_m)
-    )
-    for law in (front_law, ego_law):
-        law.reset()
     v0 = lead_trace.speed_at(0.0)
     spacing = initial_gap_m + time_headway_s * v0
     ff = TrafficVehicle(ID_FF, s_m=2.0 * spacing, trace=lead_trace, length_m=vehicle_length_m)
     f = TrafficVehicle(ID_F, s_m=spacing, speed_mps=v0, law=front_law, length_m=vehicle_length_m)
     ego = TrafficVehicle(ID_EGO, s_m=0.0, speed_mps=v0, law=ego_law, length_m=vehicle_length_m)
+    return simulate_string(
+        ff=ff, f=f, ego=ego, duration_s=duration_s, rng=rng, radar_config=radar_config,
+        radar_period_s=radar_period_s, sim_dt_s=sim_dt_s, ego_speed_noise_mps=ego_speed_noise_mps,
+    )  # fmt: skip
+
+
+def simulate_string(
+    *,
+    ff: TrafficVehicle,
+    f: TrafficVehicle,
+    ego: TrafficVehicle,
+    duration_s: float,
+    rng: np.random.Generator,
+    radar_config: RadarConfig | None = None,
+    radar_period_s: float = 0.2,
+    sim_dt_s: float = 0.05,
+    ego_speed_noise_mps: float = 0.05,
+) -> PlatoonRun:
+    """Step ff -> f -> ego (placed by the caller) and sample the ego's radar every
+    `radar_period_s`; `PlatoonRun.time_s` counts from 0 at the start."""
+    if not duration_s > 0.0:
+        raise ValueError(f"simulate_string: duration_s must be > 0, got {duration_s}")
+    config = radar_config or RadarConfig(mount_offset_m=0.5 * ego.length_m)
+    radar = ForwardRadar(rng=rng, config=config)
+    for v in (ff, f, ego):
+        if v.law is not None:
+            v.law.reset()
     traffic = Traffic([ff, f, ego])
     radar_every = max(int(round(radar_period_s / sim_dt_s)), 1)
     n_steps = int(round(duration_s / sim_dt_s))
-    log = {"t": [], "ff": [], "f": [], "ego": [], "gap": []}
+    log = {"t": [], "ff": [], "f": [], "ego": [], "gap": [], "station_f": []}
     samples, ego_meas = [], []
     for k in range(n_steps + 1):
         t = traffic.time_s
@@ -76,6 +99,7 @@ def simulate_platoon(
             log[key].append(value)
         log["ego"].append(ego.speed_mps)
         log["gap"].append(ff.s_m - f.s_m - 0.5 * (ff.length_m + f.length_m))
+        log["station_f"].append(f.s_m)
         if k % radar_every == 0:
             ego_pose = EgoPose(x_m=ego.s_m, y_m=ego.t_m, yaw_rad=0.0, speed_mps=ego.speed_mps)
             targets = [
@@ -92,6 +116,7 @@ def simulate_platoon(
         gap_f_m=np.array(log["gap"]),
         samples=tuple(samples),
         ego_speed_measured_mps=np.array(ego_meas),
+        station_f_m=np.array(log["station_f"]),
     )
 
 

@@ -1,0 +1,96 @@
+"""Where the front-vehicle predictors win and lose on the recorded platoon (docs/car-following.md
+§6): the 2 s speed error per regime and a figure of the errors over the trace.
+
+Regimes of a prediction made at time t (trace time from the start of the replay): warm-up
+(t < `WARMUP_S`, the platoon's start from standstill and the factors' convergence),
+stop-and-go (f slower than `SLOW_MPS`) and steady following (the rest).
+
+`python -m mjdrive.scenarios.studies.recorded_figure [out.png]` runs the whole-trace study and
+writes the figure (default docs/figures/recorded_prediction.png) and prints the regime table.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mjdrive.estimation.lead_scoring import SHORT, PairScore
+from mjdrive.scenarios.studies.recorded_offline import ACC_NOTE, REPO, RecordedStudy, run_study
+
+WARMUP_S = 120.0
+SLOW_MPS = 8.0
+HORIZON_S = 2.0
+REGIMES = ("warm-up", "stop-and-go", "steady")
+SHOWN = ("constant_acceleration", "car_following", "car_following_adaptive", "idm")
+
+
+def regimes(score: PairScore, method: str) -> np.ndarray:
+    """Regime name of each `method` prediction at the 2 s horizon."""
+    t = score.time_s[method][HORIZON_S]
+    ctx_t, v = score.context["time_s"], score.context["v_f_mps"]
+    speed = np.interp(t, ctx_t, v)
+    return np.where(t < WARMUP_S, REGIMES[0], np.where(speed < SLOW_MPS, REGIMES[1], REGIMES[2]))
+
+
+def regime_table(study: RecordedStudy) -> list[str]:
+    """2 s speed MAE per regime and method, every pair and pooled."""
+    lines = [f"2 s speed MAE [m/s] by regime ({ACC_NOTE})"]
+    for score in study.pairs:
+        methods = [m for m in SHOWN if m in score.methods()]
+        base = regimes(score, methods[0])
+        for r in REGIMES:
+            mask = base == r
+            cells = " ".join(
+                f"{SHORT.get(m, m)} {np.mean(np.abs(score.speed[m][HORIZON_S][mask])):.3f}"
+                for m in methods
+            )
+            lines.append(f"{score.label:>12} {r:>11} n={int(mask.sum()):5d} {cells}")
+    return lines
+
+
+def _rolling(t: np.ndarray, err: np.ndarray, window_s: float = 30.0) -> np.ndarray:
+    n = max(1, int(round(window_s / float(np.median(np.diff(t))))))
+    kernel = np.ones(n) / n
+    return np.convolve(np.abs(err), kernel, mode="same")
+
+
+def write_figure(study: RecordedStudy, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(study.pairs), 1, figsize=(10, 2.2 * len(study.pairs)), sharex=True)
+    for ax, score in zip(np.atleast_1d(axes), study.pairs, strict=True):
+        for m in SHOWN:
+            if m not in score.methods():
+                continue
+            t = score.time_s[m][HORIZON_S]
+            ax.plot(t, _rolling(t, score.speed[m][HORIZON_S]), lw=1.0, label=SHORT.get(m, m))
+        twin = ax.twinx()
+        twin.plot(score.context["time_s"], score.context["v_f_mps"], color="0.7", lw=0.8)
+        twin.set_ylabel("v_f [m/s]", color="0.5")
+        ax.axvspan(0.0, WARMUP_S, color="orange", alpha=0.12)
+        ax.set_ylabel("2 s |err| [m/s]")
+        ax.set_title(f"{score.label} (30 s moving mean; grey: speed of f)", fontsize=9)
+    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8, ncol=4)
+    np.atleast_1d(axes)[-1].set_xlabel(f"time [s] ({ACC_NOTE}; shaded: warm-up)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = sys.argv[1:] if argv is None else argv
+    out = Path(args[0]) if args else REPO / "docs" / "figures" / "recorded_prediction.png"
+    study = run_study()
+    print("\n".join(regime_table(study)))
+    print("figure:", write_figure(study, out))
+
+
+if __name__ == "__main__":
+    main()
