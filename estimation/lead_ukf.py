@@ -362,7 +362,8 @@ def adaptive_config() -> LeadUkfConfig:
     once for every pair and trace, docs/car-following.md §6): the front driver's own time
     headway is estimated (x9), v_f and a_f get process noise for the model's mismatch (0.05 m/s
     and 0.2 m/s² per step instead of 0.01 and 0.05, so the measured motion, not the model,
-    carries the kinematic states) and the AFs a wider band (0.05 to 5) with faster random walks."""
+    carries the kinematic states), the AFs a wider band (0.05 to 5) with faster random walks, and
+    tau_h a random walk of 0.02 s per step, fast enough to leave the start-up transient behind."""
     return LeadUkfConfig(
         process_std=(0.05, 0.2, 0.01, 0.01, 0.1, 0.05, 0.2, 0.01, 0.01),
         af_bounds=(0.05, 5.0),

@@ -232,3 +232,14 @@ def test_cf_predict_recorded_on_the_runner_measures_the_recorded_gap():
         trace.column("traffic/front_id")[np.isfinite(trace.column("traffic/front_id"))] == 2
     )
     assert any("pair 1-2" in text and "spacing is kept" in text for _, text in trace.events)
+
+
+def test_cli_names_a_bad_recorded_path(capsys, tmp_path):
+    from mjdrive.scenarios.cli import EXIT_BAD_INPUT, main
+
+    argv = ["run", "cf-predict-recorded", "--set", "traffic.recorded=no/such.csv",
+            "--duration", "1", "--no-rerun", "--out", str(tmp_path / "out")]  # fmt: skip
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith("mjdrive: error: ") and "traffic.recorded" in err
+    assert not (tmp_path / "out" / "metrics.json").exists()

@@ -1,9 +1,9 @@
 """Where the front-vehicle predictors win and lose on the recorded platoon (docs/car-following.md
 §6): the 2 s speed error per regime and a figure of the errors over the trace.
 
-Regimes of a prediction made at time t (trace time from the start of the replay): warm-up
-(t < `WARMUP_S`, the platoon's start from standstill and the factors' convergence),
-stop-and-go (f slower than `SLOW_MPS`) and steady following (the rest).
+Regimes of a prediction made at time t (trace time from the start of the replay):
+stop-and-go (f slower than `SLOW_MPS`: the start from standstill and the final stop), warm-up
+(t < `WARMUP_S` otherwise: the factors' convergence) and steady following (the rest).
 
 `python -m mjdrive.scenarios.studies.recorded_figure [out.png]` runs the whole-trace study and
 writes the figure (default docs/figures/recorded_prediction.png) and prints the regime table.
@@ -11,19 +11,41 @@ writes the figure (default docs/figures/recorded_prediction.png) and prints the 
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from mjdrive.estimation.lead_scoring import SHORT, PairScore
-from mjdrive.scenarios.studies.recorded_offline import ACC_NOTE, REPO, RecordedStudy, run_study
+from mjdrive.estimation.lead_ukf import adaptive_config
+from mjdrive.scenarios.studies.recorded_offline import (
+    ACC_NOTE,
+    REPO,
+    VARIANTS,
+    RecordedStudy,
+    format_table,
+    run_study,
+)
 
 WARMUP_S = 120.0
 SLOW_MPS = 8.0
 HORIZON_S = 2.0
 REGIMES = ("warm-up", "stop-and-go", "steady")
-SHOWN = ("constant_acceleration", "car_following", "car_following_adaptive", "idm")
+# (variant, method) shown: CA and IDM on the adaptive filter's state, Steps A-D on both filters
+SHOWN = (
+    ("adaptive", "constant_acceleration"),
+    ("as printed", "car_following"),
+    ("adaptive", "car_following"),
+    ("adaptive", "idm"),
+)
+ABLATION = {
+    "adaptive, tau_h fixed": dataclasses.replace(adaptive_config(), estimate_time_headway=False)
+}
+
+
+def _name(variant: str, method: str) -> str:
+    return f"{SHORT[method]} ({variant})"
 
 
 def regimes(score: PairScore, method: str) -> np.ndarray:
@@ -31,20 +53,23 @@ def regimes(score: PairScore, method: str) -> np.ndarray:
     t = score.time_s[method][HORIZON_S]
     ctx_t, v = score.context["time_s"], score.context["v_f_mps"]
     speed = np.interp(t, ctx_t, v)
-    return np.where(t < WARMUP_S, REGIMES[0], np.where(speed < SLOW_MPS, REGIMES[1], REGIMES[2]))
+    return np.where(speed < SLOW_MPS, REGIMES[1], np.where(t < WARMUP_S, REGIMES[0], REGIMES[2]))
 
 
-def regime_table(study: RecordedStudy) -> list[str]:
-    """2 s speed MAE per regime and method, every pair and pooled."""
+def regime_table(studies: dict[str, RecordedStudy]) -> list[str]:
+    """2 s speed MAE per regime, every pair, for every (variant, method) of `SHOWN`."""
     lines = [f"2 s speed MAE [m/s] by regime ({ACC_NOTE})"]
-    for score in study.pairs:
-        methods = [m for m in SHOWN if m in score.methods()]
-        base = regimes(score, methods[0])
+    first = studies["adaptive"]
+    for k, score in enumerate(first.pairs):
+        base = regimes(score, "constant_acceleration")
         for r in REGIMES:
             mask = base == r
+            if not mask.any():
+                continue
             cells = " ".join(
-                f"{SHORT.get(m, m)} {np.mean(np.abs(score.speed[m][HORIZON_S][mask])):.3f}"
-                for m in methods
+                f"{_name(v, m)} "
+                f"{np.mean(np.abs(studies[v].pairs[k].speed[m][HORIZON_S][mask])):.3f}"
+                for v, m in SHOWN
             )
             lines.append(f"{score.label:>12} {r:>11} n={int(mask.sum()):5d} {cells}")
     return lines
@@ -56,27 +81,29 @@ def _rolling(t: np.ndarray, err: np.ndarray, window_s: float = 30.0) -> np.ndarr
     return np.convolve(np.abs(err), kernel, mode="same")
 
 
-def write_figure(study: RecordedStudy, path: Path) -> Path:
+def write_figure(studies: dict[str, RecordedStudy], path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(study.pairs), 1, figsize=(10, 2.2 * len(study.pairs)), sharex=True)
-    for ax, score in zip(np.atleast_1d(axes), study.pairs, strict=True):
-        for m in SHOWN:
-            if m not in score.methods():
-                continue
+    pairs = studies["adaptive"].pairs
+    fig, axes = plt.subplots(len(pairs), 1, figsize=(10, 2.2 * len(pairs)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for k, ax in enumerate(axes):
+        for v, m in SHOWN:
+            score = studies[v].pairs[k]
             t = score.time_s[m][HORIZON_S]
-            ax.plot(t, _rolling(t, score.speed[m][HORIZON_S]), lw=1.0, label=SHORT.get(m, m))
+            ax.plot(t, _rolling(t, score.speed[m][HORIZON_S]), lw=1.0, label=_name(v, m))
+        score = pairs[k]
         twin = ax.twinx()
         twin.plot(score.context["time_s"], score.context["v_f_mps"], color="0.7", lw=0.8)
         twin.set_ylabel("v_f [m/s]", color="0.5")
         ax.axvspan(0.0, WARMUP_S, color="orange", alpha=0.12)
         ax.set_ylabel("2 s |err| [m/s]")
         ax.set_title(f"{score.label} (30 s moving mean; grey: speed of f)", fontsize=9)
-    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8, ncol=4)
-    np.atleast_1d(axes)[-1].set_xlabel(f"time [s] ({ACC_NOTE}; shaded: warm-up)")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=4)
+    axes[-1].set_xlabel(f"time [s] ({ACC_NOTE}; shaded: warm-up)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -87,9 +114,11 @@ def write_figure(study: RecordedStudy, path: Path) -> Path:
 def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else REPO / "docs" / "figures" / "recorded_prediction.png"
-    study = run_study()
-    print("\n".join(regime_table(study)))
-    print("figure:", write_figure(study, out))
+    studies = run_study(variants={**VARIANTS, **ABLATION})
+    print("\n".join(regime_table(studies)))
+    for name, study in studies.items():
+        print(format_table(study, name))
+    print("figure:", write_figure(studies, out))
 
 
 if __name__ == "__main__":
