@@ -16,6 +16,7 @@ from mjdrive.models.car_following import (
     distance_gain_base,
     free_road_acceleration,
     idm_acceleration,
+    idm_acceleration_scalar,
     velocity_gain,
     velocity_gain_base,
 )
@@ -29,6 +30,7 @@ __all__ = [
     "distance_gain_base",
     "free_road_acceleration",
     "idm_acceleration",
+    "idm_acceleration_scalar",
     "velocity_gain",
     "velocity_gain_base",
 ]

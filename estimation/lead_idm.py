@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjdrive.estimation.car_following import idm_acceleration
+from mjdrive.estimation.car_following import idm_acceleration, idm_acceleration_scalar
 from mjdrive.estimation.lead_prediction import (
     LeadPrediction,
     PredictionConfig,
@@ -127,17 +127,23 @@ def predict_idm(
     if not estimate.has_front_of_front:
         return predict_constant_acceleration(estimate, config=config, method="idm")
     h = config.dt_s / config.substeps
-    theta = fit.log_params
+    a_max, b, tau_h, d_min = (float(x) for x in np.exp(fit.log_params))
+    cfg = fit.config
+
+    def idm(v: float, d: float, v_rel: float) -> float:
+        return idm_acceleration_scalar(
+            speed_mps=v, gap_m=d, relative_speed_mps=v_rel, accel_max_mps2=a_max,
+            comfortable_decel_mps2=b, desired_speed_mps=cfg.desired_speed_mps, min_gap_m=d_min,
+            time_headway_s=tau_h, exponent=cfg.exponent,
+        )  # fmt: skip
+
     v, d = estimate.speed_mps, estimate.gap_m
-    v_ff, a_ff = (
-        max(estimate.speed_mps + estimate.relative_speed_mps, 0.0),
-        estimate.lead_accel_mps2,
-    )
-    a = float(idm_from_log(theta, v, d, v_ff - v, fit.config))
+    v_ff = max(estimate.speed_mps + estimate.relative_speed_mps, 0.0)
+    a_ff = estimate.lead_accel_mps2
     lo, hi = config.accel_min_mps2, config.accel_max_mps2
     speeds, accels, gaps = [v], [estimate.accel_mps2], [d]
     for i in range(config.steps * config.substeps):
-        a = min(max(float(idm_from_log(theta, v, d, v_ff - v, fit.config)), lo), hi)
+        a = min(max(idm(v, d, v_ff - v), lo), hi)
         v_new = max(v + h * a, 0.0)
         if v_new <= 0.0:
             a = max(a, 0.0)

@@ -93,13 +93,12 @@ def pool(scores: Sequence[PairScore], label: str = "pooled") -> PairScore:
     return PairScore(label, cat("speed"), cat("gap"), cat("time_s"))
 
 
-def _distance(p: LeadPrediction, horizon_s: float) -> tuple[float, float]:
-    """Predicted speed and travelled distance `horizon_s` after the prediction start."""
+def _at_horizons(p: LeadPrediction, horizons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted speed and travelled distance at each of `horizons` after the start."""
     tau = p.time_s - p.time_s[0]
-    s = np.concatenate(
-        [[0.0], np.cumsum(0.5 * (p.speed_mps[1:] + p.speed_mps[:-1]) * np.diff(tau))]
-    )
-    return float(np.interp(horizon_s, tau, p.speed_mps)), float(np.interp(horizon_s, tau, s))
+    ds = 0.5 * (p.speed_mps[1:] + p.speed_mps[:-1]) * np.diff(tau)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    return np.interp(horizons, tau, p.speed_mps), np.interp(horizons, tau, s)
 
 
 def _broadcast_prediction(message: LeadBroadcast, time_s: float) -> LeadPrediction:
@@ -140,7 +139,7 @@ def score_pair(
     cfm = car_following or predict_car_following
     ukf, idm = LeadUkf(params=params, config=ukf_config), OnlineIdmFit(idm_config)
     t_end = float(truth_time_s[-1])
-    rows: dict[str, list] = {m: [] for m in METHODS}  # (t0, h, speed err, gap err)
+    rows: dict[str, list] = {m: [] for m in METHODS}  # (t0, h, predicted v, predicted distance)
     ctx: list[tuple[float, ...]] = []
     reinit_s = -np.inf
     for k, (sample, v_ego) in enumerate(zip(samples, ego_speed_mps, strict=True)):
@@ -163,17 +162,11 @@ def score_pair(
         message = broadcasts[k] if broadcasts is not None else None
         if message is not None:
             preds["v2v"] = _broadcast_prediction(message, t0)
-        s0 = float(np.interp(t0, truth_time_s, truth_station_m))
-        for h in HORIZONS_S:
-            if t0 + h > t_end:
-                continue
-            v_true = float(np.interp(t0 + h, truth_time_s, truth_speed_mps))
-            ds_true = float(np.interp(t0 + h, truth_time_s, truth_station_m)) - s0
-            for m, p in preds.items():
-                if p.time_s[-1] - t0 < h - 1e-9:
-                    continue
-                v_p, ds_p = _distance(p, h)
-                rows[m].append((t0, h, v_p - v_true, ds_p - ds_true))
+        hs = np.array([h for h in HORIZONS_S if t0 + h <= t_end])
+        for m, p in preds.items():
+            ok = hs[hs <= p.time_s[-1] - t0 + 1e-9]
+            v_p, ds_p = _at_horizons(p, ok)
+            rows[m].extend(zip([t0] * ok.size, ok, v_p, ds_p, strict=True))
         ctx.append((t0, est.speed_mps, est.af_dis, est.af_vel, t0 - reinit_s, est.time_headway_s))
     if not ctx:
         raise ValueError(f"score_pair {label}: no prediction was made (no vehicle ahead of f)")
@@ -181,10 +174,15 @@ def score_pair(
     for m, r in rows.items():
         if not r:
             continue
-        arr = np.array(r)
-        speed[m] = {h: arr[np.isclose(arr[:, 1], h), 2] for h in HORIZONS_S}
-        gap[m] = {h: arr[np.isclose(arr[:, 1], h), 3] for h in HORIZONS_S}
-        times[m] = {h: arr[np.isclose(arr[:, 1], h), 0] for h in HORIZONS_S}
+        arr = np.array(r)  # (t0, h, predicted speed, predicted distance): truth in one pass
+        t0s, hs = arr[:, 0], arr[:, 1]
+        v_true = np.interp(t0s + hs, truth_time_s, truth_speed_mps)
+        s_true = np.interp(t0s + hs, truth_time_s, truth_station_m)
+        s_true -= np.interp(t0s, truth_time_s, truth_station_m)
+        e_v, e_s = arr[:, 2] - v_true, arr[:, 3] - s_true
+        speed[m] = {h: e_v[np.isclose(hs, h)] for h in HORIZONS_S}
+        gap[m] = {h: e_s[np.isclose(hs, h)] for h in HORIZONS_S}
+        times[m] = {h: t0s[np.isclose(hs, h)] for h in HORIZONS_S}
     c = np.array(ctx)
     names = ("time_s", "v_f_mps", "af_dis", "af_vel", "since_reinit_s", "tau")
     context = {n: c[:, i] for i, n in enumerate(names)}

@@ -186,3 +186,23 @@ def idm_acceleration(
     gap = np.maximum(np.asarray(gap_m, dtype=float), 0.1)
     free = 1.0 - (v / np.asarray(desired_speed_mps, dtype=float)) ** exponent
     return a_max * (free - (d_des / gap) ** 2)
+
+
+def idm_acceleration_scalar(
+    *,
+    speed_mps: float,
+    gap_m: float,
+    relative_speed_mps: float,
+    accel_max_mps2: float,
+    comfortable_decel_mps2: float,
+    desired_speed_mps: float,
+    min_gap_m: float,
+    time_headway_s: float,
+    exponent: float = 4.0,
+) -> float:
+    """`idm_acceleration` for plain floats (math, no numpy overhead) for per-step loops."""
+    v = max(speed_mps, 0.0)
+    root = 2.0 * math.sqrt(accel_max_mps2 * comfortable_decel_mps2)
+    d_des = min_gap_m + max(time_headway_s * v - v * relative_speed_mps / root, 0.0)
+    free = 1.0 - (v / desired_speed_mps) ** exponent
+    return accel_max_mps2 * (free - (d_des / max(gap_m, 0.1)) ** 2)

@@ -19,7 +19,7 @@ from mjdrive.models.car_following import (
     CarFollowingParams,
     desired_acceleration_scalar,
     free_road_acceleration,
-    idm_acceleration,
+    idm_acceleration_scalar,
 )
 
 STANDSTILL_MPS = 1e-3
@@ -147,15 +147,12 @@ class IdmLaw:
         if stimulus.gap_m is None:
             a = self.accel_max_mps2 * free
         else:
-            a = float(
-                idm_acceleration(
-                    speed_mps=v, gap_m=stimulus.gap_m,
-                    relative_speed_mps=stimulus.lead_speed_mps - v,
-                    accel_max_mps2=self.accel_max_mps2,
-                    comfortable_decel_mps2=self.comfortable_decel_mps2,
-                    desired_speed_mps=self.desired_speed_mps, min_gap_m=self.min_gap_m,
-                    time_headway_s=self.time_headway_s, exponent=self.exponent,
-                )
+            a = idm_acceleration_scalar(
+                speed_mps=v, gap_m=stimulus.gap_m, relative_speed_mps=stimulus.lead_speed_mps - v,
+                accel_max_mps2=self.accel_max_mps2,
+                comfortable_decel_mps2=self.comfortable_decel_mps2,
+                desired_speed_mps=self.desired_speed_mps, min_gap_m=self.min_gap_m,
+                time_headway_s=self.time_headway_s, exponent=self.exponent,
             )  # fmt: skip
         return _hold_at_standstill(stimulus.speed_mps, max(a, self.decel_limit_mps2))
 

@@ -139,12 +139,14 @@ class RecordedMotion:
     def at(self, time_s: float) -> tuple[float, float, float]:
         """Station, speed and acceleration at `time_s` (ends held, zero acceleration beyond)."""
         t = self.time_s
-        a = float(np.interp(time_s, t, self.accel_mps2)) if t[0] <= time_s <= t[-1] else 0.0
-        return (
-            float(np.interp(time_s, t, self.station_m)),
-            float(np.interp(time_s, t, self.speed_mps)),
-            a,
-        )
+        i = min(max(int(np.searchsorted(t, time_s)), 1), t.size - 1)
+        w = min(max((time_s - t[i - 1]) / (t[i] - t[i - 1]), 0.0), 1.0)
+
+        def lerp(y: np.ndarray) -> float:
+            return float(y[i - 1] + w * (y[i] - y[i - 1]))
+
+        a = lerp(self.accel_mps2) if t[0] <= time_s <= t[-1] else 0.0
+        return lerp(self.station_m), lerp(self.speed_mps), a
 
 
 @dataclass(frozen=True, slots=True)
