@@ -70,6 +70,7 @@ def regime_table(studies: dict[str, RecordedStudy]) -> list[str]:
                 f"{_name(v, m)} "
                 f"{np.mean(np.abs(studies[v].pairs[k].speed[m][HORIZON_S][mask])):.3f}"
                 for v, m in SHOWN
+                if v in studies
             )
             lines.append(f"{score.label:>12} {r:>11} n={int(mask.sum()):5d} {cells}")
     return lines
@@ -91,7 +92,7 @@ def write_figure(studies: dict[str, RecordedStudy], path: Path) -> Path:
     fig, axes = plt.subplots(len(pairs), 1, figsize=(10, 2.2 * len(pairs)), sharex=True)
     axes = np.atleast_1d(axes)
     for k, ax in enumerate(axes):
-        for v, m in SHOWN:
+        for v, m in (shown for shown in SHOWN if shown[0] in studies):
             score = studies[v].pairs[k]
             t = score.time_s[m][HORIZON_S]
             ax.plot(t, _rolling(t, score.speed[m][HORIZON_S]), lw=1.0, label=_name(v, m))
