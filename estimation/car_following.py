@@ -15,6 +15,8 @@ from mjdrive.models.car_following import (
     distance_gain,
     distance_gain_base,
     free_road_acceleration,
+    idm_acceleration,
+    idm_acceleration_scalar,
     velocity_gain,
     velocity_gain_base,
 )
@@ -27,6 +29,8 @@ __all__ = [
     "distance_gain",
     "distance_gain_base",
     "free_road_acceleration",
+    "idm_acceleration",
+    "idm_acceleration_scalar",
     "velocity_gain",
     "velocity_gain_base",
 ]

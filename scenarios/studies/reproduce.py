@@ -72,6 +72,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "contact": _rows_from("mjdrive.scenarios.studies.contact_rows"),
     "opendrive": _rows_from("mjdrive.scenarios.studies.opendrive_rows"),
     "sweep": _rows_from("mjdrive.scenarios.studies.sweep_rows"),
+    "recorded": _rows_from("mjdrive.scenarios.studies.recorded_rows"),
 }
 
 
