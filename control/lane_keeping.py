@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjdrive.control.lane_observer import LaneObserver
+from mjdrive.control.lane_observer import LaneFilterConfig, LaneObserver
 from mjdrive.control.lateral_models import LateralParams, lag_step_exact, steady_state
 from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
 from mjdrive.control.rhsc_config import RhscConfig
@@ -96,7 +96,11 @@ class LaneKeeper:
         self.max_rate = cfg.max_rate_radps or st.max_rate_radps
         self.qp = RhscQp(self.lat, cfg, max_angle_rad=self.max_angle, max_rate_radps=self.max_rate)
         self._xi = np.asarray(cfg.bank_weights())
-        self._observer = LaneObserver() if cfg.lane_filter else None
+        self._observer = (
+            LaneObserver(LaneFilterConfig(max_camera_gap_s=cfg.lane_loss_hold_s))
+            if cfg.lane_filter
+            else None
+        )
         self.last_problem: RhscProblem | None = None
         self.reset()
 

@@ -26,7 +26,9 @@ class RhscConfig:
     The model is re-synchronised to the measurement when they differ by more than
     `steer_resync_rad` (a driver override, or an actuator that does not follow the model).
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
-    before they enter the prediction, and removes the estimated gyro bias from the yaw rate.
+    before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
+    without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
+    `lane_loss_hold_s`, then the keeper falls back to its previous plan (docs/faults.md).
     """
 
     horizon_steps: int = 12
@@ -51,6 +53,9 @@ class RhscConfig:
     steer_state_from_model: bool = True
     steer_resync_rad: float = 0.02
     lane_filter: bool = True
+    # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
+    # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
+    lane_loss_hold_s: float = 4.0
     use_design_table: bool = True
     design_speed_mps: float = 100.0 / 3.6
     design_e_max: float = 0.10
@@ -80,6 +85,7 @@ class RhscConfig:
             "time_budget_s",
             "osqp_eps",
             "w_slack",
+            "lane_loss_hold_s",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:

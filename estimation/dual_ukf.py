@@ -9,6 +9,7 @@ corrections to eq. 2.24-2.29: docs/dual-ukf.md.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -82,6 +83,7 @@ class DualUkf:
         self._long_start_s = 0.0
         self._lat_start_s = 0.0
         self.reinitialisations = 0
+        self._gated_since: dict[str, float] = {}  # measurement -> start of its rejection run
 
     # --- public ---
 
@@ -187,10 +189,24 @@ class DualUkf:
         )
         self._long.predict(dt=dt, inputs=long_in, noise_scale=scale)
         self._lat.predict(dt=dt, inputs=lat_in, noise_scale=scale)
-        up_long = self._long.update(z_long, inputs=long_in)
-        up_lat = self._lat.update(z_lat, inputs=lat_in)
+        gate = cfg.innovation_gate_sigma or None
+        up_long = self._long.update(z_long, inputs=long_in, gate_sigma=gate)
+        up_lat = self._lat.update(z_lat, inputs=lat_in, gate_sigma=gate)
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
+        accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
+        if accept_long or accept_lat:
+            LOG.warning(
+                "dual UKF: %s rejected by the innovation gate for %.1f s at t=%.2f s: a new "
+                "level (bias step); re-initialised",
+                ", ".join(accept_long + accept_lat), cfg.gate_accept_s, t,
+            )  # fmt: skip
         reinit = False
+        if accept_long:
+            self._start_long(z_long, t)
+            reinit = True
+        if accept_lat:
+            self._start_lat(z_lat, t)
+            reinit = True
         bound = cfg.max_road_angle_rad
         if self._long.diverged or abs(self._long.x[2]) > bound:
             LOG.warning("dual UKF: longitudinal filter diverged at t=%.2f s; re-initialised", t)
@@ -203,7 +219,28 @@ class DualUkf:
             self._start_lat(z_lat, t)
             reinit = True
         self.reinitialisations += int(reinit)
-        return self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
+        estimate = self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
+        gated = up_long.gated + up_lat.gated
+        return dataclasses.replace(estimate, gated=gated) if gated else estimate
+
+    def _persistent_rejections(
+        self, t: float, gated_long: tuple[str, ...], gated_lat: tuple[str, ...]
+    ) -> tuple[list[str], list[str]]:
+        """Track how long each measurement has been gated; the names rejected for longer than
+        `gate_accept_s`, per filter (their runs restart)."""
+        gated = set(gated_long + gated_lat)
+        for name in list(self._gated_since):
+            if name not in gated:
+                del self._gated_since[name]
+        for name in gated:
+            self._gated_since.setdefault(name, t)
+        due = {
+            n for n, since in self._gated_since.items()
+            if t - since >= self.config.gate_accept_s - 1e-9
+        }  # fmt: skip
+        for name in due:
+            del self._gated_since[name]
+        return sorted(due & set(gated_long)), sorted(due & set(gated_lat))
 
     def _force_model(self, t: float, gear: int, engine: float, locked: bool, vx: float) -> float:
         """Absolute force-model specific force (eq. 2.14-2.17 without gravity) as a measurement

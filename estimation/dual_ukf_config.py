@@ -58,6 +58,12 @@ class DualUkfConfig:
     max_road_angle_rad: float = math.radians(15.0)  # |grade|, |bank| (or bank + roll, lumped)
     max_roll_rad: float = math.radians(10.0)
     standstill_speed_mps: float = 0.3  # below this at start-up, grade and bank come from gravity
+    # innovation gating (docs/faults.md): a measurement component further than this many
+    # predicted sigmas from its prediction is rejected as a sensor fault (0: no gate); one
+    # rejected without a break for gate_accept_s is a new level (a bias step): the filter that
+    # uses it is re-initialised from the measurements and the step is announced.
+    innovation_gate_sigma: float = 5.0
+    gate_accept_s: float = 5.0
 
     def __post_init__(self) -> None:
         sizes = {
@@ -90,5 +96,8 @@ class DualUkfConfig:
             raise ValueError("DualUkfConfig.speed_wheels must list wheel indices 0..3")
         if not (0.0 < self.max_road_angle_rad < 1.0 and 0.0 < self.max_roll_rad < 1.0):
             raise ValueError("DualUkfConfig.max_road_angle_rad and max_roll_rad lie in (0, 1) rad")
+        gate = self.innovation_gate_sigma
+        if not (isinstance(gate, float | int) and math.isfinite(gate) and (gate == 0 or gate > 1)):
+            raise ValueError("DualUkfConfig.innovation_gate_sigma must be 0 (off) or > 1 sigma")
         if self.divergence_nis_per_dof <= 1.0:
             raise ValueError("DualUkfConfig.divergence_nis_per_dof must exceed 1")

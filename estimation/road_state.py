@@ -16,7 +16,8 @@ class RoadStateEstimate:
     `std` holds 1-sigma values of the main states keyed like the fields (plus `bankroll_rad`, the
     std of bank + roll including their correlation). `valid` is False during the warm-up after a
     start or re-initialisation. `skipped` names the measurements not used and the inputs held at
-    their last good value in this step. `innovation` / `innovation_std` are keyed `vx_wheel`, `ax`,
+    their last good value in this step; `gated` those the innovation gate rejected (docs/faults.md).
+    `innovation` / `innovation_std` are keyed `vx_wheel`, `ax`,
     `force_model`, `ay`, `yaw_rate`, `yaw_rate_wheels` (NaN where skipped or not used).
     """
 
@@ -39,6 +40,7 @@ class RoadStateEstimate:
     skipped: tuple[str, ...] = ()
     innovation: dict[str, float] = field(default_factory=dict)
     innovation_std: dict[str, float] = field(default_factory=dict)
+    gated: tuple[str, ...] = ()  # measurements rejected by the innovation gate this step
 
     @property
     def bank_plus_roll_rad(self) -> float:

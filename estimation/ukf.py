@@ -42,6 +42,7 @@ class UpdateResult:
     skipped: tuple[str, ...]
     nis: float
     dof: int
+    gated: tuple[str, ...] = ()  # components rejected by the innovation gate (in `skipped` too)
 
 
 class VectorisedUkf:
@@ -114,8 +115,27 @@ class VectorisedUkf:
         # redraw from the prior so the cross covariance P_xz includes Q (as filterpy does)
         self._sigmas = self._sigma_points()
 
-    def update(self, z: np.ndarray | Sequence[float] | None, *, inputs: Any = None) -> UpdateResult:
-        """Correct with the finite components of z; None or all-NaN skips the update."""
+    def update(
+        self,
+        z: np.ndarray | Sequence[float] | None,
+        *,
+        inputs: Any = None,
+        gate_sigma: float | None = None,
+    ) -> UpdateResult:
+        """Correct with the finite components of z; None or all-NaN skips the update. With
+        `gate_sigma`, a component whose innovation exceeds `gate_sigma` times its predicted
+        1-sigma (sqrt of S_ii) is rejected as an outlier (innovation gating) and named in
+        `gated`; the others are used."""
+        if gate_sigma is not None and z is not None:
+            gated = self._gated(np.asarray(z, dtype=float), inputs, gate_sigma)
+            if gated:
+                z = np.where(gated, np.nan, np.asarray(z, dtype=float))
+                result = self.update(z, inputs=inputs)
+                names = tuple(n for n, g in zip(self.measurement_names, gated, strict=True) if g)
+                return UpdateResult(
+                    result.innovation, result.innovation_std, result.skipped, result.nis,
+                    result.dof, names,
+                )  # fmt: skip
         m = len(self.measurement_names)
         if z is None:
             nan = np.full(m, np.nan)
@@ -166,6 +186,18 @@ class VectorisedUkf:
             innovation[ok], innovation_std[ok] = nu, nu_std
             return UpdateResult(innovation, innovation_std, skipped, nis, dof)
         return UpdateResult(nu, nu_std, skipped, nis, dof)
+
+    def _gated(self, z: np.ndarray, inputs: Any, gate_sigma: float) -> list[bool]:
+        """Which finite components of z lie beyond the gate (per-component innovation test)."""
+        ok = np.isfinite(z)
+        if z.shape != (len(self.measurement_names),) or not ok.any():
+            return []
+        sigmas = self._sigmas if self._sigmas is not None else self._sigma_points()
+        Z = self.hx(sigmas, inputs=inputs)
+        zp, S = unscented_transform(Z, self.Wm, self.Wc, self.R)
+        bound = gate_sigma * np.sqrt(np.maximum(S.diagonal(), 0.0))
+        gated = ok & (np.abs(np.where(ok, z, zp) - zp) > bound)
+        return gated.tolist() if gated.any() else []
 
     @property
     def mean_nis_per_dof(self) -> float:

@@ -44,7 +44,8 @@ DEFAULTS: dict[str, Any] = {
         "heading_error_deg": 0.0,
         "speed_kph": 100.0,
     },
-    "sensors": {"noise_scale": 1.0, "overrides": {}, "camera_noise_scale": 1.0},
+    # faults: [{kind, channel, start_s, duration_s, ...}, ...] (vehicle/faults.py, docs/faults.md)
+    "sensors": {"noise_scale": 1.0, "overrides": {}, "camera_noise_scale": 1.0, "faults": []},
     "rates": {
         "sensor_hz": 100.0,
         "camera_hz": 20.0,
@@ -248,6 +249,7 @@ ACC_PREDICTIONS = ("car_following", "constant_acceleration", "constant_speed", "
 def _validate_ranges(s: dict[str, Any]) -> None:
     if s["duration_s"] <= 0.0:
         raise ScenarioError("scenario: 'duration_s' must be > 0")
+    _validate_faults(s["sensors"]["faults"])
     if s["physics_step_s"] <= 0.0:
         raise ScenarioError("scenario: 'physics_step_s' must be > 0")
     for key, rate in s["rates"].items():
@@ -284,6 +286,15 @@ def _validate_ranges(s: dict[str, Any]) -> None:
                 "scenario: 'driver.lane_change' entries must be "
                 "[start_station_m, target_m, length_m]"
             )
+
+
+def _validate_faults(faults: list) -> None:
+    from mjdrive.vehicle.faults import parse_faults
+
+    try:
+        parse_faults(faults)
+    except ValueError as exc:
+        raise ScenarioError(f"scenario: {exc}") from exc
 
 
 _STACK_CHOICES: dict[str, tuple[str, ...]] = {

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from mjdrive.scenarios.fault_metrics import fault_metrics
 from mjdrive.scenarios.trace import Trace
 
 DEG = 180.0 / math.pi
@@ -60,6 +61,7 @@ def compute_metrics(
     out["peak_ay_mps2"] = float(np.nanmax(np.abs(trace.column("truth/ay_mps2")[window])))
     out["fuel_g"] = float(np.trapezoid(np.nan_to_num(trace.column("truth/fuel_rate_gps")), time))
     _pair_metrics(trace, window, out)
+    out.update(fault_metrics(trace, scenario))  # empty without sensor faults
     return out
 
 

@@ -21,6 +21,7 @@ from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import VehicleParams, load_vehicle
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
+from mjdrive.scenarios.fault_runtime import FaultRuntime, lane_margin_m
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
@@ -116,7 +117,7 @@ class ScenarioRun:
         from mjdrive.vehicle.plant import InitialState, Plant
 
         self.scenario = scenario
-        seeds = np.random.SeedSequence(scenario["seed"]).spawn(4)
+        seeds = np.random.SeedSequence(scenario["seed"]).spawn(5)
         self.road = load_scenario_road(scenario)
         self.lane = ego_lane(self.road, scenario["road"]["lane"])
         plant_params, nominal = build_params(scenario)
@@ -150,6 +151,12 @@ class ScenarioRun:
             lane=self.lane,
             config=CameraConfig().scaled(scenario["sensors"]["camera_noise_scale"]),
             rng=np.random.default_rng(seeds[1]),
+        )
+        # sensor faults (seeds[4]: the first four streams stay those of a run without faults)
+        self.faults = FaultRuntime(
+            scenario,
+            rng=np.random.default_rng(seeds[4]),
+            lane_margin_m=lane_margin_m(lane_width_m=self.lane.width_m, params=plant_params),
         )
         rates = scenario["rates"]
         self.schedule = MultiRateSchedule.build(
@@ -229,7 +236,7 @@ class ScenarioRun:
         now = plant.time_s
         due = {name: sch.due(name, tick) for name in sch.period_steps}
         if due["sensor"]:
-            state.sample = plant.sense()
+            state.sample = self.faults.sample(plant.sense())
             speed = np.nanmean(state.sample.wheel_speed_mps)
             state.station_hint_m += (float(speed) if np.isfinite(speed) else 0.0) * sch.period_s(
                 "sensor"
@@ -237,9 +244,11 @@ class ScenarioRun:
         if due["camera"] or due["radar"]:
             truth = plant.truth()
             if due["camera"]:
-                state.preview = self.camera.observe(time_s=now, truth=truth)
+                state.preview = self.faults.preview(self.camera.observe(time_s=now, truth=truth))
             if due["radar"] and self.traffic is not None:
-                state.radar = self.traffic.radar(time_s=now, ego=truth)
+                state.published_radar, state.radar = self.faults.radar(
+                    self.traffic.radar(time_s=now, ego=truth)
+                )
                 if self._v2v:
                     state.broadcast = self.traffic.broadcast(time_s=now, ego=truth)
         if self.estimator is not None and due["estimator"]:
@@ -306,6 +315,8 @@ class ScenarioRun:
             pose=self.plant.body_pose() if self._pose_due(tick) else None,
             steering_ratio=self.nominal.steering.ratio,
         )
+        details = {**state.lateral.details, **state.longitudinal.details}
+        self.faults.record(trace, truth.time_s, estimate=state.estimates.road, details=details)
         if fresh_lateral:
             for name, vector in state.lateral.vectors.items():
                 trace.vector(name, vector)
@@ -315,7 +326,7 @@ class ScenarioRun:
             self.traffic.record(
                 trace=trace,
                 ego=truth,
-                radar=state.radar,
+                radar=state.published_radar,
                 estimates=state.estimates,
                 pose_due=self._pose_due(tick),
             )
@@ -332,7 +343,8 @@ class LoopState:
     station_hint_m: float
     sample: SensorSample | None = None
     preview: LanePreview | None = None
-    radar: RadarSample | None = None
+    radar: RadarSample | None = None  # after the stack's track confirmation
+    published_radar: RadarSample | None = None  # as the radar published it (recorded)
     broadcast: LeadBroadcast | None = None
     estimates: Estimates = field(default_factory=Estimates)
     steer: float = 0.0

@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mjdrive.control.path_follower import PathFollower, SpeedController
+from mjdrive.control.path_follower import PathFollower, SpeedController, speed_from_wheels
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
@@ -105,13 +105,22 @@ class LaneKeepingLateral:
         sideslip = getattr(estimate, "sideslip_rad", None)
         speed = getattr(estimate, "vx_mps", None)
         if speed is None or not math.isfinite(speed):
-            speed = float(np.nanmean(inputs.sample.wheel_speed_mps))
+            speed = speed_from_wheels(inputs.sample)
+        # a missing yaw-rate sample (dropout, or removed by the sensor screen): the estimate's
+        yaw_rate = inputs.sample.yaw_rate_radps
+        yaw_from_estimate = not math.isfinite(yaw_rate) and estimate is not None
+        if yaw_from_estimate:
+            yaw_rate = estimate.yaw_rate_radps + estimate.yaw_rate_bias_radps
+        preview = inputs.preview
+        lane_lost = not (
+            math.isfinite(preview.lateral_offset_m) and math.isfinite(preview.heading_error_rad)
+        )
         out = self._keeper.step(
             sample=inputs.sample,
-            preview=inputs.preview,
+            preview=preview,
             bank_estimate_rad=bank,
             speed_mps=speed,
-            yaw_rate_radps=inputs.sample.yaw_rate_radps,
+            yaw_rate_radps=yaw_rate,
             sideslip_rad=sideslip,
         )
         details = {
@@ -122,6 +131,8 @@ class LaneKeepingLateral:
             "offset_integral_ms": out.offset_integral_ms,
             "solve_ms": 1e3 * out.solve_time_s,
             "fallback": 1.0 if out.fallback else 0.0,
+            "lane_lost": 1.0 if lane_lost else 0.0,  # the keeper dead-reckons, then falls back
+            "yaw_rate_from_estimate": 1.0 if yaw_from_estimate else 0.0,
         }
         path = np.stack([out.predicted_x_m, out.predicted_y_m], axis=-1)
         return LateralOutput(
@@ -235,6 +246,7 @@ class AccLongitudinal:
         config = _acc_config(acc["config"], set_speed_mps=set_speed_mps)
         self._acc = Acc(params, config, mode=mode)
         self._last_front = None
+        self.coasting = False  # the last step coasted a missing front track
 
     def _coasted(self, inputs: LongitudinalInputs) -> RadarSample:
         """The radar sample with a dropped front track coasted for up to `COAST_S` (range
@@ -243,11 +255,13 @@ class AccLongitudinal:
         from dataclasses import replace as dc_replace
 
         radar = inputs.radar if inputs.radar is not None else RadarSample(time_s=inputs.time_s)
+        self.coasting = False
         if radar.front is not None:
             self._last_front = (radar.time_s, radar.front)
             return radar
         if self._last_front is None or radar.time_s - self._last_front[0] > self.COAST_S:
             return radar
+        self.coasting = True
         seen_s, track = self._last_front
         dt = radar.time_s - seen_s
         coasted = dc_replace(track, range_m=track.range_m + track.range_rate_mps * dt)
@@ -286,6 +300,7 @@ class AccLongitudinal:
             "acc_fallback": 1.0 if out.fallback else 0.0,
             "acc_gear_request": float(out.gear) if out.gear is not None else math.nan,
             "acc_active_foc": 1.0 if out.active == "foc" else 0.0,
+            "acc_coasting": 1.0 if self.coasting else 0.0,
         }
         vectors = {}
         if out.plan is not None:

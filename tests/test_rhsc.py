@@ -153,11 +153,12 @@ def test_late_solve_falls_back_and_nan_input_never_gives_nan():
 
 
 def test_lane_filter_bridges_short_camera_dropouts_then_falls_back():
-    lk = LaneKeeper(PARAMS, RhscConfig(lane_filter=True), True, design_bank=fake_design_bank)
+    config = RhscConfig(lane_filter=True, lane_loss_hold_s=0.5)
+    lk = LaneKeeper(PARAMS, config, True, design_bank=fake_design_bank)
     lk.step(**_inputs(0.0))
     outs = [lk.step(**_inputs(0.1 * k, ey=math.nan)) for k in range(1, 10)]
     bridged = [o for o in outs if not o.fallback]
-    # dead-reckoned for max_camera_gap_s = 0.5 s (steps at 0.1 .. 0.5 s), then "invalid input"
+    # dead-reckoned for lane_loss_hold_s = 0.5 s (steps at 0.1 .. 0.5 s), then "invalid input"
     assert len(bridged) == 5 and all(o.status == "solved" for o in bridged)
     assert all(o.fallback and o.status == "invalid input" for o in outs[5:])
     assert all(math.isfinite(o.road_wheel_angle_rad) for o in outs)

@@ -67,6 +67,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "estimation": _rows_from("mjdrive.scenarios.studies.estimation_rows"),
     "traffic": _rows_from("mjdrive.scenarios.traffic_metrics"),
     "acc": _rows_from("mjdrive.scenarios.studies.acc_rows"),
+    "faults": _rows_from("mjdrive.scenarios.studies.fault_rows"),
 }
 
 
