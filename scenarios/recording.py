@@ -48,6 +48,11 @@ def _blueprint(trace: Trace) -> rrb.Blueprint:
         rrb.Grid(*innovation_views, name="innovations") if innovation_views else None,
         rrb.TimeSeriesView(origin="sensors", name="sensors"),
         rrb.TimeSeriesView(
+            name="sensor faults", origin="/", contents=["faults/**", "detect/**"]
+        )  # injected (truth) beside what the stack detected (docs/faults.md)
+        if "faults/active" in trace
+        else None,
+        rrb.TimeSeriesView(
             name="front-vehicle prediction",
             origin="lead",
             contents=["lead/fan/**", "traffic/front_speed_mps"],

@@ -194,17 +194,24 @@ def test_missing_and_nan_samples_are_skipped_and_flagged(params, drive):
     assert errors["grade_rad"].std() <= 0.25 and errors["bank_rad"].std() <= 0.35
 
 
-def test_divergence_triggers_a_logged_reinitialisation(params, drive, caplog):
-    """A yaw-rate sensor fault (+0.3 rad/s for 4 s) drives the lateral NIS far outside its
-    covariance; the filter re-initialises from the current samples and recovers afterwards."""
-    samples = [
+def _yaw_step(drive):
+    """The drive's samples with a +0.3 rad/s yaw-rate sensor fault from 30 to 34 s."""
+    return [
         dataclasses.replace(s, yaw_rate_radps=s.yaw_rate_radps + 0.3)
         if 30.0 <= s.time_s < 34.0
         else s
         for s in drive.samples
     ]
+
+
+def test_divergence_triggers_a_logged_reinitialisation(params, drive, caplog):
+    """A yaw-rate sensor fault (+0.3 rad/s for 4 s) drives the lateral NIS far outside its
+    covariance; the filter re-initialises from the current samples and recovers afterwards.
+    The innovation gate (which would reject the fault instead: the next test) is off here, so
+    the divergence detector behind it is what is tested."""
+    samples = _yaw_step(drive)
     with caplog.at_level(logging.WARNING, logger="mjdrive.estimation.dual_ukf"):
-        estimator, estimates = _run(params, samples)
+        estimator, estimates = _run(params, samples, DualUkfConfig(innovation_gate_sigma=0.0))
     assert estimator.reinitialisations >= 1
     assert any("re-initialised" in r.message for r in caplog.records)
     reinit_times = [e.time_s for e in estimates if e.reinitialised]
@@ -341,3 +348,15 @@ def test_bad_config_names_the_field():
         DualUkfConfig(q_lat_std=(1.0, 2.0))
     with pytest.raises(ValueError, match="step_s"):
         DualUkfConfig(step_s=0.0)
+
+
+def test_innovation_gate_rejects_a_yaw_rate_step_without_reinitialising(params, drive):
+    """The same fault with the gate on (the default): the yaw rate is rejected for the 4 s
+    (`gated`, shorter than `gate_accept_s`), nothing re-initialises and bank stays tracked."""
+    estimator, estimates = _run(params, _yaw_step(drive))
+    assert estimator.reinitialisations == 0
+    during = [e for e in estimates if 30.1 <= e.time_s < 34.0]
+    assert all("yaw_rate" in e.gated for e in during)
+    assert not any(e.gated for e in estimates if e.time_s < 29.9 or e.time_s > 34.1)
+    errors = _errors_deg(drive, estimates, after_s=30.0)
+    assert errors["bank_rad"].std() <= 0.3 and abs(errors["bank_rad"].mean()) <= 0.3

@@ -321,3 +321,30 @@ def test_a_fault_run_is_reproduced_by_its_seed():
     name = "sensors/yaw_rate_degps"
     assert np.array_equal(runs[0].column(name), runs[1].column(name), equal_nan=True)
     assert not np.array_equal(runs[0].column(name), other.column(name), equal_nan=True)
+
+
+def test_fault_rows_judge_flag_lane_and_recovery():
+    from mjdrive.scenarios.studies.fault_rows import rows_from_metrics
+
+    good = {
+        "fault_detected": 1.0,
+        "fault_detection_delay_s": 0.3,
+        "fault_offset_max_abs_before_m": 0.1,
+        "fault_offset_max_abs_during_m": 0.3,
+        "fault_offset_max_abs_after_m": 0.4,
+        "fault_lane_margin_m": 0.87,
+        "fault_in_lane": 1.0,
+        "fault_recovery_s": 2.0,
+        "fault_yaw_rate_err_rms_before_degps": 0.1,
+        "fault_yaw_rate_err_rms_during_degps": 0.3,
+        "fault_yaw_rate_err_rms_after_degps": 0.1,
+    }
+    rows = rows_from_metrics("fault-x", "stuck", "yaw_rate", good, completed=True)
+    assert [r.met for r in rows] == [True, True, True, None]
+    assert rows[1].ours.startswith("0.4 m") and "yaw rate" in rows[3].quantity
+    bad = {**good, "fault_detected": 0.0, "fault_in_lane": 0.0, "fault_recovery_s": math.nan}
+    assert [r.met for r in rows_from_metrics("fault-x", "stuck", "yaw_rate", bad, completed=True)][
+        :3
+    ] == [False, False, False]
+    interrupted = rows_from_metrics("fault-x", "stuck", "yaw_rate", good, completed=False)
+    assert not any(r.met for r in interrupted[:3])

@@ -20,12 +20,19 @@ from mjdrive.scenarios.studies.reproduce import ResultRow
 
 THESIS = "- (no fault study in the thesis)"
 RECOVERY_TARGET_S = 5.0
-# the estimate error reported per scenario: the pair the fault disturbs most
-_ERRORS = (
-    ("bankroll", "deg", "bank + roll"),
-    ("vx", "mps", "vx"),
-    ("lead_speed", "mps", "lead speed"),
-)
+# (metric stem, unit key, shown unit, label) of the estimate errors reported
+_PAIRS = {
+    "bankroll": ("deg", "deg", "bank + roll"),
+    "yaw_rate": ("degps", "deg/s", "yaw rate"),
+    "vx": ("mps", "m/s", "vx"),
+    "lead_speed": ("mps", "m/s", "lead speed"),
+}
+# the estimates each faulty channel disturbs (others: bank + roll, what the lane keeper uses)
+_ERRORS = {
+    "yaw_rate": ("yaw_rate", "bankroll"),
+    "wheel_speed": ("vx", "bankroll"),
+    "radar": ("lead_speed",),
+}
 
 
 def fault_scenarios() -> list[str]:
@@ -39,10 +46,10 @@ def _fmt(value: float | None, unit: str) -> str:
 
 
 def rows_from_metrics(
-    name: str, kind: str, metrics: dict[str, float], *, completed: bool
+    name: str, kind: str, channel: str, metrics: dict[str, float], *, completed: bool
 ) -> list[ResultRow]:
     """The rows of one fault run (an interrupted run or a missing metric: not met)."""
-    case = f"{name} ({kind})"
+    case = f"{name} ({kind} on {channel})"
     get = metrics.get
     detected = bool(get("fault_detected"))
     delay = _fmt(get("fault_detection_delay_s"), "s")
@@ -72,21 +79,27 @@ def rows_from_metrics(
             bool(completed and math.isfinite(recovery) and recovery <= RECOVERY_TARGET_S),
         )
     )  # fmt: skip
-    for stem, unit, label in _ERRORS:
-        key = f"fault_{stem}_err_rms_during_{unit}"
-        if key not in metrics:
+    for stem in _ERRORS.get(channel, ("bankroll",)):
+        unit, shown, label = _PAIRS[stem]
+        if f"fault_{stem}_err_rms_during_{unit}" not in metrics:
             continue
         phases = [
-            _fmt(get(f"fault_{stem}_err_rms_{phase}_{unit}"), unit)
+            _fmt(get(f"fault_{stem}_err_rms_{phase}_{unit}"), shown)
             for phase in ("before", "during", "after")
         ]
         rows.append(
             ResultRow(
-                case, f"{label} error rms before / during / after", THESIS,
+                case, f"{label} estimate error rms before / during / after", THESIS,
                 " / ".join(phases), "reported", None,
             )
         )  # fmt: skip
-        break
+    if "fault_gap_min_m" in metrics:
+        rows.append(
+            ResultRow(
+                case, "smallest gap to the front vehicle from the fault on", THESIS,
+                _fmt(get("fault_gap_min_m"), "m"), "reported", None,
+            )
+        )  # fmt: skip
     return rows
 
 
@@ -98,9 +111,12 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
     with tempfile.TemporaryDirectory(prefix="mjdrive-faults-") as tmp:
         for name in fault_scenarios():
             scenario = resolve_scenario(name)
-            kind = ", ".join(f.kind for f in parse_faults(scenario["sensors"]["faults"]))
+            fault = parse_faults(scenario["sensors"]["faults"])[0]
             outputs = run_scenario(scenario, Path(tmp) / name, record=False)
+            metrics = dict(outputs.metrics)
             rows.extend(
-                rows_from_metrics(name, kind, dict(outputs.metrics), completed=outputs.completed)
+                rows_from_metrics(
+                    name, fault.kind, fault.channel, metrics, completed=outputs.completed
+                )
             )
     return rows
