@@ -5,6 +5,8 @@ Order within a tick (fixed, so runs are deterministic): sensors, camera and rada
 recording; then the plant and the traffic advance one tick.
 Ground truth is read only for the sensors that physically see it (camera) and for the trace;
 the stack receives bus types only.
+Sensor faults (`sensors.faults`) act on what the sensors publish; the stack's own screens
+follow (`scenarios/fault_runtime.py`).
 """
 
 from __future__ import annotations
