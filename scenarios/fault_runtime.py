@@ -18,6 +18,7 @@ events ("fault start: ...", "detected: ...").
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any
 
@@ -28,6 +29,7 @@ from mjdrive.estimation.sensor_screen import ScreenConfig, SensorScreen
 from mjdrive.vehicle.bus import LanePreview, RadarSample, SensorSample
 from mjdrive.vehicle.faults import FaultInjector, parse_faults
 
+LOG = logging.getLogger(__name__)
 EPISODE_GAP_S = 1.0  # a detection not seen for this long is announced again
 TYRE_HALF_WIDTH_M = 0.1225  # the sedan's 245/45 R18 tyres (models/sedan/README.md)
 
@@ -47,6 +49,12 @@ class FaultRuntime:
     ) -> None:
         self.lane_margin_m = lane_margin_m
         faults = parse_faults(scenario["sensors"]["faults"])
+        for i, fault in enumerate(faults):
+            if fault.start_s >= scenario["duration_s"]:
+                LOG.warning(
+                    "sensors.faults[%d] (%s) starts at %g s, after the run's end (%g s): it "
+                    "never acts", i, fault.label, fault.start_s, scenario["duration_s"],
+                )  # fmt: skip
         self.injector = FaultInjector(faults, rng=rng) if faults else None
         self.screen = SensorScreen(ScreenConfig(rate_hz=scenario["rates"]["sensor_hz"]))
         self.radar_gate = RadarTrackGate()

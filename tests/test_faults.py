@@ -176,6 +176,15 @@ def test_bad_faults_get_a_clear_error_naming_the_key(fault, message):
     assert message in str(info.value)
 
 
+def test_a_fault_after_the_run_is_announced(caplog):
+    from mjdrive.scenarios.fault_runtime import FaultRuntime
+
+    scenario = resolve_scenario("fault-bias", ["duration_s=10.0"])
+    with caplog.at_level("WARNING", logger="mjdrive.scenarios.fault_runtime"):
+        FaultRuntime(scenario, rng=np.random.default_rng(0), lane_margin_m=0.87)
+    assert "sensors.faults[0] (bias on ay) starts at 20 s, after the run's end" in caplog.text
+
+
 def test_fault_scenarios_resolve_and_name_one_kind_each():
     from mjdrive.vehicle.faults import KINDS
 
