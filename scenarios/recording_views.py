@@ -170,6 +170,8 @@ def layout_for(kind: str, series: set[str]) -> Layout:
         ("truth", "truth"),
     ):
         tabs.append((title, by_unit(title, group(prefix))))
+    # injected faults (truth, for scoring) beside what the stack flagged (docs/faults.md)
+    tabs.append(("sensor faults", by_unit("faults", group("faults") + group("detect"))))
     return Layout(
         kind=kind,
         main=main,

@@ -73,6 +73,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "opendrive": _rows_from("mjdrive.scenarios.studies.opendrive_rows"),
     "sweep": _rows_from("mjdrive.scenarios.studies.sweep_rows"),
     "recorded": _rows_from("mjdrive.scenarios.studies.recorded_rows"),
+    "faults": _rows_from("mjdrive.scenarios.studies.fault_rows"),
 }
 
 
