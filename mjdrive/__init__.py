@@ -17,7 +17,37 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = {}
+_API: dict[str, tuple[str, str]] = {
+    # run scenarios from Python (scenarios/api.py, docs/api.md)
+    "load_scenario": ("mjdrive.scenarios.api", "load_scenario"),
+    "run": ("mjdrive.scenarios.api", "run"),
+    "compare": ("mjdrive.scenarios.api", "compare"),
+    "Scenario": ("mjdrive.scenarios.api", "Scenario"),
+    "Result": ("mjdrive.scenarios.api", "Result"),
+    "Comparison": ("mjdrive.scenarios.api", "Comparison"),
+    "metric_table": ("mjdrive.scenarios.api", "metric_table"),
+    "ScenarioError": ("mjdrive.scenarios.config", "ScenarioError"),
+    # the slots' protocols and what a factory may receive (scenarios/protocols.py)
+    "RoadEstimator": ("mjdrive.scenarios.protocols", "RoadEstimator"),
+    "LeadEstimator": ("mjdrive.scenarios.protocols", "LeadEstimator"),
+    "LateralController": ("mjdrive.scenarios.protocols", "LateralController"),
+    "LongitudinalController": ("mjdrive.scenarios.protocols", "LongitudinalController"),
+    "ComponentContext": ("mjdrive.scenarios.protocols", "ComponentContext"),
+    "road_estimate": ("mjdrive.scenarios.protocols", "road_estimate"),
+    "registered_components": ("mjdrive.scenarios.component_specs", "registered_components"),
+    # the bus types components see and return
+    "LateralInputs": ("mjdrive.scenarios.stack", "LateralInputs"),
+    "LateralOutput": ("mjdrive.scenarios.stack", "LateralOutput"),
+    "LongitudinalInputs": ("mjdrive.scenarios.stack", "LongitudinalInputs"),
+    "LongitudinalOutput": ("mjdrive.scenarios.stack", "LongitudinalOutput"),
+    "Estimates": ("mjdrive.scenarios.stack", "Estimates"),
+    "RoadStateEstimate": ("mjdrive.estimation.road_state", "RoadStateEstimate"),
+    "SensorSample": ("mjdrive.vehicle.bus", "SensorSample"),
+    "LanePreview": ("mjdrive.vehicle.bus", "LanePreview"),
+    "RadarSample": ("mjdrive.vehicle.bus", "RadarSample"),
+    "LeadBroadcast": ("mjdrive.vehicle.bus", "LeadBroadcast"),
+    "VehicleParams": ("mjdrive.models.params", "VehicleParams"),
+}
 
 
 def __getattr__(name: str) -> Any:

@@ -26,7 +26,12 @@ def _known_errors() -> tuple[type[BaseException], ...]:
 
 
 def _cmd_list(_: argparse.Namespace) -> int:
-    from mjdrive.scenarios.config import builtin_scenario_names, resolve_scenario
+    from mjdrive.scenarios.component_specs import print_components
+    from mjdrive.scenarios.config import (
+        builtin_components,
+        builtin_scenario_names,
+        resolve_scenario,
+    )
     from mjdrive.world.road_file import builtin_road_names
 
     print("scenarios:")
@@ -35,6 +40,7 @@ def _cmd_list(_: argparse.Namespace) -> int:
     print("roads:")
     for name in builtin_road_names():
         print(f"  {name}")
+    print_components(builtin_components())
     return 0
 
 
@@ -125,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="MuJoCo vehicle testbed for disturbance-aware driver assistance.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list built-in scenarios and roads").set_defaults(func=_cmd_list)
+    sub.add_parser("list", help="list built-in scenarios, roads and components").set_defaults(func=_cmd_list)
 
     run = sub.add_parser("run", help="run a scenario (built-in name or TOML path)")
     run.add_argument("scenario")

@@ -148,6 +148,21 @@ def run_comparison(
     runs = [(label, ScenarioRun(sub)) for label, sub in plan]  # validates everything first
     if plan[0][0] == "":
         return run_built(runs[0][1], folder, progress=progress, record=record)
+    return run_labelled(scenario, runs, folder, progress=progress, record=record)
+
+
+def run_labelled(
+    scenario: dict[str, Any],
+    runs: list,
+    folder: Path,
+    *,
+    progress=None,
+    record: bool = True,
+    keep: dict[str, RunOutputs] | None = None,
+) -> RunOutputs:
+    """Run built `(label, ScenarioRun)` pairs into `<folder>/<label>/` and merge their metrics;
+    `keep`, when given, collects each label's outputs (with its trace)."""
+    folder = Path(folder)
     prepare_output_folder(folder)
     (folder / "run.toml").write_text(to_toml(scenario))
     metrics: dict[str, dict[str, float]] = {}
@@ -165,6 +180,8 @@ def run_comparison(
         finally:
             outputs, trace = _finish(run, sub, record=record)
             metrics[label], onsets[label] = outputs.metrics, brake_onsets_s(trace)
+            if keep is not None:
+                keep[label] = outputs
             if not outputs.completed:
                 _write_json(folder / "metrics.json", merge_metrics(metrics, onsets))
         runs[i] = (label, None)  # release the finished run's model and trace

@@ -15,6 +15,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from mjdrive.scenarios.component_specs import is_import_path, spec_problem
+
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 
 
@@ -60,6 +62,14 @@ DEFAULTS: dict[str, Any] = {
         "lead_estimator": "none",
         "lateral": "path-follower",
         "longitudinal": "speed",
+        # a slot may name an import path "pkg.module:Factory" or a registered component
+        # (scenarios/component_specs.py); its options table is passed to the factory
+        "estimator_options": {},
+        "lead_estimator_options": {},
+        "lateral_options": {},
+        "longitudinal_options": {},
+        "import_dir": "",  # searched first for import paths; a file naming one sets its folder
+        "provenance": {},  # written by the run: import path, package and version per slot
     },
     "driver": {
         "set_speed_kph": 100.0,
@@ -184,6 +194,11 @@ def _apply_override(resolved: dict[str, Any], key: str, value: Any) -> None:
         "acc.config",
         "estimator.config",
         "traffic",
+        "stack.estimator_options",
+        "stack.lead_estimator_options",
+        "stack.lateral_options",
+        "stack.longitudinal_options",
+        "stack.provenance",
     )
     for table in free_tables:
         if key.startswith(table + "."):
@@ -233,11 +248,25 @@ def resolve_scenario(name_or_path: str, overrides: list[str] | None = None) -> d
         resolved["road"]["file"] = str((path.parent / road_file).resolve())
     if not resolved["name"]:
         resolved["name"] = path.stem
+    stack = resolved["stack"]
+    if not stack["import_dir"] and any(is_import_path(str(stack[k])) for k in _STACK_CHOICES):
+        # components named by import path in a file are found beside it, as a script's are
+        stack["import_dir"] = str(path.parent.resolve())
     for text in overrides or []:
         key, value = parse_override(text)
         _apply_override(resolved, key, value)
     _validate_ranges(resolved)
     return resolved
+
+
+def override_resolved(resolved: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A validated copy of a resolved scenario with dotted-key overrides whose values are
+    already parsed (the Python API's form of `--set key=value`)."""
+    out = copy.deepcopy(resolved)
+    for key, value in overrides.items():
+        _apply_override(out, key, value)
+    _validate_ranges(out)
+    return out
 
 
 # The ACC's front-vehicle prediction: a ch. 4 predictor (estimation.lead_prediction) or the
@@ -254,10 +283,9 @@ def _validate_ranges(s: dict[str, Any]) -> None:
         if rate <= 0.0:
             raise ScenarioError(f"scenario: 'rates.{key}' must be > 0")
     for key, allowed in _STACK_CHOICES.items():
-        if s["stack"][key] not in allowed:
-            raise ScenarioError(
-                f"scenario: 'stack.{key}' = '{s['stack'][key]}' is not one of {', '.join(allowed)}"
-            )
+        problem = spec_problem(key, s["stack"][key], allowed)
+        if problem:
+            raise ScenarioError(f"scenario: 'stack.{key}' = {problem}")
     if s["acc"]["prediction"] not in ACC_PREDICTIONS:
         raise ScenarioError(
             f"scenario: 'acc.prediction' = '{s['acc']['prediction']}' is not one of "
@@ -292,6 +320,11 @@ _STACK_CHOICES: dict[str, tuple[str, ...]] = {
     "lateral": ("path-follower", "rhsc", "lqr"),
     "longitudinal": ("speed", "acc-lq", "acc-nmpc", "acc-nmpc-gear"),
 }
+
+
+def builtin_components() -> dict[str, tuple[str, ...]]:
+    """The built-in component names of each stack slot."""
+    return dict(_STACK_CHOICES)
 
 
 def to_toml(resolved: dict[str, Any]) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -19,8 +19,10 @@ import numpy as np
 
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import VehicleParams, load_vehicle
+from mjdrive.scenarios.components import StackBuilder
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
+from mjdrive.scenarios.protocols import ComponentContext
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
@@ -111,7 +113,11 @@ def _sensor_config(scenario: dict[str, Any]):
 class ScenarioRun:
     """One run: everything built up front (so bad input fails before anything is written)."""
 
-    def __init__(self, scenario: dict[str, Any]) -> None:
+    def __init__(
+        self, scenario: dict[str, Any], *, components: Mapping[str, object] | None = None
+    ) -> None:
+        """`components` fills stack slots with the caller's objects (`scenarios/protocols.py`);
+        the others are built from `scenario["stack"]` (`scenarios/components.py`)."""
         from mjdrive.vehicle.lowlevel import AccelerationTracker
         from mjdrive.vehicle.plant import InitialState, Plant
 
@@ -167,10 +173,26 @@ class ScenarioRun:
         )
         self.plan = DrivingPlan.from_scenario(scenario["driver"])
         stack = scenario["stack"]
-        self.estimator = build_estimator(
-            stack["estimator"], params=nominal, config=scenario["estimator"]["config"]
+        slots = StackBuilder(
+            scenario,
+            context=lambda slot: ComponentContext(
+                slot=slot,
+                params=nominal,
+                plan=self.plan,
+                period_s=self.schedule.period_s(slot),
+                seed=scenario["seed"],
+            ),
+            given=components,
         )
-        self.lead_estimator = build_lead_estimator(stack["lead_estimator"])
+        self.estimator = slots.build(
+            "estimator",
+            lambda: build_estimator(
+                stack["estimator"], params=nominal, config=scenario["estimator"]["config"]
+            ),
+        )
+        self.lead_estimator = slots.build(
+            "lead_estimator", lambda: build_lead_estimator(stack["lead_estimator"])
+        )
         self.traffic = build_traffic(
             scenario,
             road=self.road,
@@ -178,13 +200,23 @@ class ScenarioRun:
             plant=self.plant,
             rng=np.random.default_rng(seeds[2]),
         )
-        self.lateral = build_lateral(
-            stack["lateral"], params=nominal, plan=self.plan, lane_keeper=scenario["lane_keeper"]
+        self.lateral = slots.build(
+            "lateral",
+            lambda: build_lateral(
+                stack["lateral"],
+                params=nominal,
+                plan=self.plan,
+                lane_keeper=scenario["lane_keeper"],
+            ),
         )
         self._v2v = self.traffic is not None and scenario["acc"]["prediction"] == "broadcast"
-        self.longitudinal = build_longitudinal(
-            stack["longitudinal"], params=nominal, plan=self.plan, acc=scenario["acc"]
+        self.longitudinal = slots.build(
+            "longitudinal",
+            lambda: build_longitudinal(
+                stack["longitudinal"], params=nominal, plan=self.plan, acc=scenario["acc"]
+            ),
         )
+        self.scenario = slots.recorded_scenario()  # what run.toml records
         self.last_result: RunResult | None = None
         self.tracker = AccelerationTracker(
             params=nominal, engine_map=load_engine_map(nominal.powertrain)

@@ -11,33 +11,40 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from mjdrive.control.path_follower import PathFollower, SpeedController
+from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
+if TYPE_CHECKING:
+    from mjdrive.estimation.lead_prediction import LeadPrediction
+    from mjdrive.estimation.lead_ukf import LeadEstimate
+
 
 class Estimator(Protocol):
-    def step(self, sample: SensorSample) -> Any: ...
+    """The road-state estimator slot (documented in `scenarios/protocols.py`)."""
+
+    def step(self, sample: SensorSample) -> RoadStateEstimate | None: ...
 
 
 @dataclass(frozen=True, slots=True)
 class Estimates:
     """The latest output of each estimator (None until it has run)."""
 
-    road: Any = None  # estimation.road_state.RoadStateEstimate (dual UKF)
-    lead: Any = None  # estimation.lead_ukf.LeadEstimate
-    lead_predictions: dict[str, Any] | None = None  # method name -> LeadPrediction
+    road: RoadStateEstimate | None = None  # the road-state estimator's (dual UKF)
+    lead: LeadEstimate | None = None  # the lead estimator's (aggressivity UKF)
+    lead_predictions: dict[str, LeadPrediction] | None = None  # method name -> prediction
 
 
 @dataclass(frozen=True, slots=True)
 class LateralInputs:
     sample: SensorSample
-    estimate: Any  # the road-state estimate (dual UKF) or None
+    estimate: RoadStateEstimate | None  # the road-state estimator's latest, None without one
     preview: LanePreview
     station_hint_m: float  # odometry station for the driving plan (from wheel speeds)
 

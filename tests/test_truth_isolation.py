@@ -9,6 +9,8 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,16 +46,21 @@ def _run(perturb: bool):
 
     run.estimator.step = spy
     if perturb:
-        true_truth = run.plant.truth
-
-        def perturbed_truth():
-            truth = true_truth()
-            changes = {k: getattr(truth, k) + v for k, v in PERTURBED.items()}
-            return dataclasses.replace(truth, **changes)
-
-        run.plant.truth = perturbed_truth
+        _perturb_truth(run)
     result = run.run()
     return result, samples, estimates
+
+
+def _perturb_truth(run: ScenarioRun) -> None:
+    """Shift the truth that only scoring may see, after sensing, for the rest of the run."""
+    true_truth = run.plant.truth
+
+    def perturbed_truth():
+        truth = true_truth()
+        changes = {k: getattr(truth, k) + v for k, v in PERTURBED.items()}
+        return dataclasses.replace(truth, **changes)
+
+    run.plant.truth = perturbed_truth
 
 
 @pytest.fixture(scope="module")
@@ -85,3 +92,67 @@ def test_estimates_are_a_function_of_the_bus_alone(runs) -> None:
         assert offline.bank_rad == online.bank_rad
         assert offline.grade_rad == online.grade_rad
         assert offline.roll_rad == online.roll_rad
+
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _user_run(perturb: bool):
+    """lk-bank with the user-written bank filter and PID keeper of examples/ in the loop,
+    each spied on: what it received and what it returned."""
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        from bank_filter import BankFilter
+        from my_keeper import PidKeeper
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    seen: dict[str, list] = {"estimator": [], "lateral": []}
+
+    class SpyFilter(BankFilter):
+        def step(self, sample):
+            out = super().step(sample)
+            seen["estimator"].append((sample, out))
+            return out
+
+    class SpyKeeper(PidKeeper):
+        def step(self, inputs):
+            out = super().step(inputs)
+            seen["lateral"].append((inputs, out))
+            return out
+
+    run = ScenarioRun(_scenario(), components={"estimator": SpyFilter, "lateral": SpyKeeper})
+    if perturb:
+        _perturb_truth(run)
+    return run.run(), seen
+
+
+@pytest.fixture(scope="module")
+def user_runs():
+    return _user_run(perturb=False), _user_run(perturb=True)
+
+
+@pytest.mark.slow
+def test_user_components_get_only_bus_types_and_no_truth(user_runs) -> None:
+    from mjdrive.estimation.road_state import RoadStateEstimate
+    from mjdrive.scenarios.stack import LateralInputs
+    from mjdrive.vehicle.bus import LanePreview, SensorSample
+
+    (clean, seen), (dirty, dirty_seen) = user_runs
+    assert len(seen["lateral"]) > 30 and len(seen["estimator"]) > 100
+    for sample, _ in seen["estimator"]:
+        assert type(sample) is SensorSample
+    for inputs, _ in seen["lateral"][1:]:
+        assert type(inputs) is LateralInputs
+        assert type(inputs.sample) is SensorSample and type(inputs.preview) is LanePreview
+        assert type(inputs.estimate) is RoadStateEstimate  # the user estimator's, passed on
+    for (_, a), (_, b) in zip(seen["estimator"], dirty_seen["estimator"], strict=True):
+        assert a.bank_rad == b.bank_rad and a.roll_rad == b.roll_rad
+    for (_, a), (_, b) in zip(seen["lateral"], dirty_seen["lateral"], strict=True):
+        assert a.road_wheel_angle_rad == b.road_wheel_angle_rad
+    np.testing.assert_array_equal(
+        clean.trace.column("commands/steering_wheel_deg"),
+        dirty.trace.column("commands/steering_wheel_deg"),
+    )
+    assert not np.array_equal(
+        clean.trace.column("pairs/bank_deg/truth"), dirty.trace.column("pairs/bank_deg/truth")
+    )
