@@ -249,7 +249,10 @@ def resolve_scenario(name_or_path: str, overrides: list[str] | None = None) -> d
     if not resolved["name"]:
         resolved["name"] = path.stem
     stack = resolved["stack"]
-    if not stack["import_dir"] and any(is_import_path(str(stack[k])) for k in _STACK_CHOICES):
+    compare = resolved["compare"]
+    named = [stack[k] for k in _STACK_CHOICES]
+    named += compare["values"] if compare["key"].startswith("stack.") else []
+    if not stack["import_dir"] and any(is_import_path(str(value)) for value in named):
         # components named by import path in a file are found beside it, as a script's are
         stack["import_dir"] = str(path.parent.resolve())
     for text in overrides or []:

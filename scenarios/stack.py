@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,14 +22,9 @@ from mjdrive.scenarios.driver import DrivingPlan
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
 if TYPE_CHECKING:
+    from mjdrive.estimation.dual_ukf import DualUkf
     from mjdrive.estimation.lead_prediction import LeadPrediction
     from mjdrive.estimation.lead_ukf import LeadEstimate
-
-
-class Estimator(Protocol):
-    """The road-state estimator slot (documented in `scenarios/protocols.py`)."""
-
-    def step(self, sample: SensorSample) -> RoadStateEstimate | None: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -307,9 +302,9 @@ class AccLongitudinal:
 
 def build_estimator(
     name: str, *, params: VehicleParams, config: dict[str, Any] | None = None
-) -> Estimator | None:
-    """The road-state estimator; `config` holds `[estimator] config` DualUkfConfig overrides
-    (lists become tuples)."""
+) -> DualUkf | None:
+    """The road-state estimator (a `RoadEstimator`, `scenarios/protocols.py`); `config` holds
+    `[estimator] config` DualUkfConfig overrides (lists become tuples)."""
     if name == "none":
         return None
     if name == "dual-ukf":
