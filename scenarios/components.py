@@ -243,13 +243,13 @@ class StackBuilder:
         return CheckedComponent(slot, spec, component)
 
     def _from_caller(self, slot: str, given: object, options: dict) -> CheckedComponent:
-        is_factory = isinstance(given, type) or not callable(getattr(given, "step", None))
+        is_factory = isinstance(given, type) or (
+            callable(given) and not callable(getattr(given, "step", None))
+        )
         kind = given if is_factory else type(given)
         record = provenance_of(kind, built_by="caller")  # type: ignore[arg-type]
         label = record["import_path"]
         if is_factory:
-            if not callable(given):
-                raise _error(slot, label, "give a component (with step()), a class or a factory")
             component = construct(slot, label, given, options, self._context(slot))  # type: ignore[arg-type]
         else:
             component = given

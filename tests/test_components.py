@@ -7,6 +7,7 @@ import sys
 import textwrap
 import tomllib
 from pathlib import Path
+from re import escape as re_escape
 
 import numpy as np
 import pytest
@@ -172,3 +173,43 @@ def test_options_for_a_builtin_are_refused(tmp_path) -> None:
     scenario = resolve_scenario("lk-bank", ["stack.lateral_options.gain=2.0"])
     with pytest.raises(ScenarioError, match="'stack.lateral_options' is for components named"):
         ScenarioRun(scenario)
+
+
+class _Lead:
+    def step(self, sample):  # the lead protocol calls step(radar=..., sample=...)
+        return None, {}
+
+
+class _Longitudinal:
+    def step(self, inputs, dt_s):  # one argument too many
+        return None
+
+
+class _DictEstimator:
+    def step(self, sample):
+        return {"bank_rad": 0.0}
+
+
+@pytest.mark.parametrize(
+    ("slot", "component", "expected"),
+    [
+        ("lead_estimator", _Lead(), "does not fit the LeadEstimator protocol"),
+        ("longitudinal", _Longitudinal(), "does not fit the LongitudinalController protocol"),
+        ("estimator", 3.0, "has no step() method; the RoadEstimator protocol"),
+        ("wheel", _Lead(), "unknown slot(s) wheel"),
+    ],
+)
+def test_caller_component_breaking_its_protocol_is_refused(slot, component, expected) -> None:
+    scenario = resolve_scenario("lk-bank", ["duration_s=0.2"])
+    with pytest.raises(ScenarioError, match=re_escape(expected)):
+        ScenarioRun(scenario, components={slot: component})
+
+
+def test_estimator_returning_the_wrong_type_stops_at_its_first_call() -> None:
+    run = ScenarioRun(
+        resolve_scenario("lk-bank", ["duration_s=0.1"]), components={"estimator": _DictEstimator()}
+    )
+    with pytest.raises(ScenarioError, match="'stack.estimator' = 'test_components:_DictEstimator'"
+                       ": step\\(\\) returned dict; the RoadEstimator protocol returns a "
+                       "RoadStateEstimate or None"):  # fmt: skip
+        run.run()
