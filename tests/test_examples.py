@@ -69,7 +69,7 @@ def test_mass_speed_study_example(tmp_path) -> None:
 @pytest.mark.slow
 def test_pytest_examples_runs_the_plugin_demo() -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "pytest", "examples/", "-q", "-p", "no:cacheprovider",
+        [sys.executable, "-m", "pytest", "examples/", "-p", "no:cacheprovider",
          "--mjdrive-duration", "3"],
         capture_output=True, text=True, cwd=ROOT, timeout=900,
     )  # fmt: skip
