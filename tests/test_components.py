@@ -84,9 +84,9 @@ def test_named_component_runs_like_the_builtin_and_is_recorded(tmp_path, capsys)
     provenance = recorded["provenance"]["lateral"]
     assert provenance["import_path"] == "user_keepers:Keeper"
     assert provenance["file"].endswith("user_keepers.py") and len(provenance["sha256"]) == 64
-    builtin = ScenarioRun(
-        resolve_scenario(str(path), ["stack.lateral=path-follower", "stack.lateral_options={}"])
-    ).run()
+    builtin = resolve_scenario(str(path))
+    builtin["stack"].update(lateral="path-follower", lateral_options={})
+    builtin = ScenarioRun(builtin).run()
     user = ScenarioRun(resolve_scenario(str(tmp_path / "user" / "run.toml"))).run()
     np.testing.assert_array_equal(  # the same inputs, so the same commands
         builtin.trace.column("commands/steering_wheel_deg"),
