@@ -131,3 +131,29 @@ def test_protocols_are_over_bus_types() -> None:
             "LeadEstimate": object, "LeadPrediction": object})  # fmt: skip
         assert typing.Any not in hints.values()
     assert isinstance(HoldStraight.__new__(HoldStraight), mjdrive.LateralController)
+
+
+class GentleAccel:
+    """A user longitudinal controller: a constant small acceleration request."""
+
+    def step(self, inputs: mjdrive.LongitudinalInputs) -> mjdrive.LongitudinalOutput:
+        assert isinstance(inputs.estimates, mjdrive.Estimates)
+        return mjdrive.LongitudinalOutput(acceleration_mps2=0.1, details={"user_accel": 0.1})
+
+
+@pytest.mark.slow
+def test_run_with_a_user_object_and_a_named_builtin(tmp_path) -> None:
+    result = mjdrive.run(
+        "banked-curve",
+        longitudinal=GentleAccel(),
+        estimator="dual-ukf",
+        out=tmp_path / "r",
+        duration_s=0.5,
+        record=False,
+    )
+    assert result.scenario.stack.estimator == "dual-ukf"
+    assert result.scenario.stack.longitudinal == "test_api:GentleAccel"
+    np.testing.assert_array_equal(result.trace["commands/acceleration_mps2"][1:], 0.1)
+    assert np.isfinite(result.trace["pairs/bank_deg/estimate"][-1])
+    provenance = result.scenario.get("stack.provenance.longitudinal")
+    assert "arguments not recorded" in provenance["note"]
