@@ -301,9 +301,8 @@ def compare(
         resolved["name"] = f"{base.name}-{label}"
         resolved["compare"] = {"key": "", "values": [], "labels": []}
         runs.append((label, ScenarioRun(resolved, components=objects)))
-    root = (
-        base.to_dict() if duration_s is None else _apply(base.to_dict(), {"duration_s": duration_s})
-    )
+    root = _apply(base.to_dict(), None if duration_s is None else {"duration_s": duration_s})
+    root["compare"] = {"key": "", "values": [], "labels": []}  # the variants replace it
     folder = Path(out) if out is not None else Path("runs") / base.name
     kept: dict[str, RunOutputs] = {}
     as_run = {label: built.scenario for label, built in runs}  # the runs are released as they end
