@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,28 +21,30 @@ from mjdrive.control.path_follower import (
     SpeedControllerConfig,
     speed_from_wheels,
 )
+from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
-
-class Estimator(Protocol):
-    def step(self, sample: SensorSample) -> Any: ...
+if TYPE_CHECKING:
+    from mjdrive.estimation.dual_ukf import DualUkf
+    from mjdrive.estimation.lead_prediction import LeadPrediction
+    from mjdrive.estimation.lead_ukf import LeadEstimate
 
 
 @dataclass(frozen=True, slots=True)
 class Estimates:
     """The latest output of each estimator (None until it has run)."""
 
-    road: Any = None  # estimation.road_state.RoadStateEstimate (dual UKF)
-    lead: Any = None  # estimation.lead_ukf.LeadEstimate
-    lead_predictions: dict[str, Any] | None = None  # method name -> LeadPrediction
+    road: RoadStateEstimate | None = None  # the road-state estimator's (dual UKF)
+    lead: LeadEstimate | None = None  # the lead estimator's (aggressivity UKF)
+    lead_predictions: dict[str, LeadPrediction] | None = None  # method name -> prediction
 
 
 @dataclass(frozen=True, slots=True)
 class LateralInputs:
     sample: SensorSample
-    estimate: Any  # the road-state estimate (dual UKF) or None
+    estimate: RoadStateEstimate | None  # the road-state estimator's latest, None without one
     preview: LanePreview
     station_hint_m: float  # odometry station for the driving plan (from wheel speeds)
 
@@ -322,9 +324,9 @@ class AccLongitudinal:
 
 def build_estimator(
     name: str, *, params: VehicleParams, config: dict[str, Any] | None = None
-) -> Estimator | None:
-    """The road-state estimator; `config` holds `[estimator] config` DualUkfConfig overrides
-    (lists become tuples)."""
+) -> DualUkf | None:
+    """The road-state estimator (a `RoadEstimator`, `scenarios/protocols.py`); `config` holds
+    `[estimator] config` DualUkfConfig overrides (lists become tuples)."""
     if name == "none":
         return None
     if name == "dual-ukf":
