@@ -2,6 +2,7 @@
 
 Speeds and angles are shown in km/h and degrees here (the edge); everything below is SI.
 Known bad input prints one clear `mjdrive: error: ...` line and exits 2, without a traceback.
+Ctrl-C exits 130 and SIGTERM 143, a run leaving its partial outputs (`scenarios.cli_guard`).
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+from mjdrive.scenarios import cli_guard
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -21,8 +24,17 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     from mjdrive.scenarios.config import ScenarioError
     from mjdrive.scenarios.schedule import ScheduleError
     from mjdrive.world.road_file import RoadFileError
+    from mjdrive.world.road_limits import RoadLimitError
 
-    return (ScenarioError, ParameterError, RoadFileError, ScheduleError, EngineMapError)
+    return (
+        ScenarioError,
+        ParameterError,
+        RoadFileError,
+        ScheduleError,
+        EngineMapError,
+        RoadLimitError,
+        cli_guard.UsageError,
+    )
 
 
 def _cmd_list(_: argparse.Namespace) -> int:
@@ -46,7 +58,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from mjdrive.scenarios.comparison import run_comparison
     from mjdrive.scenarios.config import resolve_scenario
     from mjdrive.scenarios.recording import open_viewer
+    from mjdrive.scenarios.run_folder import claim_folder, claimed_folder
 
+    cli_guard.check_seed(args.seed)
+    cli_guard.check_duration(args.duration)
     overrides = list(args.set or [])
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
@@ -58,13 +73,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if scenario["kind"] == "model-check":
         from mjdrive.scenarios.studies.model_check import run_model_check_scenario
 
-        print(run_model_check_scenario(scenario, folder).summary)
+        with claim_folder(folder):
+            print(run_model_check_scenario(scenario, folder).summary)
         return 0
     try:
         outputs = run_comparison(scenario, folder, progress=progress, record=not args.no_rerun)
-    except KeyboardInterrupt:
-        print(f"\nmjdrive: interrupted; partial outputs in {folder}/", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        print("\n" + cli_guard.interrupt_message(exc, claimed_folder(exc)), file=sys.stderr)
+        return cli_guard.exit_code(exc)
     if progress is not None:
         print(file=sys.stderr)
     print(outputs.summary)
@@ -78,6 +94,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
     from mjdrive.world.road_file import load_road
     from mjdrive.world.sampling import sample_road
 
+    cli_guard.check_output_file(args.json, "--json")
     road = load_road(args.road)
     samples = sample_road(road, args.step)
     if args.json:
@@ -94,6 +111,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from mjdrive.vehicle.validation import format_table, rows_to_json, run_validation
 
+    cli_guard.check_output_file(args.json, "--json")
     rows = run_validation(quick=args.quick)
     print(format_table(rows))
     if args.json:
@@ -104,6 +122,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from mjdrive.benchmarks.collect import format_bench_table, run_benchmarks
 
+    cli_guard.check_output_file(args.json, "--json")
     results = run_benchmarks(only=args.only)
     print(format_bench_table(results))
     if args.json:
@@ -114,6 +133,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from mjdrive.scenarios.studies.reproduce import run_reproduction
 
+    cli_guard.check_output_file(args.output, "--output")
     table = run_reproduction(output=Path(args.output), quick=args.quick)
     print(table)
     return 0
@@ -136,31 +156,62 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scenario field, e.g. --set road.file=my.xodr",
     )
-    run.add_argument("--seed", type=int)
-    run.add_argument("--duration", type=float, metavar="S")
+    run.add_argument(
+        "--seed", type=int, metavar="N", help="random seed (>= 0) of sensor noise and traffic"
+    )
+    run.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="simulated seconds (> 0); a run still ends early at the road's or lead trace's end",
+    )
     run.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
     run.add_argument("--spawn", action="store_true", help="open the rerun viewer afterwards")
     run.set_defaults(func=_cmd_run)
 
     road = sub.add_parser("road", help="sample a road (TOML, .xodr or built-in name)")
     road.add_argument("road")
-    road.add_argument("--step", type=float, default=10.0, metavar="M")
-    road.add_argument("--json", metavar="PATH")
+    road.add_argument(
+        "--step",
+        type=float,
+        default=10.0,
+        metavar="M",
+        help="station step between samples in metres (default 10; at most 1,000,000 samples)",
+    )
+    road.add_argument("--json", metavar="PATH", help="write the samples to this JSON file")
     road.set_defaults(func=_cmd_road)
 
     validate = sub.add_parser("validate", help="validate the plant against closed-form references")
-    validate.add_argument("--json", metavar="PATH")
+    validate.add_argument("--json", metavar="PATH", help="write the rows to this JSON file")
     validate.add_argument("--quick", action="store_true", help="shortened manoeuvres")
     validate.set_defaults(func=_cmd_validate)
 
-    bench = sub.add_parser("bench", help="run the benchmarks")
-    bench.add_argument("only", nargs="*", help="benchmark names (default: all)")
-    bench.add_argument("--json", metavar="PATH")
+    from mjdrive.benchmarks.collect import BENCHMARKS
+
+    bench = sub.add_parser(
+        "bench",
+        help="run the benchmarks",
+        description=f"Run the benchmarks: {', '.join(BENCHMARKS)}.",
+    )
+    bench.add_argument(
+        "only",
+        nargs="*",
+        metavar="NAME",
+        help=f"benchmarks to run: {', '.join(BENCHMARKS)} (default: all)",
+    )
+    bench.add_argument("--json", metavar="PATH", help="write the results to this JSON file")
     bench.set_defaults(func=_cmd_bench)
 
     reproduce = sub.add_parser("reproduce", help="reproduce the thesis's numbers")
-    reproduce.add_argument("--output", default="docs/results.md")
-    reproduce.add_argument("--quick", action="store_true")
+    reproduce.add_argument(
+        "--output",
+        default="docs/results.md",
+        metavar="PATH",
+        help="Markdown file to write (default docs/results.md; its folder must exist)",
+    )
+    reproduce.add_argument(
+        "--quick", action="store_true", help="shortened cases, without the long ACC runs"
+    )
     reproduce.set_defaults(func=_cmd_reproduce)
     return parser
 
@@ -169,13 +220,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with cli_guard.terminate_as_interrupt():
+            return args.func(args)
     except _known_errors() as exc:
         print(f"mjdrive: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("\nmjdrive: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if isinstance(exc, cli_guard.Terminated) else "interrupted"
+        print(f"\nmjdrive: {what}", file=sys.stderr)
+        return cli_guard.exit_code(exc)
 
 
 if __name__ == "__main__":

@@ -17,15 +17,19 @@ Without `[compare]` it is one run. Every run gets the traffic metrics of
 from __future__ import annotations
 
 import copy
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 from mjdrive.control.acc_evaluation import braking_lead_s
 from mjdrive.scenarios.config import ScenarioError, to_toml
-from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder, run_built, write_outputs
+from mjdrive.scenarios.outputs import (
+    RunOutputs,
+    prepare_output_folder,
+    run_built,
+    write_outputs,
+)
+from mjdrive.scenarios.run_folder import atomic_write, claim_folder, remove_stale, write_json
 from mjdrive.scenarios.runner import ScenarioRun
 from mjdrive.scenarios.traffic_metrics import brake_onsets_s
 
@@ -33,12 +37,6 @@ CONTRACT_KEYS = (
     "fuel_g", "gap_err_rms_m", "rel_speed_rms_mps", "min_time_gap_s", "min_gap_m",
     "peak_jerk_mps3", "speed_fluctuation_kph", "nmpc_solve_ms_p99",
 )  # fmt: skip
-
-
-def _write_json(path: Path, metrics: dict[str, float]) -> None:
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    tmp.write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
 
 
 def variant(scenario: dict[str, Any], key: str, value: Any, label: str) -> dict[str, Any]:
@@ -148,8 +146,14 @@ def run_comparison(
     runs = [(label, ScenarioRun(sub)) for label, sub in plan]  # validates everything first
     if plan[0][0] == "":
         return run_built(runs[0][1], folder, progress=progress, record=record)
-    prepare_output_folder(folder)
-    (folder / "run.toml").write_text(to_toml(scenario))
+    with claim_folder(folder):
+        return _run_all(scenario, folder, runs, progress=progress, record=record)
+
+
+def _run_all(scenario, folder: Path, runs, *, progress, record: bool) -> RunOutputs:
+    """The comparison's runs one after the other into `<folder>/<label>/` (folder claimed)."""
+    atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
+    remove_stale(folder, ["run.toml", "metrics.json"])
     metrics: dict[str, dict[str, float]] = {}
     onsets: dict[str, tuple] = {}
     total = scenario["duration_s"] * len(runs)
@@ -162,14 +166,16 @@ def run_comparison(
 
         try:
             run.run(progress=report)
-        finally:
+        except BaseException:
             outputs, trace = _finish(run, sub, record=record)
             metrics[label], onsets[label] = outputs.metrics, brake_onsets_s(trace)
-            if not outputs.completed:
-                _write_json(folder / "metrics.json", merge_metrics(metrics, onsets))
+            write_json(folder / "metrics.json", merge_metrics(metrics, onsets))
+            raise
+        outputs, trace = _finish(run, sub, record=record)
+        metrics[label], onsets[label] = outputs.metrics, brake_onsets_s(trace)
         runs[i] = (label, None)  # release the finished run's model and trace
     merged = merge_metrics(metrics, onsets)
-    _write_json(folder / "metrics.json", merged)
+    write_json(folder / "metrics.json", merged)
     return RunOutputs(
         folder=folder,
         metrics=merged,

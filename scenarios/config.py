@@ -237,7 +237,15 @@ def resolve_scenario(name_or_path: str, overrides: list[str] | None = None) -> d
         key, value = parse_override(text)
         _apply_override(resolved, key, value)
     _validate_ranges(resolved)
+    _absolute_paths(resolved)
     return resolved
+
+
+def _absolute_paths(resolved: dict[str, Any]) -> None:
+    """Paths given on --set are relative to the caller: store them absolute (`run.toml`)."""
+    from mjdrive.scenarios.config_checks import absolute_paths
+
+    absolute_paths(resolved, Path.cwd())
 
 
 # The ACC's front-vehicle prediction: a ch. 4 predictor (estimation.lead_prediction) or the
@@ -284,6 +292,14 @@ def _validate_ranges(s: dict[str, Any]) -> None:
                 "scenario: 'driver.lane_change' entries must be "
                 "[start_station_m, target_m, length_m]"
             )
+    _check_values(s)
+
+
+def _check_values(s: dict[str, Any]) -> None:
+    """The value ranges of `scenarios.config_checks` (after the types and list shapes)."""
+    from mjdrive.scenarios.config_checks import check_values
+
+    check_values(s)
 
 
 _STACK_CHOICES: dict[str, tuple[str, ...]] = {

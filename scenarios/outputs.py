@@ -2,24 +2,33 @@
 `report.png`, and returns a one-screen summary.
 
 Everything that can fail on bad input (scenario, road, vehicle, output folder) is checked
-before the run starts, so a bad command writes nothing. Each file is written to a temporary
-name and renamed, so a reader never sees half a file. An interrupted or failed run still
-writes a valid recording and a partial `metrics.json` (with `run_completed` = 0).
+before the run starts, so a bad command writes nothing. The folder is locked for the run and
+each file is written to a temporary name unique to the run and renamed, so a reader never sees
+half a file and two runs never mix their files (`scenarios.run_folder`); files an earlier run
+left that this run does not write are removed. An interrupted or failed run still writes a
+valid recording and a partial `metrics.json` (with `run_completed` = 0). `metrics.json` also
+says why the run ended (`end_reason`, `scenarios.run_end`) and which plant code ran
+(`plant_path`, `vehicle.plant.Plant.compute_path`).
 """
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mjdrive.scenarios.config import ScenarioError, to_toml
+from mjdrive.scenarios.config import to_toml
 from mjdrive.scenarios.metrics import compute_metrics
 from mjdrive.scenarios.recording import write_recording
 from mjdrive.scenarios.report import write_report
+from mjdrive.scenarios.run_end import describe
+from mjdrive.scenarios.run_folder import (
+    atomic_write,
+    claim_folder,
+    prepare_output_folder,
+    remove_stale,
+    write_json,
+)
 from mjdrive.scenarios.runner import RunResult, ScenarioRun
 from mjdrive.scenarios.trace import Trace
 
@@ -27,29 +36,20 @@ from mjdrive.scenarios.trace import Trace
 @dataclass(frozen=True)
 class RunOutputs:
     folder: Path
-    metrics: dict[str, float]
+    metrics: dict[str, float | str]  # numbers, and the end_reason and plant_path names
     completed: bool
     summary: str
     trace: Trace | None = None
 
 
-def prepare_output_folder(folder: Path) -> Path:
-    """Create the folder and prove it is writable, or raise ScenarioError."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
-            pass
-    except OSError as exc:
-        raise ScenarioError(f"output folder '{folder}' is not writable: {exc.strerror}") from exc
-    return folder
-
-
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
+__all__ = [
+    "RunOutputs",
+    "format_summary",
+    "prepare_output_folder",
+    "run_built",
+    "run_scenario",
+    "write_outputs",
+]
 def _traffic_metrics(result: RunResult) -> dict[str, float]:
     """Prediction and ACC metrics of a run with traffic (empty for an interrupted run whose
     partial trace lacks their channels)."""
@@ -74,28 +74,31 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
     )
     if scenario["traffic"]:
         metrics = {**_traffic_metrics(result), **metrics}
-    _atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
-    _atomic_write(
-        folder / "metrics.json",
-        lambda p: p.write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n"),
-    )
+    metrics["end_reason"] = result.end_reason
+    metrics["plant_path"] = result.plant_path
+    atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
+    write_json(folder / "metrics.json", metrics)
+    written = ["run.toml", "metrics.json"]
     if record:
-        _atomic_write(
+        written.append("recording.rrd")
+        atomic_write(
             folder / "recording.rrd",
             lambda p: write_recording(
                 p, trace=result.trace, road=result.road, lane=result.lane, name=scenario["name"]
             ),
         )
     if len(result.trace) > 1:
-        _atomic_write(
+        written.append("report.png")
+        atomic_write(
             folder / "report.png",
             lambda p: write_report(p, trace=result.trace, title=scenario["name"], metrics=metrics),
         )
+    remove_stale(folder, written)
     return RunOutputs(
         folder=folder,
         metrics=metrics,
         completed=result.completed,
-        summary=format_summary(scenario, metrics, folder, result),
+        summary=format_summary(scenario, metrics, folder, result, written),
         trace=result.trace,
     )
 
@@ -109,31 +112,41 @@ def run_scenario(
 
 def run_built(run: ScenarioRun, folder: Path, *, progress=None, record: bool = True) -> RunOutputs:
     """Run an already built (so validated) run and write its outputs, interrupted or not."""
-    prepare_output_folder(folder)
-    try:
-        run.run(progress=progress)
-    finally:
-        outputs = write_outputs(folder, run.last_result, record=record)
-    return outputs
+    with claim_folder(folder):
+        try:
+            run.run(progress=progress)
+        except BaseException:
+            write_outputs(folder, run.last_result, record=record)
+            raise
+        return write_outputs(folder, run.last_result, record=record)
 
 
 def format_summary(
-    scenario: dict[str, Any], metrics: dict[str, float], folder: Path, result: RunResult
+    scenario: dict[str, Any],
+    metrics: dict[str, Any],
+    folder: Path,
+    result: RunResult,
+    written: list[str],
 ) -> str:
+    status = "completed" if result.completed else "INTERRUPTED: " + result.error
+    if result.completed and result.end_reason != "duration":
+        status = describe(
+            result.end_reason, simulated_s=result.simulated_s, duration_s=scenario["duration_s"]
+        )
     lines = [
-        f"mjdrive run {scenario['name']}: "
-        f"{'completed' if result.completed else 'INTERRUPTED: ' + result.error}",
+        f"mjdrive run {scenario['name']}: {status}",
         f"  {metrics['simulated_s']:.1f} s simulated in {metrics['wall_time_s']:.1f} s "
-        f"(real-time factor {metrics['real_time_factor']:.1f})",
+        f"(real-time factor {metrics['real_time_factor']:.1f}; plant: {result.plant_path})",
     ]
     keys = [
         k
         for k in metrics
         if k not in ("run_completed", "simulated_s", "wall_time_s", "real_time_factor")
+        and isinstance(metrics[k], float)
     ]
     for key in sorted(keys)[:40]:
         lines.append(f"  {key:<32} {metrics[key]: .4g}")
     if len(keys) > 40:
         lines.append(f"  ... {len(keys) - 40} more in metrics.json")
-    lines.append(f"  outputs: {folder}/ (recording.rrd, metrics.json, report.png, run.toml)")
+    lines.append(f"  outputs: {folder}/ ({', '.join(written)})")
     return "\n".join(lines)

@@ -22,6 +22,7 @@ from mjdrive.models.params import VehicleParams, load_vehicle
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
 from mjdrive.scenarios.recorded_channels import record_row
+from mjdrive.scenarios.run_end import RunEnd
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
     Estimates,
@@ -62,6 +63,8 @@ class RunResult:
     road: Any = None
     lane: LaneGeometry | None = None
     timings: dict[str, list[float]] = field(default_factory=dict)
+    end_reason: str = "duration"  # scenarios.run_end.REASONS
+    plant_path: str = ""  # Plant.compute_path: which plant code ran
 
 
 def ego_lane(road, lane: int) -> LaneGeometry:
@@ -104,7 +107,10 @@ def _sensor_config(scenario: dict[str, Any]):
 
     config = SensorConfig.default().scaled_noise(scenario["sensors"]["noise_scale"])
     if scenario["sensors"]["overrides"]:
-        config = config.with_overrides(scenario["sensors"]["overrides"])
+        try:
+            config = config.with_overrides(scenario["sensors"]["overrides"])
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"scenario: 'sensors.overrides': {exc}") from exc
     return config
 
 
@@ -127,6 +133,7 @@ class ScenarioRun:
                 f"scenario: 'initial.station_m' = {init['station_m']} is off the road "
                 f"(length {self.road.length_m:.1f} m)"
             )
+        s_range = reachable_stations(scenario, self.road)
         self.plant = Plant(
             road=self.road,
             params=plant_params,
@@ -140,7 +147,7 @@ class ScenarioRun:
             rng=np.random.default_rng(seeds[0]),
             physics_step_s=scenario["physics_step_s"],
             surface_options={
-                "s_range": reachable_stations(scenario, self.road),
+                "s_range": s_range,
                 "max_height_error_m": scenario["road"]["surface_height_error_m"],
                 "max_normal_error_rad": math.radians(scenario["road"]["surface_normal_error_deg"]),
             },
@@ -181,6 +188,9 @@ class ScenarioRun:
         self.lateral = build_lateral(
             stack["lateral"], params=nominal, plan=self.plan, lane_keeper=scenario["lane_keeper"]
         )
+        self.ending = RunEnd.for_run(
+            road=self.road, s_range=s_range, params=plant_params, traffic=self.traffic
+        )
         self._v2v = self.traffic is not None and scenario["acc"]["prediction"] == "broadcast"
         self.longitudinal = build_longitudinal(
             stack["longitudinal"], params=nominal, plan=self.plan, acc=scenario["acc"]
@@ -194,6 +204,7 @@ class ScenarioRun:
         """Drive the loop; on an exception or Ctrl-C the partial trace is still returned (the
         caller writes it) and the exception is re-raised after `result.completed` is set."""
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
+        result.plant_path = self.plant.compute_path
         self.last_result = result
         started = time.perf_counter()
         try:
@@ -201,6 +212,7 @@ class ScenarioRun:
             result.completed = True
         except BaseException as exc:  # noqa: BLE001 - re-raised below, after bookkeeping
             result.error = f"{type(exc).__name__}: {exc}"
+            result.end_reason = "interrupted"
             raise
         finally:
             result.trace.finish()
@@ -217,6 +229,12 @@ class ScenarioRun:
         report_every = max(1, ticks // 20)
         for tick in range(ticks):
             self._tick(tick, state, result)
+            if sch.due("record", tick):
+                # the row just recorded read the truth at this time (cached): is this the end?
+                end = self.ending.reason(time_s=plant.time_s, station_m=plant.truth().station_m)
+                if end is not None:
+                    result.end_reason = end
+                    return
             plant.step(state.command, n_steps=sch.tick_steps)
             if self.traffic is not None:
                 self.traffic.step(dt_s=sch.tick_s)

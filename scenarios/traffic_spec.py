@@ -75,6 +75,7 @@ class TrafficPlan:
     radar: RadarConfig
     lead_trace: SpeedTrace | None
     broadcast_horizon_s: float = 4.0  # length of a trace-driven vehicle's V2V plan
+    trace_end_s: float = math.inf  # run time at which the first measured trace runs out
 
 
 def _err(key: str, expected: str, got: Any) -> ScenarioError:
@@ -104,7 +105,8 @@ def resolve_path(text: str) -> Path:
     path = Path(text)
     if path.is_absolute() or path.exists():
         return path
-    return REPO / path
+    in_repo = REPO / path
+    return in_repo if in_repo.exists() else path  # a missing file is reported as typed
 
 
 def _load_trace(path: str, *, column: str, time_column: str, smoothing: float, key: str):
@@ -222,7 +224,7 @@ def build_plan(
     if not isinstance(specs, list) or not specs:
         raise _err("vehicles", "a non-empty list of vehicle tables", specs)
     fronts = {0: ego_station_m + ego_front_m}  # id -> front bumper station
-    vehicles, previous = [], 0
+    vehicles, previous, trace_end = [], 0, math.inf
     for i, spec in enumerate(specs):
         where = f"vehicles[{i}]."
         spec = _check_keys(spec, VEHICLE_KEYS, where)
@@ -247,6 +249,7 @@ def build_plan(
                     "or its own 'trace' (a CSV path)"
                 )
             kwargs, v0 = {"trace": trace, "trace_time_offset_s": start}, trace.speed_at(start)
+            trace_end = min(trace_end, float(trace.time_s[-1]) - start)
         elif driver == "profile":
             trace = _profile(spec.get("speed_profile"), where)
             kwargs, v0 = {"trace": trace}, trace.speed_at(0.0)
@@ -281,4 +284,5 @@ def build_plan(
         radar=radar_config(table.get("radar", {}), mount_offset_m=ego_front_m),
         lead_trace=lead,
         broadcast_horizon_s=horizon,
+        trace_end_s=trace_end,
     )

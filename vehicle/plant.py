@@ -32,6 +32,7 @@ from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 from mjdrive.models.sedan_mjcf import PHYSICS_STEP_S, build_sedan, corner_geometry, sprung_cg_m
 from mjdrive.vehicle import bus
 from mjdrive.vehicle.chassis import ChassisIndex, ackermann_angles_rad
+from mjdrive.vehicle.native_build import announce_python_path
 from mjdrive.vehicle.plant_native import bind_loop
 from mjdrive.vehicle.plant_state import settle_and_place, steps_for_period
 from mjdrive.vehicle.plant_truth import ideal_signals, vehicle_pose, vehicle_truth
@@ -146,6 +147,7 @@ class Plant:
         self._loop = bind_loop(self, refresh_steps=NORMAL_REFRESH_STEPS)
         if self._loop is None:
             self._native = bind_kernel(self)
+        announce_python_path(self.compute_path)  # once per process, on stderr
         self.time_s = 0.0
         self.data.time = 0.0
 
@@ -213,6 +215,14 @@ class Plant:
         ctrl = self.data.ctrl
         ctrl[self._steer_ctrl[0]] = left
         ctrl[self._steer_ctrl[1]] = right
+
+    @property
+    def compute_path(self) -> str:
+        """Which plant code runs: "compiled" (whole physics steps in C, `vehicle.plant_native`),
+        "compiled-tire" (the C tire kernel inside the Python step) or "python"."""
+        if self._loop is not None:
+            return "compiled"
+        return "compiled-tire" if self._native is not None else "python"
 
     @property
     def native_tire_kernel(self) -> bool:

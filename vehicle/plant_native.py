@@ -38,7 +38,7 @@ import mujoco
 
 from mjdrive.vehicle import powertrain_native as pn
 from mjdrive.vehicle import tire_native
-from mjdrive.vehicle.native_build import load_library
+from mjdrive.vehicle.native_build import load_library, record_failure
 from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
 
 LOOP_SOURCE = r"""
@@ -224,6 +224,7 @@ def load_plant_library():
     source = tire_native.SOURCE + pn.SOURCE + LOOP_SOURCE + READ_SOURCE
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mujoco.h").exists():
+        record_failure("plant_kernel", f"MuJoCo's C headers are missing ({include})")
         return None
     lib = load_library(source=source, stem="plant_kernel", include_dirs=(str(include),))
     if lib is None:
@@ -352,12 +353,15 @@ def bind_loop(plant, *, refresh_steps: int) -> NativeLoop | None:
     None (no compiler, MJDRIVE_NO_NATIVE=1, no libmujoco to call into, or buffers that are
     not contiguous float64)."""
     steps = _mujoco_steps()
+    if steps is None:
+        record_failure("plant_kernel", "libmujoco's mj_step1/mj_step2 cannot be called into")
     lib = load_plant_library() if steps is not None else None
     if lib is None:
         return None
     try:
         return NativeLoop(plant=plant, lib=lib, steps=steps, refresh_steps=refresh_steps)
-    except ValueError:
+    except ValueError as exc:
+        record_failure("plant_kernel", f"cannot bind the compiled loop: {exc}")
         return None
 
 

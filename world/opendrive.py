@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.world import xodr_checks
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.profiles import CubicProfile
 from mjdrive.world.road import Road
@@ -68,6 +69,7 @@ def _segments(road: ET.Element, *, file: str) -> list[Segment]:
                 f"{file}: <geometry s='{g.get('s')}'>: unsupported <{kind}> "
                 "(expected <line>, <arc> or <spiral>)"
             )
+        xodr_checks.check_geometry(g, file=file, length=length, curvatures=(k0, k1))
         out.append(
             Segment(
                 kind=kind if kind != "arc" or k0 else "line",
@@ -79,6 +81,8 @@ def _segments(road: ET.Element, *, file: str) -> list[Segment]:
                 heading_rad=_num(g, "hdg", file=file),
             )
         )
+    stations = [_num(g, "s", file=file) for g in plan.findall("geometry")]
+    xodr_checks.check_stations(stations, [seg.length_m for seg in out], file=file)
     return out
 
 
@@ -92,7 +96,7 @@ def _lanes(road: ET.Element, *, file: str) -> tuple[int, float, float]:
         raise RoadFileError(f"{file}: <road> has no <lanes><laneSection>")
     widths = {}
     for lane in section.iter("lane"):
-        lane_id = int(lane.get("id", "0"))
+        lane_id = xodr_checks.lane_id(lane, file=file)
         if lane_id == 0 or lane.get("type") != "driving":
             continue
         w = lane.find("width")
@@ -103,6 +107,7 @@ def _lanes(road: ET.Element, *, file: str) -> tuple[int, float, float]:
                 f"{file}: <lane id='{lane_id}'><width>: expected a constant width (b=c=d=0)"
             )
         widths[lane_id] = _num(w, "a", file=file)
+        xodr_checks.check_lane_width(widths[lane_id], lane_id, file=file)
     if not widths:
         raise RoadFileError(f"{file}: the first <laneSection> has no driving lanes")
     values = sorted(set(widths.values()))
@@ -131,6 +136,10 @@ def load_opendrive(path: str | Path, *, shoulder_m: float = 1.0) -> Road:
     segments = _segments(road, file=file)
     count, width, right_edge = _lanes(road, file=file)
     pv = PlanView(segments)
+    xodr_checks.check_continuity(pv, file=file)
+    xodr_checks.check_road_length(
+        _num(road, "length", file=file, default=pv.length_m), pv, file=file
+    )
     return Road(
         name=road.get("name") or Path(path).stem,
         plan_view=pv,

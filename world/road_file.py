@@ -17,6 +17,12 @@ import numpy as np
 from mjdrive.world.planview import SEGMENT_TYPES, PlanView, Segment
 from mjdrive.world.profiles import CubicProfile, elevation_from_grades, piecewise_linear
 from mjdrive.world.road import Road
+from mjdrive.world.road_limits import (
+    curvature_problem,
+    lane_width_problem,
+    road_length_problem,
+    segment_length_problem,
+)
 
 BUILTIN_DIR = Path(__file__).with_name("roads")
 
@@ -103,6 +109,13 @@ class _Table:
         return arr
 
 
+def _within(tab: _Table, key: str, value: float, problem) -> None:
+    """Raise the table's error for `key` when `problem(value)` names a limit it breaks."""
+    reason = problem(value)
+    if reason is not None:
+        raise tab.error(key, reason, value)
+
+
 def _records(rows: object, *, file: str, name: str) -> CubicProfile:
     if not isinstance(rows, list) or not rows:
         raise RoadFileError(f"{file}: [[{name}]]: expected an array of tables with s_m, a, b, c, d")
@@ -163,6 +176,7 @@ def parse_road_toml(data: dict, *, file: str) -> Road:
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
         raise lanes.error("count", "a positive integer", count)
     width = lanes.number("width_m", positive=True)
+    _within(lanes, "width_m", width, lane_width_problem)
     start = _Table(
         data.get("start", {}),
         file=file,
@@ -191,14 +205,22 @@ def parse_road_toml(data: dict, *, file: str) -> Road:
         }[kind]
         seg = _Table(row, file=file, where=where, required=("type", "length_m", *need))
         length = seg.number("length_m", positive=True)
+        _within(seg, "length_m", length, segment_length_problem)
         if kind == "line":
             k0 = k1 = 0.0
         elif kind == "arc":
             k0 = k1 = seg.number("curvature_1pm")
         else:
             k0, k1 = seg.number("curvature_start_1pm"), seg.number("curvature_end_1pm")
+        for key in need:
+            _within(seg, key, seg.number(key), curvature_problem)
         segments.append(
             Segment(kind=kind, length_m=length, curvature_start_1pm=k0, curvature_end_1pm=k1)
+        )
+    total = sum(seg.length_m for seg in segments)
+    if road_length_problem(total):
+        raise RoadFileError(
+            f"{file}: [[plan_view]]: expected {road_length_problem(total)}, got {total:g} m"
         )
     pv = PlanView(
         segments,

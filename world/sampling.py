@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.world.road import Road
+from mjdrive.world.road_limits import check_sampling
 
 FIELDS = ("s_m", "x_m", "y_m", "z_m", "heading_rad", "curvature_1pm", "grade_rad", "bank_rad")
 
@@ -53,8 +54,7 @@ class RoadSamples:
 
 def sample_road(road: Road, step_m: float) -> RoadSamples:
     """Samples every `step_m` metres from s = 0, always including the end s = L."""
-    if not (math.isfinite(step_m) and step_m > 0):
-        raise ValueError(f"step_m must be a positive number of metres, got {step_m}")
+    check_sampling(road.length_m, step_m)  # a positive step, at most MAX_SAMPLES samples
     s = np.arange(0.0, road.length_m, step_m)
     if len(s) == 0 or road.length_m - s[-1] > 1e-9:
         s = np.append(s, road.length_m)

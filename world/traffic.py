@@ -22,6 +22,9 @@ TIME_COLUMNS = ("time_s", "time", "t", "cycsecs")
 SPEED_COLUMNS = ("speed_mps", "speed", "v", "cycmps", "speed1")
 
 
+MAX_TRACE_SPEED_MPS = 100.0  # 360 km/h: above any road vehicle's speed (a unit mistake)
+
+
 class TraceError(ValueError):
     """A speed-trace file is invalid; the message names the file and the column."""
 
@@ -47,8 +50,10 @@ class SpeedTrace:
             raise TraceError(f"{source}: time and speed must be 1-D, equal length, >= 2 samples")
         if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0.0)):
             raise TraceError(f"{source}: time column must be finite and strictly increasing")
-        if not np.all(np.isfinite(v)) or np.any(v < 0.0):
-            raise TraceError(f"{source}: speed column must be finite and >= 0 m/s")
+        if not np.all(np.isfinite(v)) or np.any(v < 0.0) or np.any(v > MAX_TRACE_SPEED_MPS):
+            raise TraceError(
+                f"{source}: speed column must be finite and from 0 to {MAX_TRACE_SPEED_MPS:g} m/s"
+            )
         window = max(1, int(round(smoothing_s / float(np.median(np.diff(t))))))
         if window > 1:
             padded = np.pad(v, (window // 2, window - 1 - window // 2), mode="edge")
@@ -98,7 +103,7 @@ def load_speed_trace(
     path = Path(path)
     if not path.is_file():
         raise TraceError(f"{path}: speed-trace file not found")
-    with path.open(newline="") as fh:
+    with path.open(newline="", encoding="utf-8-sig") as fh:  # a BOM is not part of a name
         rows = list(csv.reader(fh))
     if len(rows) < 3:
         raise TraceError(f"{path}: needs a header row and at least two data rows")
@@ -120,8 +125,11 @@ def load_speed_trace(
     t, v = np.array(times), np.array(speeds)
     if not np.all(np.diff(t) > 0.0):
         raise TraceError(f"{path}: column {header[it]!r} (time, s) must strictly increase")
-    if not np.all(np.isfinite(v)) or np.any(v < 0.0):
-        raise TraceError(f"{path}: column {header[iv]!r} (speed, m/s) must be finite and >= 0")
+    if not np.all(np.isfinite(v)) or np.any(v < 0.0) or np.any(v > MAX_TRACE_SPEED_MPS):
+        raise TraceError(
+            f"{path}: column {header[iv]!r} (speed, m/s) must be finite and from 0 to "
+            f"{MAX_TRACE_SPEED_MPS:g} m/s"
+        )
     return SpeedTrace.from_arrays(time_s=t, speed_mps=v, smoothing_s=smoothing_s, source=str(path))
 
 
