@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from native_support import require_compiled
 
 from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 from mjdrive.vehicle import bus
@@ -167,8 +168,7 @@ def test_no_nan_in_mixed_driving(params):
 def test_compiled_and_numpy_hot_paths_agree(params, monkeypatch):
     """The optional C tire kernel computes exactly what the numpy pipeline computes."""
     native = make_plant(params, speed=15.0, bank_deg=2.0)
-    if not native.native_tire_kernel:
-        pytest.skip("no C compiler: the plant runs the numpy path only")
+    require_compiled(native.native_tire_kernel, "plant_kernel")
     monkeypatch.setenv("MJDRIVE_NO_NATIVE", "1")
     numpy_plant = make_plant(params, speed=15.0, bank_deg=2.0)
     assert not numpy_plant.native_tire_kernel

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from native_support import require_compiled
 
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import load_vehicle
@@ -45,8 +46,7 @@ def _drive_profile(t: float) -> tuple[float, float, int | None]:
 @pytest.fixture(scope="module")
 def lib():
     lib = load_plant_library()
-    if lib is None:
-        pytest.skip("no C compiler (or MJDRIVE_NO_NATIVE=1): the Python powertrain runs alone")
+    require_compiled(lib is not None, "plant_kernel")
     return lib
 
 
