@@ -29,6 +29,7 @@ from mjdrive.scenarios.outputs import (
     run_built,
     write_outputs,
 )
+from mjdrive.scenarios.run_end import DESCRIPTIONS
 from mjdrive.scenarios.run_folder import atomic_write, claim_folder, remove_stale, write_json
 from mjdrive.scenarios.runner import ScenarioRun
 from mjdrive.scenarios.traffic_metrics import brake_onsets_s
@@ -125,6 +126,10 @@ def _summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path, 
         f"{'completed' if metrics['run_completed'] else 'INTERRUPTED'}",
         f"  {metrics['simulated_s']:.1f} s simulated in {metrics['wall_time_s']:.1f} s",
     ]
+    for label in labels:
+        reason = metrics.get(f"end_reason_{label}", "duration")
+        if reason in DESCRIPTIONS:
+            lines.append(f"  {label}: ended early: {DESCRIPTIONS[reason]} (end_reason = {reason})")
     for key in ("fuel_saving_pct", "gear_extra_saving_pct", "braking_lead_s"):
         if key in metrics:
             lines.append(f"  {key:<32} {metrics[key]: .4g}")

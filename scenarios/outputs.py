@@ -50,6 +50,8 @@ __all__ = [
     "run_scenario",
     "write_outputs",
 ]
+
+
 def _traffic_metrics(result: RunResult) -> dict[str, float]:
     """Prediction and ACC metrics of a run with traffic (empty for an interrupted run whose
     partial trace lacks their channels)."""

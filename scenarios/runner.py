@@ -229,8 +229,8 @@ class ScenarioRun:
         report_every = max(1, ticks // 20)
         for tick in range(ticks):
             self._tick(tick, state, result)
-            if sch.due("record", tick):
-                # the row just recorded read the truth at this time (cached): is this the end?
+            if sch.due("record", tick) or sch.due("camera", tick):
+                # the truth at this time was read for the row or the camera (cached): the end?
                 end = self.ending.reason(time_s=plant.time_s, station_m=plant.truth().station_m)
                 if end is not None:
                     result.end_reason = end

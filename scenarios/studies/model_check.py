@@ -352,10 +352,10 @@ def run_model_check(
 def run_model_check_scenario(scenario: dict, folder: Path, *, quick: bool = False):
     """`mjdrive run model-check`: writes run.toml, metrics.json, model_check.md and report.png
     into `folder`; uses the scenario's vehicle, seed and sensor noise scale."""
-    import json
 
     from mjdrive.scenarios.config import ScenarioError, to_toml
     from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder
+    from mjdrive.scenarios.run_folder import write_json
 
     if scenario.get("kind") != "model-check":
         raise ScenarioError(f"scenario '{scenario['name']}': 'kind' must be \"model-check\"")
@@ -369,7 +369,7 @@ def run_model_check_scenario(scenario: dict, folder: Path, *, quick: bool = Fals
     metrics = report.metrics()
     table = report.table()
     (folder / "run.toml").write_text(to_toml(scenario))
-    (folder / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    write_json(folder / "metrics.json", metrics)  # strict JSON: NaN as null
     (folder / "model_check.md").write_text(table + "\n")
     report.figure(folder / "report.png")
     summary = f"mjdrive run {scenario['name']}: completed\n{table}\n  outputs: {folder}/"
