@@ -150,11 +150,12 @@ def _run_error_named(capsys, tmp_path: Path, scenario: str, *args: str) -> str:
     return err
 
 
+@pytest.mark.slow
 def test_lead_trace_errors(capsys, tmp_path: Path, monkeypatch) -> None:
     """Points 10 and 11: a trace at 1e6 m/s; a missing trace is reported as typed."""
     fast = tmp_path / "fast.csv"
     fast.write_text("time,speed\n0,10\n1,1e6\n2,10\n")
-    assert "must be finite and from 0 to 100 m/s" in _traffic_run(capsys, tmp_path, fast)
+    assert "must be finite and >= 0, at most 100 m/s" in _traffic_run(capsys, tmp_path, fast)
     monkeypatch.chdir(tmp_path)
     err = _traffic_run(capsys, tmp_path, "nosuch.csv")
     assert "'traffic.lead_trace': nosuch.csv: speed-trace file not found" in err

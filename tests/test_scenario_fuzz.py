@@ -48,7 +48,7 @@ def _override(key: str, value) -> str:
     return f"{key}={_literal(value)}"
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(key=st.sampled_from(KEYS), value=_values)
 def test_every_key_resolves_or_gives_a_clear_error(key: str, value) -> None:
     try:

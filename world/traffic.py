@@ -52,7 +52,8 @@ class SpeedTrace:
             raise TraceError(f"{source}: time column must be finite and strictly increasing")
         if not np.all(np.isfinite(v)) or np.any(v < 0.0) or np.any(v > MAX_TRACE_SPEED_MPS):
             raise TraceError(
-                f"{source}: speed column must be finite and from 0 to {MAX_TRACE_SPEED_MPS:g} m/s"
+                f"{source}: speed column must be finite and >= 0 m/s, at most "
+                f"{MAX_TRACE_SPEED_MPS:g} m/s"
             )
         window = max(1, int(round(smoothing_s / float(np.median(np.diff(t))))))
         if window > 1:
@@ -127,7 +128,7 @@ def load_speed_trace(
         raise TraceError(f"{path}: column {header[it]!r} (time, s) must strictly increase")
     if not np.all(np.isfinite(v)) or np.any(v < 0.0) or np.any(v > MAX_TRACE_SPEED_MPS):
         raise TraceError(
-            f"{path}: column {header[iv]!r} (speed, m/s) must be finite and from 0 to "
+            f"{path}: column {header[iv]!r} (speed, m/s) must be finite and >= 0, at most "
             f"{MAX_TRACE_SPEED_MPS:g} m/s"
         )
     return SpeedTrace.from_arrays(time_s=t, speed_mps=v, smoothing_s=smoothing_s, source=str(path))
