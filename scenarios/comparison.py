@@ -17,15 +17,20 @@ Without `[compare]` it is one run. Every run gets the traffic metrics of
 from __future__ import annotations
 
 import copy
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 from mjdrive.control.acc_evaluation import braking_lead_s
 from mjdrive.scenarios.config import ScenarioError, to_toml
-from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder, run_built, write_outputs
+from mjdrive.scenarios.outputs import (
+    RunOutputs,
+    prepare_output_folder,
+    run_built,
+    write_outputs,
+)
+from mjdrive.scenarios.run_end import DESCRIPTIONS
+from mjdrive.scenarios.run_folder import atomic_write, claim_folder, remove_stale, write_json
 from mjdrive.scenarios.runner import ScenarioRun
 from mjdrive.scenarios.traffic_metrics import brake_onsets_s
 
@@ -33,12 +38,6 @@ CONTRACT_KEYS = (
     "fuel_g", "gap_err_rms_m", "rel_speed_rms_mps", "min_time_gap_s", "min_gap_m",
     "peak_jerk_mps3", "speed_fluctuation_kph", "nmpc_solve_ms_p99",
 )  # fmt: skip
-
-
-def _write_json(path: Path, metrics: dict[str, float]) -> None:
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    tmp.write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
 
 
 def variant(scenario: dict[str, Any], key: str, value: Any, label: str) -> dict[str, Any]:
@@ -127,6 +126,10 @@ def _summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path, 
         f"{'completed' if metrics['run_completed'] else 'INTERRUPTED'}",
         f"  {metrics['simulated_s']:.1f} s simulated in {metrics['wall_time_s']:.1f} s",
     ]
+    for label in labels:
+        reason = metrics.get(f"end_reason_{label}", "duration")
+        if reason in DESCRIPTIONS:
+            lines.append(f"  {label}: ended early: {DESCRIPTIONS[reason]} (end_reason = {reason})")
     for key in ("fuel_saving_pct", "gear_extra_saving_pct", "braking_lead_s"):
         if key in metrics:
             lines.append(f"  {key:<32} {metrics[key]: .4g}")
@@ -161,11 +164,20 @@ def run_labelled(
     record: bool = True,
     keep: dict[str, RunOutputs] | None = None,
 ) -> RunOutputs:
-    """Run built `(label, ScenarioRun)` pairs into `<folder>/<label>/` and merge their metrics;
-    `keep`, when given, collects each label's outputs (with its trace)."""
+    """Run built `(label, ScenarioRun)` pairs into `<folder>/<label>/` and merge their metrics
+    (the folder claimed for the whole comparison); `keep`, when given, collects each label's
+    outputs (with its trace)."""
     folder = Path(folder)
-    prepare_output_folder(folder)
-    (folder / "run.toml").write_text(to_toml(scenario))
+    with claim_folder(folder):
+        return _run_all(scenario, folder, runs, progress=progress, record=record, keep=keep)
+
+
+def _run_all(
+    scenario, folder: Path, runs, *, progress, record: bool, keep: dict | None
+) -> RunOutputs:
+    """The comparison's runs one after the other into `<folder>/<label>/` (folder claimed)."""
+    atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
+    remove_stale(folder, ["run.toml", "metrics.json"])
     metrics: dict[str, dict[str, float]] = {}
     onsets: dict[str, tuple] = {}
     total = scenario["duration_s"] * len(runs)
@@ -178,16 +190,18 @@ def run_labelled(
 
         try:
             run.run(progress=report)
-        finally:
+        except BaseException:
             outputs, trace = _finish(run, sub, record=record)
             metrics[label], onsets[label] = outputs.metrics, brake_onsets_s(trace)
-            if keep is not None:
-                keep[label] = outputs
-            if not outputs.completed:
-                _write_json(folder / "metrics.json", merge_metrics(metrics, onsets))
+            write_json(folder / "metrics.json", merge_metrics(metrics, onsets))
+            raise
+        outputs, trace = _finish(run, sub, record=record)
+        metrics[label], onsets[label] = outputs.metrics, brake_onsets_s(trace)
+        if keep is not None:
+            keep[label] = outputs
         runs[i] = (label, None)  # release the finished run's model and trace
     merged = merge_metrics(metrics, onsets)
-    _write_json(folder / "metrics.json", merged)
+    write_json(folder / "metrics.json", merged)
     return RunOutputs(
         folder=folder,
         metrics=merged,

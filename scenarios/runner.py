@@ -29,6 +29,7 @@ from mjdrive.scenarios.fault_runtime import FaultRuntime, lane_margin_m
 from mjdrive.scenarios.protocols import ComponentContext
 from mjdrive.scenarios.rates import check_rate_periods
 from mjdrive.scenarios.recorded_channels import record_row
+from mjdrive.scenarios.run_end import RunEnd
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
     Estimates,
@@ -69,6 +70,8 @@ class RunResult:
     road: Any = None
     lane: LaneGeometry | None = None
     timings: dict[str, list[float]] = field(default_factory=dict)
+    end_reason: str = "duration"  # scenarios.run_end.REASONS
+    plant_path: str = ""  # Plant.compute_path: which plant code ran
 
 
 def ego_lane(road, lane: int, station_m: float = 0.0) -> LaneGeometry:
@@ -162,7 +165,10 @@ def _sensor_config(scenario: dict[str, Any]):
 
     config = SensorConfig.default().scaled_noise(scenario["sensors"]["noise_scale"])
     if scenario["sensors"]["overrides"]:
-        config = config.with_overrides(scenario["sensors"]["overrides"])
+        try:
+            config = config.with_overrides(scenario["sensors"]["overrides"])
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"scenario: 'sensors.overrides': {exc}") from exc
     return config
 
 
@@ -197,6 +203,9 @@ class ScenarioRun:
                 f"scenario: 'initial.station_m' = {init['station_m']} is off the road "
                 f"(length {self.road.length_m:.1f} m)"
             )
+        surface = surface_options(scenario, self.road)
+        # the stations the wheels can drive on: the tiles built, or the whole road (planes)
+        s_range = surface.get("s_range", (0.0, self.road.length_m))
         self.plant = Plant(
             road=self.road,
             params=plant_params,
@@ -209,7 +218,7 @@ class ScenarioRun:
             sensors=_sensor_config(scenario),
             rng=np.random.default_rng(seeds[0]),
             physics_step_s=scenario["physics_step_s"],
-            surface_options=surface_options(scenario, self.road),
+            surface_options=surface,
         )
         self.camera = LaneCamera(
             road=self.road,
@@ -275,6 +284,9 @@ class ScenarioRun:
                 lane_keeper=scenario["lane_keeper"],
             ),
         )
+        self.ending = RunEnd.for_run(
+            road=self.road, s_range=s_range, params=plant_params, traffic=self.traffic
+        )
         self._v2v = self.traffic is not None and scenario["acc"]["prediction"] == "broadcast"
         self.longitudinal = slots.build(
             "longitudinal",
@@ -293,6 +305,7 @@ class ScenarioRun:
         caller writes it) and the exception is re-raised after `result.completed` is set."""
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
         result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
+        result.plant_path = self.plant.compute_path
         self.last_result = result
         started = time.perf_counter()
         try:
@@ -300,6 +313,7 @@ class ScenarioRun:
             result.completed = True
         except BaseException as exc:  # noqa: BLE001 - re-raised below, after bookkeeping
             result.error = f"{type(exc).__name__}: {exc}"
+            result.end_reason = "interrupted"
             raise
         finally:
             result.trace.finish()
@@ -316,6 +330,12 @@ class ScenarioRun:
         report_every = max(1, ticks // 20)
         for tick in range(ticks):
             self._tick(tick, state, result)
+            if sch.due("record", tick) or sch.due("camera", tick):
+                # the truth at this time was read for the row or the camera (cached): the end?
+                end = self.ending.reason(time_s=plant.time_s, station_m=plant.truth().station_m)
+                if end is not None:
+                    result.end_reason = end
+                    return
             plant.step(state.command, n_steps=sch.tick_steps)
             if self.traffic is not None:
                 self.traffic.step(dt_s=sch.tick_s)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.world import xodr_checks
 from mjdrive.world.lateral_shape import RoadShape
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.planview_curves import ParamCubic, find_interval
@@ -265,6 +266,7 @@ def _segments(road: ET.Element, *, file: str, rid: str) -> list[Segment]:
                 f"{file}: {where}: unsupported <{kind}> "
                 "(expected <line>, <arc>, <spiral>, <poly3> or <paramPoly3>)"
             )
+        xodr_checks.check_geometry(g, file=file, length=length, curvatures=(k0, k1))
         out.append(
             Segment(
                 kind=kind if kind != "arc" or k0 else "line",
@@ -277,6 +279,8 @@ def _segments(road: ET.Element, *, file: str, rid: str) -> list[Segment]:
                 curve=curve,
             )
         )
+    stations = [_num(g, "s", file=file) for g in plan.findall("geometry")]
+    xodr_checks.check_stations(stations, [seg.length_m for seg in out], file=file)
     return out
 
 
@@ -284,6 +288,21 @@ def _lane_link(lane: ET.Element, tag: str) -> int | None:
     link = lane.find("link")
     el = None if link is None else link.find(tag)
     return None if el is None or el.get("id") is None else int(el.get("id"))
+
+
+def _check_width(rows: list[ET.Element], lane_id: int, *, driving: bool, file: str) -> None:
+    """No width record starts negative; a driving lane of constant width (b = c = d = 0) is
+    one a car fits (`world.road_limits`); lanes that open or close (non-constant) may start or
+    end at zero."""
+    for w in rows:
+        a = _num(w, "a", file=file, default=0.0)
+        constant = all(_num(w, k, file=file, default=0.0) == 0.0 for k in "bcd")
+        if driving and constant:
+            xodr_checks.check_lane_width(a, lane_id, file=file)
+        elif a < 0.0:
+            raise RoadFileError(
+                f"{file}: <lane id='{lane_id}'><width a>: expected a width >= 0, got {a:g}"
+            )
 
 
 def _sections(road: ET.Element, *, file: str, rid: str) -> list[LaneSection]:
@@ -296,7 +315,7 @@ def _sections(road: ET.Element, *, file: str, rid: str) -> list[LaneSection]:
         s0 = _num(sec, "s", file=file)
         found: dict[int, Lane] = {}
         for lane in sec.iter("lane"):
-            lane_id = int(lane.get("id", "0"))
+            lane_id = xodr_checks.lane_id(lane, file=file)
             if lane_id == 0:
                 continue
             where = f"<road id='{rid}'><laneSection s='{sec.get('s')}'><lane id='{lane_id}'>"
@@ -304,6 +323,7 @@ def _sections(road: ET.Element, *, file: str, rid: str) -> list[LaneSection]:
             if not rows and lane.find("border") is None:
                 raise RoadFileError(f"{file}: {where} has no <width> records")
             width = cubic_records(rows, file=file, tag=f"{where}<width>", key="sOffset")
+            _check_width(rows, lane_id, driving=lane.get("type") == "driving", file=file)
             found[lane_id] = Lane(
                 lane_id=lane_id,
                 kind=lane.get("type", "none"),
@@ -375,6 +395,10 @@ def _road(road: ET.Element, *, file: str, rule_default: str) -> OdrRoad:
         raise RoadFileError(f"{file}: <road> without an id")
     segments = _segments(road, file=file, rid=rid)
     pv = PlanView(segments)
+    xodr_checks.check_continuity(pv, file=file)
+    xodr_checks.check_road_length(
+        _num(road, "length", file=file, default=pv.length_m), pv, file=file
+    )
     link = road.find("link")
     lanes = road.find("lanes")
     rule = road.get("rule", rule_default)

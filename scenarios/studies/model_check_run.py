@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from mjdrive.scenarios.config import ScenarioError, to_toml
 from mjdrive.scenarios.outputs import RunOutputs, prepare_output_folder
+from mjdrive.scenarios.run_folder import write_json
 from mjdrive.scenarios.studies.model_check import run_model_check
 from mjdrive.scenarios.studies.model_check_figure import write_figure
 
@@ -26,7 +26,7 @@ def run_model_check_scenario(scenario: dict, folder: Path, *, quick: bool = Fals
     metrics = report.metrics()
     table = report.table()
     (folder / "run.toml").write_text(to_toml(scenario))
-    (folder / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    write_json(folder / "metrics.json", metrics)  # strict JSON: NaN as null
     (folder / "model_check.md").write_text(table + "\n")
     write_figure(report, folder / "report.png")
     summary = f"mjdrive run {scenario['name']}: completed\n{table}\n  outputs: {folder}/"
