@@ -92,7 +92,9 @@ def assert_metrics(result: Result, **bounds: Bound) -> None:
     rows = []
     for key in sorted(result.metrics):
         mark = f"   <-- expected {bounds[key].text}" if key in failed and key in bounds else ""
-        rows.append(f"  {key:<{width}}  {result.metrics[key]: .4g}{mark}")
+        value = result.metrics[key]
+        shown = value if isinstance(value, str) else f"{value: .4g}"  # end_reason, plant_path
+        rows.append(f"  {key:<{width}}  {shown}{mark}")
     lines = [
         f"mjdrive metrics failed for {_describe(result)}:",
         *(f"  {text}" for text in failed.values()),

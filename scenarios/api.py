@@ -182,7 +182,8 @@ def metric_table(
     for name in names:
         cells = [columns[lb].get(name, float("nan")) for lb in labels]
         lines.append(f"{name:<{width}}  " + "  ".join(
-            f"{v:>{w}.4g}" for v, w in zip(cells, cols, strict=True)))  # fmt: skip
+            f"{v:>{w}}" if isinstance(v, str) else f"{v:>{w}.4g}"  # end_reason, plant_path
+            for v, w in zip(cells, cols, strict=True)))  # fmt: skip
     return "\n".join(lines)
 
 

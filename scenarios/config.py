@@ -16,12 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from mjdrive.scenarios.component_specs import is_import_path, spec_problem
+from mjdrive.scenarios.scenario_error import ScenarioError
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
-
-
-class ScenarioError(ValueError):
-    """A scenario file or override is invalid; the message names the file and the key."""
 
 
 # The complete schema: every key a scenario may set, with its default value and type.

@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.scenario_error import ScenarioError
 
 KINDS = ("drive", "model-check")
 MAX_SPEED_KPH = 250.0

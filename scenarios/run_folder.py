@@ -27,7 +27,7 @@ from typing import Any
 
 from mjdrive.scenarios.config import ScenarioError
 
-RUN_FILES = ("run.toml", "metrics.json", "recording.rrd", "report.png")
+RUN_FILES = ("run.toml", "metrics.json", "recording.rrd", "overlay.rrd", "report.png")
 LOCK_NAME = ".mjdrive-lock"
 _PARTIAL = ".partial"
 _CLAIMED = "mjdrive_claimed_folder"

@@ -203,6 +203,14 @@ class ScenarioRun:
                 f"scenario: 'initial.station_m' = {init['station_m']} is off the road "
                 f"(length {self.road.length_m:.1f} m)"
             )
+        low_t, high_t = self.road.drivable_t_m
+        start_t = self.lane.centre_offset_m + init["lateral_offset_m"]
+        if not low_t <= start_t <= high_t:
+            raise ScenarioError(
+                f"scenario: 'initial.lateral_offset_m' = {init['lateral_offset_m']:g} puts the car "
+                f"off the road (expected {low_t - self.lane.centre_offset_m:.2f} to "
+                f"{high_t - self.lane.centre_offset_m:.2f} m from the lane centre)"
+            )
         surface = surface_options(scenario, self.road)
         # the stations the wheels can drive on: the tiles built, or the whole road (planes)
         s_range = surface.get("s_range", (0.0, self.road.length_m))

@@ -416,7 +416,8 @@ def test_banked_network_mujoco_surface_across_links_and_crown():
     import mujoco
     from dm_control import mjcf
 
-    from mjdrive.world.surface import add_road_surface, measure_surface_error
+    from mjdrive.vehicle.surface_probe import measure_surface_error
+    from mjdrive.world.surface import add_road_surface
 
     road = load_road_quiet_route(BANKED, ["1", "2", "3"])
     lo, hi = road.drivable_t_m

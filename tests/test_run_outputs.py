@@ -124,7 +124,7 @@ def test_concurrent_runs_into_one_folder_stay_whole(tmp_path: Path) -> None:
         assert _strict_json(folder / "metrics.json")["run_completed"] == 1.0
         assert "/truth/lateral_offset_m" in _rrd_entities(folder / "recording.rrd")
         assert sorted(p.name for p in folder.iterdir()) == sorted(
-            ["metrics.json", "recording.rrd", "report.png", "run.toml"]
+            ["metrics.json", "overlay.rrd", "recording.rrd", "report.png", "run.toml"]
         )
 
 
@@ -193,7 +193,7 @@ def test_no_rerun_run_into_a_used_folder_keeps_only_its_files(capsys, tmp_path: 
     capsys.readouterr()
     assert main(["run", "lk-offset", "--duration", "1", "--no-rerun", "--out", str(folder)]) == 0
     out = capsys.readouterr().out
-    assert not (folder / "recording.rrd").exists()
+    assert not (folder / "recording.rrd").exists() and not (folder / "overlay.rrd").exists()
     assert f"outputs: {folder}/ (run.toml, metrics.json, report.png)" in out
 
 

@@ -200,21 +200,8 @@ def add_road_surface(
             if len(tris) == 0:
                 continue
             origin = tris[0, 0].copy()
-            asset = mjcf.Asset(contents=_stl(tris - origin), extension=".stl")
-            mesh = root.asset.add(
-                "mesh", name=f"{name_prefix}_marks{k}", file=asset, inertia="shell"
-            )
-            root.worldbody.add(
-                "geom",
-                name=f"{name_prefix}_marks{k}",
-                type="mesh",
-                mesh=mesh,
-                pos=origin,
-                contype=0,
-                conaffinity=0,
-                group=MARKING_GROUP,
-                rgba=[0.95, 0.95, 0.9, 1.0],
-                mass=0,
+            _add_visual_mesh(
+                root, f"{name_prefix}_marks{k}", _stl(tris - origin), origin, [0.95, 0.95, 0.9, 1]
             )
             n_mark += 1
     return RoadSurfaceInfo(
@@ -223,6 +210,27 @@ def add_road_surface(
         max_normal_error_rad=max(p.normal_error_rad for p in pieces),
         build_time_s=time.perf_counter() - t0,
         marking_geom_count=n_mark,
+    )
+
+
+def _add_visual_mesh(
+    root: mjcf.RootElement, name: str, stl: bytes, origin: np.ndarray, rgba: list[float]
+) -> None:
+    """A visual-only mesh geom (contype = conaffinity = 0, group 2) at `origin`."""
+    mesh = root.asset.add(
+        "mesh", name=name, file=mjcf.Asset(contents=stl, extension=".stl"), inertia="shell"
+    )
+    root.worldbody.add(
+        "geom",
+        name=name,
+        type="mesh",
+        mesh=mesh,
+        pos=origin,
+        contype=0,
+        conaffinity=0,
+        group=MARKING_GROUP,
+        rgba=rgba,
+        mass=0,
     )
 
 
@@ -268,22 +276,7 @@ def add_road_visual(
     if visual:
         s_lo, s_hi = s_range if s_range is not None else (0.0, road.length_m)
         for k, (stl, origin) in enumerate(_visual_chunks(road, float(s_lo), float(s_hi))):
-            asset = mjcf.Asset(contents=stl, extension=".stl")
-            mesh = root.asset.add(
-                "mesh", name=f"{name_prefix}_visual{k}", file=asset, inertia="shell"
-            )
-            root.worldbody.add(
-                "geom",
-                name=f"{name_prefix}_visual{k}",
-                type="mesh",
-                mesh=mesh,
-                pos=origin,
-                contype=0,
-                conaffinity=0,
-                group=MARKING_GROUP,
-                rgba=[0.5, 0.5, 0.52, 1.0],
-                mass=0,
-            )
+            _add_visual_mesh(root, f"{name_prefix}_visual{k}", stl, origin, [0.5, 0.5, 0.52, 1])
             n += 1
     return RoadSurfaceInfo(
         piece_count=0,

@@ -13,7 +13,7 @@ import math
 import xml.etree.ElementTree as ET
 
 from mjdrive.world.planview import PlanView
-from mjdrive.world.road_file import RoadFileError
+from mjdrive.world.road_errors import RoadFileError
 from mjdrive.world.road_limits import (
     curvature_problem,
     lane_width_problem,
