@@ -107,3 +107,25 @@ def test_vehicle_package_init_imports_nothing() -> None:
 def test_no_import_circles() -> None:
     cycles = import_cycles(import_graph())
     assert not cycles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
+def test_every_project_import_resolves() -> None:
+    """Each `from mjdrive.x import name` in the project, inside functions too, names a module
+    or an attribute that exists (a local import is not run until its function is)."""
+    import ast
+    import importlib
+
+    missing = []
+    for path in sorted(p for package in PACKAGES for p in (ROOT / package).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(node, ast.ImportFrom) and (node.module or "").startswith("mjdrive")):
+                continue
+            module = importlib.import_module(node.module)
+            for alias in node.names:
+                if hasattr(module, alias.name):
+                    continue
+                try:
+                    importlib.import_module(f"{node.module}.{alias.name}")
+                except ImportError:
+                    missing.append(f"{path.relative_to(ROOT)}: {node.module} has no {alias.name}")
+    assert not missing, "\n".join(missing)

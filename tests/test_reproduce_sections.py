@@ -35,3 +35,4 @@ def test_an_unknown_case_is_refused_before_anything_runs(tmp_path: Path) -> None
     with pytest.raises(reproduce.ScenarioError, match="unknown case"):
         reproduce.run_reproduction(output=tmp_path / "r.md", cases=["nope"])
     assert not (tmp_path / "r.md").exists()
+

@@ -113,9 +113,9 @@ def lq_window_rows(name: str, case: str) -> list:
 
 
 def _run(name: str, prediction: str) -> dict[str, float]:
-    from mjdrive.scenarios.traffic_metrics import _reproduce_run
+    from mjdrive.scenarios.studies.traffic_rows import reproduce_run
 
-    return _reproduce_run(name, [f"acc.prediction={prediction}"], label=prediction)
+    return reproduce_run(name, [f"acc.prediction={prediction}"], label=prediction)
 
 
 def reproduction_rows(quick: bool) -> list:

@@ -12,7 +12,7 @@ from mjdrive.scenarios.studies.reproduce import ResultRow
 from mjdrive.scenarios.traffic_metrics import TARGET_REDUCTION_PCT, THESIS_REDUCTION_PCT
 
 
-def _reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str, float]:
+def reproduce_run(name: str, overrides: list[str], label: str = "") -> dict[str, float]:
     scenario = resolve_scenario(name, overrides)
     folder = Path("runs") / "reproduce" / (f"{name}-{label}" if label else name)
     return run_comparison(scenario, folder, record=False).metrics
@@ -55,5 +55,5 @@ def reproduction_rows(quick: bool) -> list:
     rows = []
     for name, target in (("cf-predict", True), ("cf-predict-idm", False)):
         case = f"{name} (mjdrive run {name}{', 90 s window' if quick else ''})"
-        rows += _prediction_rows(name, case, _reproduce_run(name, cf_over), target=target)
+        rows += _prediction_rows(name, case, reproduce_run(name, cf_over), target=target)
     return rows
