@@ -123,7 +123,8 @@ def _solver_options(config: NmpcConfig) -> dict:
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "ipopt.max_iter": config.max_iterations,
-            "ipopt.max_cpu_time": config.max_solve_time_s,
+            # no IPOPT time limit: its clocks (wall, process CPU) move with the machine's load;
+            # max_iter bounds the work and `solve` judges lateness on the thread's CPU time
             "ipopt.tol": 1e-6,
             "ipopt.acceptable_tol": 1e-4,
             "ipopt.warm_start_init_point": "yes",

@@ -15,7 +15,10 @@ from mjdrive.scenarios.cli import EXIT_BAD_INPUT, main
 def _error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     assert main(argv) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
-    assert err.startswith("mjdrive: error: ") and "Traceback" not in err
+    # announcements ("mjdrive: the plant runs the python path ...") may come first, one line each
+    start = err.find("mjdrive: error: ")
+    assert start >= 0 and "Traceback" not in err, err
+    assert all(line.startswith("mjdrive: ") for line in err[:start].splitlines()), err
     return err
 
 
