@@ -77,11 +77,16 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
 }
 
 
+def _cell(text: str) -> str:
+    """A table cell: a `|` inside it (|offset|) is escaped so it does not split the row."""
+    return text.replace("|", "\\|")
+
+
 def format_results(rows: list[ResultRow]) -> str:
     header = "| case | quantity | thesis | ours | target | met |\n|---|---|---|---|---|---|\n"
     body = "".join(
-        f"| {r.case} | {r.quantity} | {r.thesis} | {r.ours} | {r.target} | "
-        f"{'-' if r.met is None else ('yes' if r.met else '**no**')} |\n"
+        "| " + " | ".join(_cell(c) for c in (r.case, r.quantity, r.thesis, r.ours, r.target))
+        + f" | {'-' if r.met is None else ('yes' if r.met else '**no**')} |\n"
         for r in rows
     )
     return header + body
