@@ -220,16 +220,23 @@ def builtin_scenario_names() -> list[str]:
     return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
 
 
-def scenario_file(name_or_path: str) -> Path:
-    """A built-in scenario name or a path to a TOML file."""
+def named_toml(name_or_path: str | Path, folder: Path, *, what: str) -> Path | None:
+    """A path to a TOML file (an error names it if it is missing), or the built-in
+    `folder/NAME.toml`; None when the name is neither (the caller names the choices)."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
-            raise ScenarioError(f"{path}: no such scenario file")
+            raise ScenarioError(f"{path}: no such {what}")
         return path
-    builtin = BUILTIN_DIR / f"{name_or_path}.toml"
-    if builtin.is_file():
-        return builtin
+    builtin = folder / f"{name_or_path}.toml"
+    return builtin if builtin.is_file() else None
+
+
+def scenario_file(name_or_path: str) -> Path:
+    """A built-in scenario name or a path to a TOML file."""
+    found = named_toml(name_or_path, BUILTIN_DIR, what="scenario file")
+    if found is not None:
+        return found
     names = builtin_scenario_names()
     raise ScenarioError(
         f"unknown scenario '{name_or_path}'{_suggest(name_or_path, names)} "

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.run_folder import atomic_write
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,8 @@ def _cell(text: str) -> str:
 def format_results(rows: list[ResultRow]) -> str:
     header = "| case | quantity | thesis | ours | target | met |\n|---|---|---|---|---|---|\n"
     body = "".join(
-        "| " + " | ".join(_cell(c) for c in (r.case, r.quantity, r.thesis, r.ours, r.target))
+        "| "
+        + " | ".join(_cell(c) for c in (r.case, r.quantity, r.thesis, r.ours, r.target))
         + f" | {'-' if r.met is None else ('yes' if r.met else '**no**')} |\n"
         for r in rows
     )
@@ -132,7 +134,5 @@ def run_reproduction(*, output: Path, quick: bool = False, cases: list[str] | No
         new[name] = f"{_SECTION}`{name}`: `{command}`, {stamp}\n\n{format_results(rows)}"
     body = "\n".join(new.get(n) or kept[n] for n in CASES if n in new or n in kept)
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(f".{output.name}.{datetime.datetime.now().timestamp():.0f}.tmp")
-    tmp.write_text(_INTRO + "\n" + body)
-    tmp.replace(output)
+    atomic_write(output, lambda tmp: tmp.write_text(_INTRO + "\n" + body))
     return format_results(all_rows)

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from mjdrive.scenarios.config import ScenarioError, _literal
+from mjdrive.scenarios.config import ScenarioError, _literal, named_toml
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "sweeps"
 KINDS = ("grid", "choice", "uniform", "normal", "log_uniform", "integers")
@@ -169,14 +169,9 @@ def builtin_sweep_names() -> list[str]:
 
 
 def sweep_file(name_or_path: str | Path) -> Path:
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"{path}: no such sweep spec")
-        return path
-    builtin = BUILTIN_DIR / f"{name_or_path}.toml"
-    if builtin.is_file():
-        return builtin
+    found = named_toml(name_or_path, BUILTIN_DIR, what="sweep spec")
+    if found is not None:
+        return found
     raise ScenarioError(
         f"unknown sweep spec '{name_or_path}' (built-in: {', '.join(builtin_sweep_names())}; "
         "or give a path to a .toml file)"
