@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "lead": "mjdrive.benchmarks.bench_lead:bench_lead",
     "acc": "mjdrive.benchmarks.bench_acc:bench_acc",
     "sweep": "mjdrive.benchmarks.bench_sweep:bench_sweep",
+    "speed": "mjdrive.benchmarks.bench_speed:bench_speed",
 }
 
 

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from mjdrive.control.acc import Acc
 from mjdrive.control.acc_config import AccConfig
@@ -95,6 +94,8 @@ def speed_fluctuation_kph(speed_mps: np.ndarray, prominence_kph: float = 0.5) ->
     v = np.asarray(speed_mps) * 3.6
     if v.size < 2:
         return 0.0
+    from scipy.signal import find_peaks  # here: scipy.signal costs ~1 s to import
+
     peaks, _ = find_peaks(v, prominence=prominence_kph)
     troughs, _ = find_peaks(-v, prominence=prominence_kph)
     idx = np.unique(np.concatenate([[0], peaks, troughs, [v.size - 1]]))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 from collections import deque
 from dataclasses import dataclass
 
@@ -54,6 +55,7 @@ class SensorScreen:
         self.config = cfg = config or ScreenConfig()
         window = max(2, round(cfg.live_window_s * cfg.rate_hz))
         self._changes = {name: deque(maxlen=window) for name in _INERTIAL}
+        self._changed_count = dict.fromkeys(_INERTIAL, 0)  # sum of each deque, kept running
         self._last: dict[str, float] = {}
         self._repeats = dict.fromkeys(_INERTIAL, 0)
         self._frozen: set[str] = set()
@@ -80,21 +82,24 @@ class SensorScreen:
             self._frozen.discard(name)
         else:
             self._repeats[name] += 1
-        live = len(changes) == changes.maxlen and sum(changes) >= cfg.live_fraction * len(changes)
+        count = self._changed_count[name]
+        live = len(changes) == changes.maxlen and count >= cfg.live_fraction * len(changes)
         if name not in self._frozen:
+            if len(changes) == changes.maxlen:
+                count -= changes[0]
             changes.append(changed)
+            self._changed_count[name] = count + changed
         if self._repeats[name] >= self._frozen_after and (live or name in self._frozen):
             self._frozen.add(name)
         return name in self._frozen
 
-    def _wheel_outliers(self, wheels: np.ndarray) -> list[int]:
+    def _wheel_outliers(self, wheels: list[float]) -> list[int]:
         cfg, bad = self.config, []
         for i in range(4):
-            others = np.delete(wheels, i)
-            others = others[np.isfinite(others)]
-            if others.size < 2 or not math.isfinite(wheels[i]):
+            others = [w for j, w in enumerate(wheels) if j != i and math.isfinite(w)]
+            if len(others) < 2 or not math.isfinite(wheels[i]):
                 continue
-            ref = float(np.median(others))
+            ref = statistics.median(others)
             tolerance = cfg.wheel_tolerance_mps + cfg.wheel_tolerance_ratio * abs(ref)
             if abs(wheels[i] - ref) > tolerance:
                 bad.append(i)
@@ -102,7 +107,7 @@ class SensorScreen:
 
     def screen(self, sample: SensorSample) -> SensorSample:
         flags: list[str] = []
-        force = np.array(sample.specific_force_mps2, dtype=float)
+        force = sample.specific_force_mps2
         changes: dict[str, float] = {}
         for name, index in _INERTIAL.items():
             value = self._value(sample, name)
@@ -111,18 +116,23 @@ class SensorScreen:
             elif self._frozen_check(name, value):
                 flags.append(f"{name} frozen")
                 if index is not None:
+                    force = np.array(force, dtype=float)  # a copy: the sample stays unchanged
                     force[index] = math.nan
                 else:
                     changes[_FIELD[name]] = math.nan
-        wheels = np.array(sample.wheel_speed_mps, dtype=float)
-        if not np.all(np.isfinite(wheels)):
+        wheels = [float(w) for w in sample.wheel_speed_mps]
+        if not all(math.isfinite(w) for w in wheels):
             flags.append("wheel_speed missing")
-        for i in self._wheel_outliers(wheels):
+        outliers = self._wheel_outliers(wheels)
+        for i in outliers:
             flags.append(f"wheel_speed {WHEEL_ORDER[i]} implausible")
             wheels[i] = math.nan
         self.flags = tuple(flags)
         if not flags:
             return sample
         return dataclasses.replace(
-            sample, specific_force_mps2=force, wheel_speed_mps=wheels, **changes
+            sample,
+            specific_force_mps2=force,
+            wheel_speed_mps=np.array(wheels) if outliers else sample.wheel_speed_mps,
+            **changes,
         )

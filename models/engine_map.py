@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from mjdrive.models.params import PowertrainParams
 
@@ -77,14 +76,20 @@ class EngineMap:
         fuel_grid = (
             self.bsfc_gpkwh * self.torque_grid_nm[None, :] * self.speed_grid_radps[:, None] / 3.6e6
         )
-        object.__setattr__(
-            self,
-            "_bsfc",
-            RegularGridInterpolator(
-                (self.speed_grid_radps, self.torque_grid_nm), self.bsfc_gpkwh, bounds_error=False
-            ),
-        )
         object.__setattr__(self, "_fuel_grid", fuel_grid)
+        object.__setattr__(self, "_bsfc_interpolator", None)
+
+    def _bsfc(self, points: np.ndarray) -> np.ndarray:
+        """Bilinear BSFC at (speed, torque) points; the interpolator (and scipy.interpolate,
+        ~0.5 s to import) is built on first use: runs on the compiled plant never need it."""
+        if self._bsfc_interpolator is None:
+            from scipy.interpolate import RegularGridInterpolator
+
+            interpolator = RegularGridInterpolator(
+                (self.speed_grid_radps, self.torque_grid_nm), self.bsfc_gpkwh, bounds_error=False
+            )
+            object.__setattr__(self, "_bsfc_interpolator", interpolator)
+        return self._bsfc_interpolator(points)
 
     def max_torque_nm(self, speed_radps: np.ndarray | float) -> np.ndarray:
         """Wide-open-throttle torque; held at the end values outside the measured range."""

@@ -21,7 +21,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mjdrive.control.acc_evaluation import braking_lead_s
 from mjdrive.scenarios.config import ScenarioError, to_toml
 from mjdrive.scenarios.outputs import (
     RunOutputs,
@@ -99,6 +98,8 @@ def _saving_pct(base: float, new: float) -> float:
 
 def merge_metrics(runs: dict[str, dict[str, float]], onsets: dict[str, tuple]) -> dict[str, float]:
     """`<metric>_<label>` for every run, plus the cross-run contract keys."""
+    from mjdrive.control.acc_evaluation import braking_lead_s  # the ACC stack: only when compared
+
     out: dict[str, float] = {
         "run_completed": min(m["run_completed"] for m in runs.values()),
         "simulated_s": sum(m["simulated_s"] for m in runs.values()),

@@ -15,7 +15,9 @@ Checking a name reads package metadata only; the code is imported when a run is 
 from __future__ import annotations
 
 import difflib
+import functools
 import re
+import sys
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
@@ -42,10 +44,18 @@ class Registered:
 
 def registered_components(slot: str | None = None) -> list[Registered]:
     """Every registered component (of one slot), from installed packages' metadata."""
+    return [r for r in _all_registered(tuple(sys.path)) if slot is None or r.slot == slot]
+
+
+@functools.lru_cache(maxsize=4)
+def _all_registered(search_path: tuple[str, ...]) -> tuple[Registered, ...]:
+    """Read once per import search path: scanning every installed distribution's metadata costs
+    ~25 ms, and a campaign worker builds thousands of runs (a path added to `sys.path` is seen
+    at once; a package installed into a path already searched, by the next process)."""
     found = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         ep_slot, _, name = ep.name.partition(".")
-        if not name or (slot is not None and ep_slot != slot):
+        if not name:
             continue
         dist = ep.dist
         found.append(
@@ -57,7 +67,7 @@ def registered_components(slot: str | None = None) -> list[Registered]:
                 version=dist.version if dist is not None else "",
             )
         )
-    return sorted(found, key=lambda r: (r.slot, r.name))
+    return tuple(sorted(found, key=lambda r: (r.slot, r.name)))
 
 
 def registered_component(slot: str, name: str) -> Registered | None:

@@ -20,9 +20,6 @@ from typing import Any
 
 from mjdrive.scenarios.config import to_toml
 from mjdrive.scenarios.metrics import compute_metrics
-from mjdrive.scenarios.overlay import write_overlay
-from mjdrive.scenarios.recording import write_recording
-from mjdrive.scenarios.report import write_report
 from mjdrive.scenarios.run_end import describe
 from mjdrive.scenarios.run_folder import (
     atomic_write,
@@ -91,6 +88,9 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]
     if record:
+        from mjdrive.scenarios.overlay import write_overlay  # rerun: imported only to record
+        from mjdrive.scenarios.recording import write_recording
+
         written.append("recording.rrd")
         atomic_write(
             folder / "recording.rrd",
@@ -109,6 +109,8 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
             lambda p: write_overlay(p, trace=result.trace, scenario=scenario),
         )
     if len(result.trace) > 1:
+        from mjdrive.scenarios.report import write_report  # matplotlib: imported only here
+
         written.append("report.png")
         atomic_write(
             folder / "report.png",

@@ -69,7 +69,8 @@ class RunResult:
     error: str = ""
     road: Any = None
     lane: LaneGeometry | None = None
-    timings: dict[str, list[float]] = field(default_factory=dict)
+    timings: dict[str, list[float]] = field(default_factory=dict)  # per call, s
+    phase_s: dict[str, float] = field(default_factory=dict)  # wall time per loop phase, summed
     end_reason: str = "duration"  # scenarios.run_end.REASONS
     plant_path: str = ""  # Plant.compute_path: which plant code ran
 
@@ -335,7 +336,9 @@ class ScenarioRun:
         ticks = sch.ticks_for(duration)
         state = LoopState(station_hint_m=self.scenario["initial"]["station_m"])
         result.timings = {"estimator": [], "lead_estimator": [], "lateral": [], "longitudinal": []}
+        result.phase_s = phase = dict.fromkeys(LOOP_PHASES, 0.0)
         report_every = max(1, ticks // 20)
+        clock = time.perf_counter
         for tick in range(ticks):
             self._tick(tick, state, result)
             if sch.due("record", tick) or sch.due("camera", tick):
@@ -344,21 +347,26 @@ class ScenarioRun:
                 if end is not None:
                     result.end_reason = end
                     return
+            t0 = clock()
             plant.step(state.command, n_steps=sch.tick_steps)
+            t1 = clock()
+            phase["plant"] += t1 - t0
             if self.traffic is not None:
                 self.traffic.step(dt_s=sch.tick_s)
+                phase["traffic"] += clock() - t1
             if progress is not None and tick % report_every == 0:
                 progress(plant.time_s, duration)
 
     def _tick(self, tick: int, state: LoopState, result: RunResult) -> None:
         """Run every component due at this tick, in the fixed order of the module docstring."""
-        sch, plant, timings = self.schedule, self.plant, result.timings
+        sch, plant, timings, phase = self.schedule, self.plant, result.timings, result.phase_s
+        clock = time.perf_counter
+        t_sensors = clock()
         now = plant.time_s
         due = {name: sch.due(name, tick) for name in sch.period_steps}
         if due["sensor"]:
             state.sample = self.faults.sample(plant.sense())
-            speed = np.nanmean(state.sample.wheel_speed_mps)
-            state.station_hint_m += (float(speed) if np.isfinite(speed) else 0.0) * sch.period_s(
+            state.station_hint_m += _finite_mean(state.sample.wheel_speed_mps) * sch.period_s(
                 "sensor"
             )
         if due["camera"] or due["radar"]:
@@ -371,6 +379,7 @@ class ScenarioRun:
                 )
                 if self._v2v:
                     state.broadcast = self.traffic.broadcast(time_s=now, ego=truth)
+        phase["sensors"] += clock() - t_sensors
         if self.estimator is not None and due["estimator"]:
             t0 = time.perf_counter()
             state.estimates = replace(state.estimates, road=self.estimator.step(state.sample))
@@ -409,6 +418,7 @@ class ScenarioRun:
             )
             timings["longitudinal"].append(time.perf_counter() - t0)
         if due["sensor"]:
+            t0 = clock()
             state.command = self.tracker.command(
                 motion=MotionCommand(
                     road_wheel_angle_rad=state.steer,
@@ -418,8 +428,11 @@ class ScenarioRun:
                 sample=state.sample,
                 dt_s=sch.period_s("sensor"),
             )
+            phase["actuation"] += clock() - t0
         if due["record"]:
+            t0 = clock()
             self._record(result.trace, tick, state, fresh_lateral=due["lateral"])
+            phase["record"] += clock() - t0
 
     def _record(self, trace: Trace, tick: int, state: LoopState, *, fresh_lateral: bool) -> None:
         truth = self.plant.truth()
@@ -454,6 +467,18 @@ class ScenarioRun:
     def _pose_due(self, tick: int) -> bool:
         period = self.schedule.period_steps["record"] * self.scenario["recording"]["decimate_3d"]
         return (tick * self.schedule.tick_steps) % period == 0
+
+
+LOOP_PHASES = ("plant", "sensors", "actuation", "traffic", "record")
+"""`RunResult.phase_s` keys beside the stack's own `timings`: the plant's steps; sensors, camera,
+radar and their fault screens; the low-level actuation; the traffic; the trace rows. Whatever
+the loop spends outside these and the stack is the runner's own overhead (`mjdrive bench speed`)."""
+
+
+def _finite_mean(values) -> float:
+    """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else 0.0
 
 
 @dataclass

@@ -7,21 +7,64 @@ from the filter's covariance, where the estimator gives one), so that the record
 report always show them together. `static` holds what a run records once (the ego's geometry
 from its compiled model, `scenarios.ego_geometry`). Rows are appended at the record rate; a
 channel missing in a row is NaN.
+
+Storage is compact (issue 15: a run's memory must not grow beyond a small cost per simulated
+second): every scalar column and every vector channel is a growing `array.array('d')`, 8 bytes
+a value (a list of Python floats costs 32), and a row touches only the channels it logs.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
+import math
+from array import array
 from typing import Any
 
 import numpy as np
 
+_NAN_BLOCK = array("d", [math.nan]) * 1024
+
+
+def _pad(column: array, length: int) -> None:
+    """Extend `column` with NaN up to `length` values."""
+    while len(column) < length:
+        column.extend(_NAN_BLOCK[: length - len(column)])
+
+
+class _VectorChannel:
+    """One vector channel: its row times and its values, flattened, of one fixed shape (a
+    channel whose shape changes keeps a list of its vectors instead: `Trace.vectors` then
+    stacks what it can)."""
+
+    __slots__ = ("times", "values", "shape", "ragged")
+
+    def __init__(self) -> None:
+        self.times = array("d")
+        self.values = array("d")
+        self.shape: tuple[int, ...] | None = None
+        self.ragged: list[np.ndarray] | None = None
+
+    def append(self, time_s: float, value: np.ndarray) -> None:
+        self.times.append(time_s)
+        if self.ragged is None and self.shape in (None, value.shape):
+            self.shape = value.shape
+            self.values.frombytes(np.ascontiguousarray(value).tobytes())
+            return
+        if self.ragged is None:
+            self.ragged = list(self.stacked())
+        self.ragged.append(value)
+
+    def stacked(self) -> np.ndarray:
+        if self.ragged is not None:
+            return np.stack(self.ragged)
+        flat = np.frombuffer(self.values, dtype=float).copy()
+        return flat.reshape((len(self.times), *(self.shape or (0,))))
+
 
 class Trace:
     def __init__(self) -> None:
-        self._time: list[float] = []
-        self._columns: dict[str, list[float]] = defaultdict(list)
-        self._vectors: dict[str, list[tuple[float, np.ndarray]]] = defaultdict(list)
+        self._time = array("d")
+        self._columns: dict[str, array] = {}
+        self._vectors: dict[str, _VectorChannel] = {}
         self._row: dict[str, float] = {}
         self.events: list[tuple[float, str]] = []
         self.static: dict[str, Any] = {}
@@ -42,7 +85,10 @@ class Trace:
 
     def vector(self, name: str, value: np.ndarray) -> None:
         """A fixed-size vector channel (poses, predicted paths), stamped with the row's time."""
-        self._vectors[name].append((self._time[-1], np.asarray(value, dtype=float)))
+        channel = self._vectors.get(name)
+        if channel is None:
+            channel = self._vectors[name] = _VectorChannel()
+        channel.append(self._time[-1], np.asarray(value, dtype=float))
 
     def event(self, time_s: float, text: str) -> None:
         self.events.append((float(time_s), text))
@@ -50,11 +96,15 @@ class Trace:
     def _flush_row(self) -> None:
         if not self._time:
             return
-        n = len(self._time) - 1
-        for name in set(self._columns) | set(self._row):
-            column = self._columns[name]
-            column.extend([np.nan] * (n - len(column)))
-            column.append(self._row.get(name, np.nan))
+        n = len(self._time) - 1  # the row being closed; columns it skips are padded lazily
+        columns = self._columns
+        for name, value in self._row.items():
+            column = columns.get(name)
+            if column is None:
+                column = columns[name] = array("d")
+            if len(column) < n:
+                _pad(column, n)
+            column.append(value)
         self._row = {}
 
     def finish(self) -> None:
@@ -62,11 +112,11 @@ class Trace:
         self._flush_row()
         n = len(self._time)
         for column in self._columns.values():
-            column.extend([np.nan] * (n - len(column)))
+            _pad(column, n)
 
     @property
     def time_s(self) -> np.ndarray:
-        return np.asarray(self._time)
+        return np.array(self._time)
 
     def names(self) -> list[str]:
         return sorted(self._columns)
@@ -80,7 +130,7 @@ class Trace:
     def column(self, name: str) -> np.ndarray:
         if name not in self._columns:
             raise KeyError(f"trace has no channel '{name}'")
-        values = np.asarray(self._columns[name], dtype=float)
+        values = np.array(self._columns[name], dtype=float)
         n = len(self._time)
         if values.size < n:
             values = np.concatenate([values, np.full(n - values.size, np.nan)])
@@ -88,9 +138,19 @@ class Trace:
 
     def vectors(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(times, stacked vectors) of the rows in which the vector channel was logged."""
-        rows = self._vectors.get(name, [])
-        times = np.array([t for t, _ in rows])
-        return times, (np.stack([v for _, v in rows]) if rows else np.empty((0,)))
+        channel = self._vectors.get(name)
+        if channel is None:
+            return np.array([]), np.empty((0,))
+        return np.array(channel.times), channel.stacked()
+
+    def nbytes(self) -> int:
+        """Bytes held by the columns and vectors (what grows with a run's duration)."""
+        size = self._time.itemsize * len(self._time)
+        size += sum(c.itemsize * len(c) for c in self._columns.values())
+        for channel in self._vectors.values():
+            size += 8 * (len(channel.times) + len(channel.values))
+            size += sum(v.nbytes for v in channel.ragged or ())
+        return size
 
     def __len__(self) -> int:
         return len(self._time)

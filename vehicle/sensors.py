@@ -17,7 +17,6 @@ delay's worth of samples exists, the oldest sample is repeated (the bus holds it
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,124 +52,126 @@ class IdealSignals:
             raise ValueError("IdealSignals.wheel_speed_mps must have shape (4,) in WHEEL_ORDER")
 
 
-# channel -> (IdealSignals field, vector index or None for a scalar / whole vector)
-_SCALAR_SOURCES: dict[str, tuple[str, int | None]] = {
-    "ax": ("specific_force_mps2", 0),
-    "ay": ("specific_force_mps2", 1),
-    "az": ("specific_force_mps2", 2),
-    "yaw_rate": ("yaw_rate_radps", None),
-    "roll_rate": ("roll_rate_radps", None),
-    "steering_wheel_angle": ("steering_wheel_angle_rad", None),
-    "engine_speed": ("engine_speed_radps", None),
-    "turbine_speed": ("turbine_speed_radps", None),
-    "engine_torque": ("engine_torque_nm", None),
-    "brake_pressure": ("brake_pressure_bar", None),
-}
-
-
+# The bus as one vector per sample: column -> (channel, IdealSignals field, index or None).
+_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
+    ("ax", "specific_force_mps2", 0),
+    ("ay", "specific_force_mps2", 1),
+    ("az", "specific_force_mps2", 2),
+    ("yaw_rate", "yaw_rate_radps", None),
+    ("roll_rate", "roll_rate_radps", None),
+    ("steering_wheel_angle", "steering_wheel_angle_rad", None),
+    ("engine_speed", "engine_speed_radps", None),
+    ("turbine_speed", "turbine_speed_radps", None),
+    ("engine_torque", "engine_torque_nm", None),
+    ("brake_pressure", "brake_pressure_bar", None),
+    *(("wheel_speed", "wheel_speed_mps", i) for i in range(4)),
+    ("gear", "gear", None),
+)
+_WHEELS = slice(10, 14)
+_GEAR = 14
 _BLOCK = 256  # samples of random variates drawn at once per channel
 
 
-def _corrupt(value: float, bias: float, std: float, quantum: float, noise: float) -> float:
-    out = value + bias + std * noise
-    return round(out / quantum) * quantum if quantum > 0.0 else out
-
-
-class _Stream:
-    """A channel's random stream, drawn in blocks: per sample `size` normals and one uniform.
-
-    Consumption per sample is fixed whatever the configuration, so the stream (and every
-    other channel's) is the same whatever this channel's noise or dropout setting."""
-
-    __slots__ = ("_rng", "_size", "_normals", "_uniforms", "_i")
-
-    def __init__(self, rng: np.random.Generator, size: int) -> None:
-        self._rng, self._size, self._i = rng, size, _BLOCK
-
-    def next(self) -> tuple[list[float], float]:
-        if self._i == _BLOCK:
-            self._normals = self._rng.standard_normal((_BLOCK, self._size)).tolist()
-            self._uniforms = self._rng.random(_BLOCK).tolist()
-            self._i = 0
-        i = self._i
-        self._i += 1
-        return self._normals[i], self._uniforms[i]
-
-
 class SensorSuite:
-    """Stateful bus model: call `sample` once per sensor period with that instant's ideals."""
+    """Stateful bus model: call `sample` once per sensor period with that instant's ideals.
+
+    All channels are corrupted in one vectorised pass over the 15 bus values; each channel's
+    variates still come from its own stream, drawn in blocks of `_BLOCK` samples in the order
+    a per-channel loop would draw them, so a seed gives the same bus as before the
+    vectorisation (tests/test_sensors.py)."""
 
     def __init__(self, *, config: SensorConfig, rng: np.random.Generator) -> None:
         if not isinstance(config, SensorConfig):
             raise TypeError(f"SensorSuite: config must be a SensorConfig, got {type(config)}")
         self.config = config
         self.period_s = 1.0 / config.rate_hz
-        sizes = {"wheel_speed": 4, "gear": 1}
-        children = rng.spawn(len(CHANNELS))
-        self._streams = {
-            name: _Stream(child, sizes.get(name, 1))
-            for name, child in zip(CHANNELS, children, strict=True)
-        }
-        self._delay = {name: config.delay_samples(name) for name in CHANNELS}
-        self._history: deque[IdealSignals] = deque(maxlen=max(self._delay.values()) + 1)
-        self._scalar_plan = [
-            (name, field, index, getattr(config, name))
-            for name, (field, index) in _SCALAR_SOURCES.items()
-        ]
+        self._rngs = dict(zip(CHANNELS, rng.spawn(len(CHANNELS)), strict=True))
+        channels = [getattr(config, name) for name, _, _ in _COLUMNS]
+        corrupted = np.array([name != "gear" for name, _, _ in _COLUMNS])
+        self._bias = np.array([c.bias for c in channels]) * corrupted
+        self._std = np.array([c.noise_std for c in channels]) * corrupted
+        quantum = np.array([c.quantum for c in channels]) * corrupted
+        self._quantised = quantum > 0.0
+        self._quantum = np.where(self._quantised, quantum, 1.0)
+        self._dropout = np.array([c.dropout_probability for c in channels])
+        self._delay = np.array([config.delay_samples(name) for name, _, _ in _COLUMNS])
+        self._length = int(self._delay.max()) + 1
+        self._history = np.zeros((self._length, len(_COLUMNS)))
+        self._columns = np.arange(len(_COLUMNS))
+        self._count = 0  # samples held (at most `_length`)
+        self._head = -1  # row of the latest sample
+        self._last_time_s: float | None = None
+        self._i = _BLOCK
 
     def reset(self) -> None:
         """Forget the delay history (the random streams continue)."""
-        self._history.clear()
+        self._count, self._head, self._last_time_s = 0, -1, None
 
-    def _delayed(self, channel: str) -> IdealSignals:
-        h = self._history
-        return h[max(len(h) - 1 - self._delay[channel], 0)]
+    def _refill(self) -> None:
+        """The next `_BLOCK` samples' variates, per channel in `CHANNELS` order: its normals
+        (4 for the wheel speeds, 1 otherwise), then its uniforms (the dropout draws)."""
+        normals = np.empty((_BLOCK, len(_COLUMNS)))
+        uniforms = np.empty((_BLOCK, len(_COLUMNS)))
+        for name, rng in self._rngs.items():
+            size = 4 if name == "wheel_speed" else 1
+            block, u = rng.standard_normal((_BLOCK, size)), rng.random(_BLOCK)
+            columns = [j for j, (channel, _, _) in enumerate(_COLUMNS) if channel == name]
+            normals[:, columns] = block
+            uniforms[:, columns] = u[:, None]
+        self._normals, self._uniforms, self._i = normals, uniforms, 0
+
+    def _store(self, ideal: IdealSignals) -> None:
+        self._head = (self._head + 1) % self._length
+        self._count = min(self._count + 1, self._length)
+        row = self._history[self._head]
+        row[0:3] = ideal.specific_force_mps2
+        row[3:10] = (
+            ideal.yaw_rate_radps,
+            ideal.roll_rate_radps,
+            ideal.steering_wheel_angle_rad,
+            ideal.engine_speed_radps,
+            ideal.turbine_speed_radps,
+            ideal.engine_torque_nm,
+            ideal.brake_pressure_bar,
+        )
+        row[_WHEELS] = ideal.wheel_speed_mps
+        row[_GEAR] = ideal.gear
 
     def sample(self, ideal: IdealSignals) -> SensorSample:
-        """The bus sample published at `ideal.time_s`."""
-        if self._history:
-            step = ideal.time_s - self._history[-1].time_s
+        """The bus sample published at `ideal.time_s`: per channel, delayed ideal + bias +
+        N(0, noise_std^2), quantised, then lost with its dropout probability."""
+        if self._last_time_s is not None:
+            step = ideal.time_s - self._last_time_s
             if abs(step - self.period_s) > _PERIOD_TOLERANCE * self.period_s:
                 raise ValueError(
                     f"SensorSuite.sample: called {step:.6g} s after the previous sample; it "
                     f"must be called once per sensor period ({self.period_s:g} s, "
                     f"rate_hz = {self.config.rate_hz:g})"
                 )
-        self._history.append(ideal)
-        values: dict[str, float] = {}
-        nan = float("nan")
-        for channel, field, index, c in self._scalar_plan:
-            raw = getattr(self._delayed(channel), field)
-            raw = float(raw[index]) if index is not None else float(raw)
-            noise, u = self._streams[channel].next()
-            lost = u < c.dropout_probability
-            values[channel] = (
-                nan if lost else _corrupt(raw, c.bias, c.noise_std, c.quantum, noise[0])
-            )
-        c = self.config.wheel_speed
-        noise, u = self._streams["wheel_speed"].next()
-        raw_wheels = self._delayed("wheel_speed").wheel_speed_mps
-        if u < c.dropout_probability:
-            wheels = np.full(4, nan)
-        else:
-            wheels = np.array(
-                [
-                    _corrupt(float(raw_wheels[i]), c.bias, c.noise_std, c.quantum, noise[i])
-                    for i in range(4)
-                ]
-            )
-        _, u = self._streams["gear"].next()
-        gear = -1 if u < self.config.gear.dropout_probability else int(self._delayed("gear").gear)
+        self._last_time_s = ideal.time_s
+        self._store(ideal)
+        if self._i == _BLOCK:
+            self._refill()
+        noise, u = self._normals[self._i], self._uniforms[self._i]
+        self._i += 1
+        # before a delay's worth of samples exists, the oldest one is repeated
+        rows = (self._head - np.minimum(self._delay, self._count - 1)) % self._length
+        raw = self._history[rows, self._columns]
+        out = raw + self._bias + self._std * noise
+        out = np.where(self._quantised, np.round(out / self._quantum) * self._quantum, out)
+        out[u < self._dropout] = np.nan
+        values = out.tolist()
+        gear = -1 if u[_GEAR] < self._dropout[_GEAR] else int(raw[_GEAR])
         return SensorSample(
             time_s=float(ideal.time_s),
-            specific_force_mps2=np.array((values["ax"], values["ay"], values["az"])),
-            yaw_rate_radps=values["yaw_rate"],
-            roll_rate_radps=values["roll_rate"],
-            wheel_speed_mps=wheels,
-            steering_wheel_angle_rad=values["steering_wheel_angle"],
-            engine_speed_radps=values["engine_speed"],
-            turbine_speed_radps=values["turbine_speed"],
-            engine_torque_nm=values["engine_torque"],
-            brake_pressure_bar=values["brake_pressure"],
+            specific_force_mps2=out[0:3].copy(),
+            yaw_rate_radps=values[3],
+            roll_rate_radps=values[4],
+            wheel_speed_mps=out[_WHEELS].copy(),
+            steering_wheel_angle_rad=values[5],
+            engine_speed_radps=values[6],
+            turbine_speed_radps=values[7],
+            engine_torque_nm=values[8],
+            brake_pressure_bar=values[9],
             gear=gear,
         )

@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from mjdrive.world.road import Road
 
@@ -366,6 +365,8 @@ def _skirt_poke(road, geo, o_s, verts, hulls, index) -> np.ndarray:
     eqs = np.zeros((len(geo), 48, 4))
     eqs[:, :, 2] = 1.0
     eqs[:, :, 3] = -1e9  # padding rows: z <= 1e9, never the minimum
+    from scipy.spatial import ConvexHull  # here: the plane contact never needs scipy.spatial
+
     for k, i in enumerate(index):
         hull = ConvexHull(verts[k])
         hulls[i] = hull
