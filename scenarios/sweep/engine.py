@@ -25,7 +25,7 @@ from mjdrive.scenarios.config import ScenarioError, _literal, resolve_scenario, 
 from mjdrive.scenarios.sweep import outputs as out_files
 from mjdrive.scenarios.sweep.derive import derive
 from mjdrive.scenarios.sweep.spec import RunPlan, SweepSpec, expand
-from mjdrive.scenarios.sweep.task import run_task
+from mjdrive.scenarios.sweep.task import run_task, warm_worker
 
 TABLE_EVERY_RUNS, TABLE_EVERY_S = 20, 30.0
 
@@ -173,6 +173,8 @@ def run_sweep(
     try:
         if pending:
             with open_client(workers=workers, scheduler=scheduler) as client:
+                first = {k: pending[0][k] for k in ("run_id", "scenario", "files")}
+                client.run(warm_worker, first)  # every worker, in parallel, before timing
                 tasks_started = time.perf_counter()
                 futures, by_key = [], {}
                 for p in pending:

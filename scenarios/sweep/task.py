@@ -10,6 +10,7 @@ here, so a campaign never loses a run. Roads and their surfaces are cached per w
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
@@ -81,3 +82,16 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     row["wall_time_s"] = time.perf_counter() - started
     row["worker_pid"] = os.getpid()
     return row
+
+
+def warm_worker(payload: dict[str, Any]) -> float:
+    """Build (not run) one run of the campaign in this worker, so that the imports, the
+    compiled kernels and the road are loaded before the tasks are timed and the first task
+    does not pay them; seconds spent. A build error is left for the task to report."""
+    from mjdrive.scenarios.runner import ScenarioRun
+
+    started = time.perf_counter()
+    # a build error: the same run, as a task, reports it as a row
+    with contextlib.suppress(Exception):
+        ScenarioRun(_localise(payload["scenario"], payload.get("files", {})))
+    return time.perf_counter() - started
