@@ -71,13 +71,17 @@ def write_report(path: Path, *, trace: Trace, title: str, metrics: dict[str, flo
             ax.plot(time, values, style, lw=1.1, label=name)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="upper right")  # "best" scans every data point: ~1 s a run
     for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     headline = ", ".join(f"{k} {v:.3g}" for k, v in metrics.items() if k in _HEADLINE)
     fig.suptitle(f"{title}   {headline}", fontsize=10)
-    fig.tight_layout()
+    height = 2.4 * rows + 0.8
+    # fixed margins: tight_layout draws the whole figure once more to measure it (~1 s a run)
+    fig.subplots_adjust(
+        left=0.07, right=0.985, bottom=0.55 / height, top=1.0 - 0.45 / height, wspace=0.2
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
