@@ -228,3 +228,29 @@ def test_cli_bad_spec_exits_2_and_writes_nothing(tmp_path, capsys):
     assert main(["sweep", "robust-acc", "--out", str(out), "--record", "best:3"]) == 2
     assert "worst:K" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_runs_warnings_are_recorded_in_its_row_and_the_summary(monkeypatch):
+    """What a run announces (a fallback, a non-converged solve) is kept with its row, even
+    when the same warning was already shown once in that worker."""
+    import warnings
+
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.runner import ScenarioRun
+    from mjdrive.scenarios.sweep.task import run_task
+
+    original = ScenarioRun.run
+
+    def announcing_run(self, **kwargs):
+        warnings.warn("road contact: 1 solve did not converge", RuntimeWarning, stacklevel=2)
+        return original(self, **kwargs)
+
+    monkeypatch.setattr(ScenarioRun, "run", announcing_run)
+    scenario = resolve_scenario("est-flat", ["duration_s=0.2"])
+    rows = [run_task({"run_id": i, "scenario": scenario, "files": {}}) for i in range(2)]
+    for row in rows:
+        assert row["status"] == "completed"
+        assert row["warnings"] == "RuntimeWarning: road contact: 1 solve did not converge"
+    rows.append({**rows[0], "run_id": 2, "warnings": ""})
+    summary = summarise(rows_to_table(rows, []), [], "h")
+    assert summary["warned"] == 2 and [w["run_id"] for w in summary["warnings"]] == [0, 1]

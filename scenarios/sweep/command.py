@@ -50,6 +50,12 @@ def format_summary(result, metrics: list[str]) -> str:
         lines.append(f"  run {failure['run_id']} {failure['status']}: {failure['reason'][:120]}")
     if len(s["failures"]) > 5:
         lines.append(f"  ... {len(s['failures']) - 5} more in summary.json")
+    if s.get("warned"):
+        first = s["warnings"][0]
+        lines.append(
+            f"  {s['warned']} run(s) announced warnings (summary.json 'warnings'); first, run "
+            f"{first['run_id']}: {first['warnings'][:120]}"
+        )
     lines.append(f"  outputs: {result.folder}/ (runs.parquet, runs.csv, summary.json, "
                  "report.png, sweep.toml)")  # fmt: skip
     lines += [f"  recorded: {path}/" for path in result.recorded]

@@ -25,8 +25,8 @@ from mjdrive.scenarios.config import ScenarioError
 JOURNAL = "runs.jsonl"
 # Columns that are not metrics (the axes are the spec's keys; see `metric_names`).
 BOOKKEEPING = (
-    "run_id", "status", "reason", "wall_time_s", "loop_time_s", "worker_pid", "spec_hash",
-    "scenario_toml", "run_completed", "simulated_s", "real_time_factor",
+    "run_id", "status", "reason", "warnings", "wall_time_s", "loop_time_s", "worker_pid",
+    "spec_hash", "scenario_toml", "run_completed", "simulated_s", "real_time_factor",
 )  # fmt: skip
 
 
@@ -147,6 +147,11 @@ def summarise(table: pa.Table, axis_keys: list[str], spec_hash: str) -> dict[str
         for i, s, r in zip(run_ids, status, reasons, strict=True)
         if s != "completed"
     ]
+    has_warnings = "warnings" in table.column_names
+    announced = table.column("warnings").to_pylist() if has_warnings else [None] * len(run_ids)
+    warned = [
+        {"run_id": i, "warnings": w} for i, w in zip(run_ids, announced, strict=True) if w
+    ]
     return {
         "spec_hash": spec_hash,
         "runs": len(status),
@@ -154,6 +159,8 @@ def summarise(table: pa.Table, axis_keys: list[str], spec_hash: str) -> dict[str
         "ended_early": status.count("ended_early"),
         "failed": status.count("failed"),
         "failures": failures,
+        "warned": len(warned),
+        "warnings": warned,
         "metrics": metrics,
     }
 

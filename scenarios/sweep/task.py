@@ -15,6 +15,7 @@ import hashlib
 import os
 import tempfile
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -61,15 +62,20 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     started = time.perf_counter()
     row: dict[str, Any] = {"run_id": payload["run_id"], "status": "failed", "reason": ""}
     run = None
-    try:
-        run = ScenarioRun(_localise(payload["scenario"], payload.get("files", {})))
-        run.run()
-        row["status"] = "completed"
-    except Exception as exc:  # noqa: BLE001 - every failure becomes a row, never a lost run
-        row["reason"] = f"{type(exc).__name__}: {exc}"
-        partial = run is not None and run.last_result is not None
-        if partial and run.last_result.simulated_s > 0.0:
-            row["status"] = "ended_early"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # every run's own, even one already shown in this worker
+        try:
+            run = ScenarioRun(_localise(payload["scenario"], payload.get("files", {})))
+            run.run()
+            row["status"] = "completed"
+        except Exception as exc:  # noqa: BLE001 - every failure becomes a row, never a lost run
+            row["reason"] = f"{type(exc).__name__}: {exc}"
+            partial = run is not None and run.last_result is not None
+            if partial and run.last_result.simulated_s > 0.0:
+                row["status"] = "ended_early"
+    # what the run announced (a fallback, a non-converged solve) is recorded with its row
+    announced = (f"{w.category.__name__}: {w.message}" for w in caught)
+    row["warnings"] = "; ".join(dict.fromkeys(announced))
     if run is not None and run.last_result is not None and row["status"] != "failed":
         result = run.last_result
         try:
