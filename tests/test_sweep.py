@@ -43,7 +43,9 @@ def _spec(**sweep) -> dict:
 
 
 def test_builtin_specs_parse_and_expand():
-    assert builtin_sweep_names() == ["robust-acc", "robust-est-road", "robust-lk-bank"]
+    assert builtin_sweep_names() == [
+        "acc-pareto", "robust-acc", "robust-est-road", "robust-lk-bank",
+    ]  # fmt: skip
     for name in builtin_sweep_names():
         spec = load_spec(name)
         full, quick = expand(spec), expand(spec.shortened())

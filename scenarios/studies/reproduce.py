@@ -75,6 +75,7 @@ CASES: dict[str, Callable[[bool], list[ResultRow]]] = {
     "sweep": _rows_from("mjdrive.scenarios.studies.sweep_rows"),
     "recorded": _rows_from("mjdrive.scenarios.studies.recorded_rows"),
     "faults": _rows_from("mjdrive.scenarios.studies.fault_rows"),
+    "acc-pareto": _rows_from("mjdrive.scenarios.studies.acc_pareto_rows"),
 }
 
 

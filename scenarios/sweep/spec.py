@@ -19,12 +19,19 @@
                                  # log_uniform = [lo, hi], integers = [lo, hi]
     also = []                    # more keys that take the same value
     labels = []                  # names for grid/choice values (the table column shows them)
+    quick = []                   # grid/choice/sets: the values (or labels) kept by --quick
+
+    [axes.controller]            # a column name: each value is a list of `--set` overrides
+    sets = [["stack.longitudinal=\"acc-lq\"", "acc.config.lq={weight_gap=0.1}"], [...]]
+    labels = ["lq:g0.1", ...]    # required with sets (the column shows them)
 
 An axis key is any scenario key in `--set` syntax, or `derive.NAME` for an input of the
-spec's `derive` rule (scenarios/sweep/derive.py). In product mode the grids multiply and the
-random axes are drawn once per run; in monte-carlo mode every axis is drawn per run (a grid
-as a uniform choice). Draws come from one `numpy.random.Generator(seed)` in run order, so a
-spec and seed give the same runs on any number of workers.
+spec's `derive` rule (scenarios/sweep/derive.py); a `sets` axis sets several keys per value
+(points that are not a product, e.g. controllers with different weight keys) and multiplies
+like a grid. In product mode the grids multiply and the random axes are drawn once per run;
+in monte-carlo mode every axis is drawn per run (a grid as a uniform choice). Draws come from
+one `numpy.random.Generator(seed)` in run order, so a spec and seed give the same runs on any
+number of workers.
 """
 
 from __future__ import annotations
@@ -44,12 +51,13 @@ import numpy as np
 from mjdrive.scenarios.config import ScenarioError, _literal, named_toml
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "sweeps"
-KINDS = ("grid", "choice", "uniform", "normal", "log_uniform", "integers")
+KINDS = ("grid", "choice", "uniform", "normal", "log_uniform", "integers", "sets")
+LISTED = ("grid", "choice", "sets")  # kinds whose values are listed (labels, quick)
 SWEEP_KEYS = (
     "name", "description", "base", "set", "mode", "samples", "seed", "metrics", "worst",
     "worst_is", "derive", "quick_set", "quick_samples", "limit",
 )  # fmt: skip
-AXIS_KEYS = (*KINDS, "also", "labels")
+AXIS_KEYS = (*KINDS, "also", "labels", "quick")
 
 
 @dataclass(frozen=True)
@@ -59,14 +67,27 @@ class Axis:
     values: tuple[Any, ...]
     also: tuple[str, ...] = ()
     labels: tuple[str, ...] = ()
+    quick: tuple[Any, ...] = ()  # the values (or labels) `shortened()` keeps
 
     @property
     def is_grid(self) -> bool:
-        return self.kind == "grid"
+        return self.kind in ("grid", "sets")
+
+    def quick_subset(self) -> Axis:
+        """This axis with only its `quick` values (itself when it has none)."""
+        from dataclasses import replace
+
+        if not self.quick:
+            return self
+        names = self.labels or self.values
+        keep = [i for i, name in enumerate(names) if name in self.quick]
+        labels = tuple(self.labels[i] for i in keep) if self.labels else ()
+        values = tuple(self.values[i] for i in keep)
+        return replace(self, values=values, labels=labels, quick=())
 
     def draw(self, rng: np.random.Generator) -> tuple[Any, int | None]:
         """(value, index of a listed value or None) for one run."""
-        if self.kind in ("grid", "choice"):
+        if self.kind in LISTED:
             index = int(rng.integers(len(self.values)))
             return self.values[index], index
         a, b = self.values
@@ -112,7 +133,13 @@ class SweepSpec:
         the grid (product)."""
         from dataclasses import replace
 
-        quick = replace(self, fixed=self.fixed + self.quick_set, quick_set=(), quick_samples=0)
+        quick = replace(
+            self,
+            fixed=self.fixed + self.quick_set,
+            quick_set=(),
+            quick_samples=0,
+            axes=tuple(a.quick_subset() for a in self.axes),
+        )
         if not self.quick_samples:
             return quick
         if self.mode == "monte-carlo":
@@ -135,6 +162,8 @@ class SweepSpec:
                 table["also"] = list(axis.also)
             if axis.labels:
                 table["labels"] = list(axis.labels)
+            if axis.quick:
+                table["quick"] = list(axis.quick)
             axes[axis.key] = table
         return {"sweep": sweep, "axes": axes}
 
@@ -197,12 +226,16 @@ def _axis(source: str, key: str, table: Any) -> Axis:
     if unknown or len(kinds) != 1:
         raise ScenarioError(
             f"{source}: '{where}' needs exactly one of {', '.join(KINDS)} "
-            f"(plus optional also, labels); got keys {', '.join(table) or 'none'}"
+            f"(plus optional also, labels, quick); got keys {', '.join(table) or 'none'}"
         )
     kind, values = kinds[0], table[kinds[0]]
     if not isinstance(values, list) or not values:
         raise _err(source, f"{where}.{kind}", "a non-empty list", values)
-    if kind not in ("grid", "choice"):
+    if kind == "sets" and not all(
+        isinstance(v, list) and v and all(isinstance(x, str) for x in v) for v in values
+    ):
+        raise _err(source, f"{where}.sets", "a list of non-empty lists of `--set` strings", values)
+    if kind not in LISTED:
         numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
         if len(values) != 2 or not numeric or not all(math.isfinite(v) for v in values):
             raise _err(source, f"{where}.{kind}", "two finite numbers [a, b]", values)
@@ -216,10 +249,24 @@ def _axis(source: str, key: str, table: Any) -> Axis:
         if kind == "integers" and not all(isinstance(v, int) for v in values):
             raise _err(source, f"{where}.integers", "two integers [lo, hi]", values)
     labels = _strings(source, f"{where}.labels", table.get("labels", []))
-    if labels and (kind not in ("grid", "choice") or len(labels) != len(values)):
+    if labels and (kind not in LISTED or len(labels) != len(values)):
         raise _err(source, f"{where}.labels", f"one label per {kind} value", list(labels))
+    if kind == "sets" and (not labels or len(set(labels)) != len(labels)):
+        raise _err(source, f"{where}.labels", "one distinct label per sets value", list(labels))
     also = _strings(source, f"{where}.also", table.get("also", []))
-    return Axis(key=key, kind=kind, values=tuple(values), also=also, labels=labels)
+    if also and kind == "sets":
+        raise _err(source, f"{where}.also", "empty for a sets axis (each set names its keys)", also)
+    quick = table.get("quick", [])
+    names = labels or tuple(values)
+    if not isinstance(quick, list) or (quick and kind not in LISTED):
+        raise _err(source, f"{where}.quick", "a list of grid/choice/sets values or labels", quick)
+    missing = [q for q in quick if q not in names]
+    if missing:
+        known = f"values or labels of the axis ({list(names)})"
+        raise _err(source, f"{where}.quick", known, missing)
+    return Axis(
+        key=key, kind=kind, values=tuple(values), also=also, labels=labels, quick=tuple(quick)
+    )
 
 
 def parse_spec(data: dict[str, Any], *, source: str, base_dir: Path | None = None) -> SweepSpec:
@@ -330,6 +377,9 @@ def _plan(spec: SweepSpec, run_id: int, values: dict[str, tuple[Any, int | None]
         columns[axis.key] = axis.column_value(value, index)
         if axis.key.startswith("derive."):
             derived[axis.key[7:]] = value
+            continue
+        if axis.kind == "sets":
+            overrides.extend(value)
             continue
         for key in (axis.key, *axis.also):
             overrides.append(f"{key}={_literal(copy.deepcopy(value))}")

@@ -11,6 +11,7 @@ here, so a campaign never loses a run. Roads and their surfaces are cached per w
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import tempfile
 import time
@@ -52,6 +53,16 @@ def _localise(scenario: dict[str, Any], files: dict[str, str]) -> dict[str, Any]
     return {**scenario, "road": {**scenario["road"], "file": str(path)}}
 
 
+def _acc_events(trace) -> dict[str, str]:
+    """An ACC run's braking onsets (sec. 5.4.3) as a JSON list, so a campaign can match them
+    between controllers (scenarios/studies/acc_pareto.py); {} without an ACC."""
+    if "control/acc_desired_gap_m" not in trace or "commands/acceleration_mps2" not in trace:
+        return {}
+    from mjdrive.scenarios.traffic_metrics import brake_onsets_s
+
+    return {"brake_onsets_s": json.dumps([round(t, 3) for t in brake_onsets_s(trace)])}
+
+
 def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     """Run `payload["scenario"]`; the row: status, reason, wall and loop time, metrics."""
     from mjdrive.scenarios.outputs import run_metrics
@@ -74,6 +85,7 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
         try:
             row.update(run_metrics(result))
             row["nonfinite_count"] = float(nonfinite_count(result.trace))
+            row.update(_acc_events(result.trace))
         except Exception as exc:  # noqa: BLE001 - a metric that cannot be computed is a failure
             row["status"], row["reason"] = "failed", f"metrics: {type(exc).__name__}: {exc}"
         row["loop_time_s"] = result.wall_time_s

@@ -1,0 +1,205 @@
+"""acc-pareto (issue 19): front extraction and interpolation on hand-made tables, the saving's
+sign and window distribution, the sweep engine's `sets` axes and `quick` subsets, and a tiny
+campaign (2 windows x 2 settings) on the embedded Dask cluster."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.studies.acc_pareto import (
+    FAMILIES,
+    REFERENCE,
+    analyse,
+    bracket,
+    front_fuel_at,
+    pareto_front,
+    saving_pct,
+)
+from mjdrive.scenarios.sweep.spec import BUILTIN_DIR, expand, load_spec, parse_spec
+
+DEFAULT = FAMILIES[REFERENCE].default
+
+
+def test_front_drops_dominated_points_and_orders_by_gap_error():
+    gap = np.array([0.5, 0.6, 0.55, 0.7, 0.4, 0.5, 0.6])
+    fuel = np.array([10.0, 9.0, 9.5, 9.2, 12.0, 10.5, 9.0])
+    front = pareto_front(gap, fuel)
+    # (0.7, 9.2) and (0.5, 10.5) are dominated; the second (0.6, 9.0) duplicates the first
+    assert front.tolist() == [4, 0, 2, 1]
+    assert np.all(np.diff(fuel[front]) < 0) and np.all(np.diff(gap[front]) > 0)
+
+
+def test_front_interpolation_at_equal_gap_error():
+    gap, fuel = np.array([0.4, 0.5, 0.6]), np.array([12.0, 10.0, 9.0])
+    assert front_fuel_at(gap, fuel, 0.45) == pytest.approx(11.0)
+    assert front_fuel_at(gap, fuel, 0.6) == pytest.approx(9.0)
+    assert front_fuel_at(gap, fuel, 0.4) == pytest.approx(12.0)
+    assert math.isnan(front_fuel_at(gap, fuel, 0.39)) and math.isnan(front_fuel_at(gap, fuel, 0.7))
+    assert bracket(gap, 0.55) == (1, 2, pytest.approx(0.5))
+
+
+def test_saving_sign():
+    assert saving_pct(10.0, 9.0) == pytest.approx(10.0)
+    assert saving_pct(10.0, 11.0) == pytest.approx(-10.0)
+
+
+def _table(points: dict[str, list[tuple[float, float]]], *, failed=(), onsets=None) -> pa.Table:
+    """A runs table: label -> per window (gap error, fuel); windows 100, 200, ... s."""
+    rows = []
+    for label, per_window in points.items():
+        for k, (gap, fuel) in enumerate(per_window):
+            window = 100.0 * (k + 1)
+            rows.append({
+                "status": "failed" if (label, window) in failed else "completed",
+                "controller": label, "traffic.start_s": window, "gap_err_rms_m": gap,
+                "fuel_g": fuel, "min_time_gap_s": 1.5 if label.startswith("lq") else 1.4,
+                "peak_jerk_mps3": 2.0 if label.startswith("lq") else 1.8,
+                "brake_onsets_s": json.dumps((onsets or {}).get(label, [])),
+            })  # fmt: skip
+    return pa.Table.from_pylist(rows)
+
+
+def test_comparison_at_the_lq_default_gap_error():
+    table = _table(
+        {
+            DEFAULT: [(0.5, 10.0), (0.5, 10.0), (0.5, 10.0)],
+            "lq:low": [(0.3, 11.0), (0.3, 11.0), (0.3, 11.0)],
+            "lq:high": [(0.8, 9.5), (0.8, 9.5), (0.8, 9.5)],
+            "lq:dominated": [(0.9, 12.0), (0.9, 12.0), (0.9, 12.0)],
+            "nmpc:a": [(0.45, 9.7), (0.45, 9.9), (0.45, 10.3)],
+            "nmpc:b": [(0.6, 9.5), (0.6, 9.6), (0.6, 10.1)],
+            "nmpc:dominated": [(0.7, 10.0), (0.7, 10.0), (0.7, 10.0)],
+        },
+        failed={("lq:low", 300.0)},  # window 300 s is left out for every setting
+        onsets={DEFAULT: [10.0, 20.0], "nmpc:a": [7.5, 19.0], "nmpc:b": [8.0, 18.0]},
+    )
+    study = analyse(table)
+    assert study.campaign.windows_s.tolist() == [100.0, 200.0]
+    assert study.campaign.dropped_windows_s == (300.0,)
+    assert [p.label for p in study.fronts["lq"].vertices] == ["lq:low", DEFAULT, "lq:high"]
+    assert [p.label for p in study.fronts["nmpc"].vertices] == ["nmpc:a", "nmpc:b"]
+    assert study.gap_m == pytest.approx(0.5)
+    c = study.comparisons["nmpc"]
+    # NMPC front at 0.5 m: 2/3 of a and 1/3 of b in every window; LQ: the default (10, 10)
+    nmpc = (np.array([9.7, 9.9]) * 2.0 + np.array([9.5, 9.6])) / 3.0
+    assert c.saving_pct == pytest.approx(100.0 * (20.0 - nmpc.sum()) / 20.0)
+    assert c.window_saving_pct.tolist() == pytest.approx((100.0 * (10.0 - nmpc) / 10.0).tolist())
+    assert c.worst_window_pct == pytest.approx(2.0) and c.share_worse == 0.0
+    assert not c.clipped and c.window_starts_s.tolist() == [100.0, 200.0]
+    # the vertices nearest 0.5 m: the LQ default and NMPC a; matched leads 2.5 and 1.0 s
+    assert c.nearest == (DEFAULT, "nmpc:a")
+    assert c.braking_lead_s == pytest.approx(1.75)
+    assert c.min_time_gap_s == (1.5, 1.4) and c.peak_jerk_mps3 == (2.0, 1.8)
+
+
+def test_a_family_that_burns_more_is_worse_in_every_window():
+    table = _table(
+        {
+            DEFAULT: [(0.5, 10.0), (0.5, 10.0)],
+            "lq:low": [(0.3, 11.0), (0.3, 11.0)],
+            "nmpc:a": [(0.4, 11.0), (0.4, 12.0)],
+            "nmpc:b": [(0.7, 10.5), (0.7, 10.2)],
+        }
+    )
+    c = analyse(table).comparisons["nmpc"]
+    assert c.saving_pct < 0.0 and c.share_worse == 1.0 and c.worst_window_pct < c.saving_pct
+
+
+def test_fronts_that_do_not_overlap_give_no_saving():
+    table = _table({DEFAULT: [(0.5, 10.0)], "nmpc:a": [(0.9, 9.0)]})
+    c = analyse(table).comparisons["nmpc"]
+    assert math.isnan(c.saving_pct) and c.clipped
+
+
+def _sets_spec(**axis) -> dict:
+    return {
+        "sweep": {"name": "t", "base": "acc-traffic-platoon", "set": ["duration_s=2"]},
+        "axes": {
+            "traffic.start_s": {"grid": [211.0, 691.0, 1201.0], "quick": [691.0]},
+            "controller": {
+                "sets": [['stack.longitudinal="acc-lq"', "acc.config.lq={weight_gap=0.1}"],
+                         ['stack.longitudinal="acc-nmpc"']],
+                "labels": ["lq:g0.1", "nmpc:default"],
+                **axis,
+            },
+        },
+    }  # fmt: skip
+
+
+def test_sets_axis_and_quick_subsets():
+    spec = parse_spec(_sets_spec(quick=["nmpc:default"]), source="t")
+    plans = expand(spec)
+    assert len(plans) == 6
+    assert plans[0].overrides == [
+        "traffic.start_s=211.0",
+        'stack.longitudinal="acc-lq"',
+        "acc.config.lq={weight_gap=0.1}",
+    ]
+    assert plans[1].columns == {"traffic.start_s": 211.0, "controller": "nmpc:default"}
+    quick = expand(spec.shortened())
+    assert [p.columns for p in quick] == [{"traffic.start_s": 691.0, "controller": "nmpc:default"}]
+    assert spec.hash != parse_spec(_sets_spec(), source="t").hash
+
+
+@pytest.mark.parametrize(
+    ("axis", "message"),
+    [
+        ({"labels": []}, "one distinct label per sets value"),
+        ({"quick": ["lq:nope"]}, "quick"),
+        ({"also": ["seed"]}, "also"),
+        ({"sets": [["seed=1"], "seed=2"], "labels": ["a", "b"]}, "lists of `--set` strings"),
+    ],
+)
+def test_bad_sets_axes_name_the_key(axis, message):
+    with pytest.raises(ScenarioError, match=message):
+        parse_spec(_sets_spec(**axis), source="t")
+
+
+def test_builtin_acc_pareto_spec_pairs_every_setting_with_every_window():
+    spec = load_spec("acc-pareto")
+    data = tomllib.loads((BUILTIN_DIR / "acc-pareto.toml").read_text())
+    labels = data["axes"]["controller"]["labels"]
+    assert DEFAULT in labels and all(label.split(":")[0] in FAMILIES for label in labels)
+    for s in (spec, spec.shortened()):
+        plans = expand(s)
+        windows = {p.columns["traffic.start_s"] for p in plans}
+        settings = {p.columns["controller"] for p in plans}
+        assert len(plans) == len(windows) * len(settings)
+    assert len({p.columns["traffic.start_s"] for p in expand(spec)}) == 65
+
+
+@pytest.mark.slow
+def test_tiny_campaign_on_the_embedded_cluster(tmp_path):
+    """2 windows x 2 LQ gains, 3 s each: the table carries what the fronts need."""
+    from mjdrive.scenarios.studies.acc_pareto_rows import study_rows
+    from mjdrive.scenarios.sweep import sweep
+
+    data = tomllib.loads((BUILTIN_DIR / "acc-pareto.toml").read_text())
+    data["sweep"]["set"] = ["duration_s=3"]
+    data["axes"]["traffic.start_s"] = {"grid": [691.0, 1201.0]}
+    axis = data["axes"]["controller"]
+    keep = [axis["labels"].index(label) for label in (DEFAULT, "lq:g0.3,v0.1")]
+    data["axes"]["controller"] = {"sets": [axis["sets"][i] for i in keep],
+                                  "labels": [axis["labels"][i] for i in keep]}  # fmt: skip
+    result = sweep(data, out=tmp_path / "c", workers=2)
+    table = result.table
+    assert table.num_rows == 4 and set(table.column("status").to_pylist()) == {"completed"}
+    assert all(isinstance(json.loads(x), list) for x in table.column("brake_onsets_s").to_pylist())
+    study = analyse(table)
+    assert study.campaign.windows_s.tolist() == [691.0, 1201.0]
+    fuel = {p.label: p.pooled_fuel_g for p in study.fronts["lq"].points}
+    rows = table.to_pylist()
+    for label, total in fuel.items():
+        assert total == pytest.approx(sum(r["fuel_g"] for r in rows if r["controller"] == label))
+    assert study.gap_m == pytest.approx(
+        math.sqrt(np.mean([r["gap_err_rms_m"] ** 2 for r in rows if r["controller"] == DEFAULT]))
+    )
+    out = study_rows("t", table, bound=False, figure=tmp_path / "f.png")
+    assert any("front" in r.quantity for r in out) and (tmp_path / "f.png").stat().st_size > 5000
