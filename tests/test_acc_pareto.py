@@ -81,8 +81,8 @@ def test_comparison_at_the_lq_default_gap_error():
         onsets={DEFAULT: [10.0, 20.0], "nmpc:a": [7.5, 19.0], "nmpc:b": [8.0, 18.0]},
     )
     study = analyse(table)
-    assert study.campaign.windows_s.tolist() == [100.0, 200.0]
-    assert study.campaign.dropped_windows_s == (300.0,)
+    assert study.campaign.windows == ("100", "200")
+    assert study.campaign.dropped_windows == ("300",)
     assert [p.label for p in study.fronts["lq"].vertices] == ["lq:low", DEFAULT, "lq:high"]
     assert [p.label for p in study.fronts["nmpc"].vertices] == ["nmpc:a", "nmpc:b"]
     assert study.gap_m == pytest.approx(0.5)
@@ -92,7 +92,7 @@ def test_comparison_at_the_lq_default_gap_error():
     assert c.saving_pct == pytest.approx(100.0 * (20.0 - nmpc.sum()) / 20.0)
     assert c.window_saving_pct.tolist() == pytest.approx((100.0 * (10.0 - nmpc) / 10.0).tolist())
     assert c.worst_window_pct == pytest.approx(2.0) and c.share_worse == 0.0
-    assert not c.clipped and c.window_starts_s.tolist() == [100.0, 200.0]
+    assert not c.clipped and c.windows == ("100", "200")
     # the vertices nearest 0.5 m: the LQ default and NMPC a; matched leads 2.5 and 1.0 s
     assert c.nearest == (DEFAULT, "nmpc:a")
     assert c.braking_lead_s == pytest.approx(1.75)
@@ -193,7 +193,7 @@ def test_tiny_campaign_on_the_embedded_cluster(tmp_path):
     assert table.num_rows == 4 and set(table.column("status").to_pylist()) == {"completed"}
     assert all(isinstance(json.loads(x), list) for x in table.column("brake_onsets_s").to_pylist())
     study = analyse(table)
-    assert study.campaign.windows_s.tolist() == [691.0, 1201.0]
+    assert study.campaign.windows == ("691", "1201")
     fuel = {p.label: p.pooled_fuel_g for p in study.fronts["lq"].points}
     rows = table.to_pylist()
     for label, total in fuel.items():
@@ -203,3 +203,46 @@ def test_tiny_campaign_on_the_embedded_cluster(tmp_path):
     )
     out = study_rows("t", table, bound=False, figure=tmp_path / "f.png")
     assert any("front" in r.quantity for r in out) and (tmp_path / "f.png").stat().st_size > 5000
+
+
+def test_venues_keep_the_controller_axis_and_change_the_windows():
+    from mjdrive.scenarios.studies.acc_pareto_venues import VENUES, venue_spec
+
+    platoon = venue_spec(VENUES["platoon"])
+    settings = len(platoon.axes[-1].values)
+    followers = venue_spec(VENUES["followers"])
+    assert [a.key for a in followers.axes] == ["front", "traffic.start_s", "controller"]
+    assert len(expand(followers)) == 3 * 9 * settings
+    hwfet = venue_spec(VENUES["hwfet"], quick=True)
+    assert hwfet.base == "acc-traffic-cycle" and hwfet.derive == "lead-window"
+    assert hwfet.axes[-1] == platoon.shortened().axes[-1]
+    assert [p.columns["traffic.start_s"] for p in expand(hwfet)][:: len(hwfet.axes[-1].values)] == [
+        0.0, 120.0, 240.0, 360.0, 480.0, 600.0, 720.0,
+    ]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_derive_rules_for_followers_and_drive_cycles():
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.studies.acc_pareto_venues import follower_vehicles
+    from mjdrive.scenarios.sweep.derive import derive
+    from mjdrive.scenarios.traffic_spec import resolve_path
+    from mjdrive.world.traffic import load_speed_trace
+
+    s = resolve_scenario("acc-traffic-platoon", ["traffic.start_s=691.0", follower_vehicles(4)])
+    overrides, _ = derive("platoon-window", s, {})
+    path = resolve_path(s["traffic"]["lead_trace"])
+    trace = np.genfromtxt(path, delimiter=",", names=True)
+    spacing = round(float(np.interp(691.0, trace["Time"], trace["IVS3"])), 3)
+    assert f'"gap_m" = {spacing}}}]' in overrides[1]
+    car4 = load_speed_trace(path, speed_column="Speed4")
+    assert overrides[0] == f"initial.speed_kph={round(car4.speed_at(691.0) * 3.6, 3)}"
+    cycle = resolve_scenario("acc-traffic-cycle", ["traffic.start_s=300.0"])
+    (speed,), _ = derive("lead-window", cycle, {})
+    hwfet = load_speed_trace(resolve_path(cycle["traffic"]["lead_trace"]))
+    assert speed == f"initial.speed_kph={round(hwfet.speed_at(300.0) * 3.6, 3)}"
+    bad = resolve_scenario("acc-traffic-platoon", [
+        'traffic.vehicles=[{id = 1, driver = "trace", column = "Speed1"}, {id = 2}]'
+    ])  # fmt: skip
+    with pytest.raises(ScenarioError, match="SpeedK with K >= 2"):
+        derive("platoon-window", bad, {})

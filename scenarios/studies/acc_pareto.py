@@ -15,7 +15,9 @@ and compared on its front:
   error g* (the reference family's default setting, clipped into the gap errors both fronts
   cover), both fronts are interpolated, window by window with the same mixing weights, so the
   pooled saving and the distribution over windows (worst window, share worse) agree;
-- minimum time gap, peak jerk and braking onsets are those of the front vertex nearest g*.
+- minimum time gap, peak jerk and braking onsets are those of the front vertex nearest g*;
+  the braking lead is the median over the reference's onsets from `ONSET_FROM_S` into a
+  window, each matched to the other's nearest onset (sec. 5.4.3).
 
 A family is the label prefix; adding a controller is one `Family(...)` line in `FAMILIES` plus
 its weight points in the spec (docs/acc-pareto.md).
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,6 +36,10 @@ from mjdrive.scenarios.studies.acc_rows import TARGET_FUEL_SAVING_PCT, THESIS_FU
 
 CONTROLLER_AXIS = "controller"
 WINDOW_AXIS = "traffic.start_s"
+# Braking onsets are matched (control.acc_evaluation.braking_lead_s) from this far into a
+# window only: its default matching window, so an NMPC could have braked that much earlier
+# (an onset at the window's first step, the front already braking, measures nothing).
+ONSET_FROM_S = 5.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,9 +98,9 @@ def family_of(label: str) -> str:
 class Campaign:
     """A campaign's points by family, on the windows every setting completed."""
 
-    windows_s: np.ndarray
+    windows: tuple[str, ...]  # window ids (`window_ids`)
     points: dict[str, list[Point]]
-    dropped_windows_s: tuple[float, ...] = ()  # a setting failed there: left out for all
+    dropped_windows: tuple[str, ...] = ()  # a setting failed there: left out for all
 
 
 def _floats(table, name: str) -> np.ndarray:
@@ -103,27 +109,37 @@ def _floats(table, name: str) -> np.ndarray:
     return np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
 
 
-def campaign_points(table) -> Campaign:
-    """Points of a runs table (pyarrow) of the acc-pareto campaign; a window where any setting
-    did not complete (or has a non-finite fuel or gap error) is dropped for every setting."""
-    for column in (CONTROLLER_AXIS, WINDOW_AXIS, "status"):
+def window_ids(table, keys: tuple[str, ...] = (WINDOW_AXIS,)) -> list[str]:
+    """Each row's window: its values of the window axes `keys`, joined by '@' ('211',
+    'car3@211' for keys ('front', 'traffic.start_s'))."""
+    for column in (*keys, CONTROLLER_AXIS, "status"):
         if column not in table.column_names:
             raise ValueError(f"acc_pareto: the runs table has no '{column}' column")
+    columns = [table.column(k).to_pylist() for k in keys]
+    return ["@".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values)
+            for values in zip(*columns, strict=True)]  # fmt: skip
+
+
+def campaign_points(table, window_keys: tuple[str, ...] = (WINDOW_AXIS,)) -> Campaign:
+    """Points of a runs table (pyarrow) of the acc-pareto campaign; a window where any setting
+    did not complete (or has a non-finite fuel or gap error) is dropped for every setting."""
+    windows = window_ids(table, window_keys)
     labels = table.column(CONTROLLER_AXIS).to_pylist()
-    windows = _floats(table, WINDOW_AXIS)
     ok = np.array([s == "completed" for s in table.column("status").to_pylist()])
     metrics = {m: _floats(table, m) for m in
                ("fuel_g", "gap_err_rms_m", "min_time_gap_s", "peak_jerk_mps3")}  # fmt: skip
     ok &= np.isfinite(metrics["fuel_g"]) & np.isfinite(metrics["gap_err_rms_m"])
     onsets = (table.column("brake_onsets_s").to_pylist() if "brake_onsets_s" in
               table.column_names else [None] * table.num_rows)  # fmt: skip
-    names, all_windows = sorted(set(labels)), np.unique(windows)
+    names, all_windows = sorted(set(labels)), list(dict.fromkeys(windows))
     index = {(lab, w): i for i, (lab, w) in enumerate(zip(labels, windows, strict=True))}
     common = [w for w in all_windows if all(ok[index[(n, w)]] if (n, w) in index else False
                                             for n in names)]  # fmt: skip
     if not common:
         raise ValueError("acc_pareto: no window where every controller setting completed")
-    points: dict[str, list[Point]] = {}
+    points: dict[str, list[Point]] = {
+        f: [] for f in FAMILIES if any(family_of(n) == f for n in names)
+    }
     for name in names:
         rows = [index[(name, w)] for w in common]
         point = Point(
@@ -132,8 +148,8 @@ def campaign_points(table) -> Campaign:
             brake_onsets_s=tuple(tuple(json.loads(onsets[i] or "[]")) for i in rows),
         )
         points.setdefault(point.family, []).append(point)
-    dropped = tuple(float(w) for w in all_windows if w not in set(common))
-    return Campaign(np.asarray(common, dtype=float), points, dropped)
+    dropped = tuple(w for w in all_windows if w not in set(common))
+    return Campaign(tuple(common), points, dropped)
 
 
 def pareto_front(gap_m: np.ndarray, fuel_g: np.ndarray) -> np.ndarray:
@@ -216,10 +232,11 @@ class Comparison:
     best_saving_pct: float  # the largest over the gap errors both fronts cover
     best_gap_m: float
     braking_lead_s: float  # median over matched braking onsets, nearest vertices
+    braking_matches: int  # how many onsets were matched
     min_time_gap_s: tuple[float, float]  # (reference, family), minimum over windows
     peak_jerk_mps3: tuple[float, float]  # (reference, family), maximum over windows
     nearest: tuple[str, str] = ("", "")  # the vertices those come from
-    window_starts_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    windows: tuple[str, ...] = ()  # the ids of window_saving_pct's entries
 
     @property
     def worst_window_pct(self) -> float:
@@ -240,16 +257,16 @@ def reference_gap_m(reference: Front, family: str = REFERENCE) -> float:
     return float(np.median(reference.gap_m))
 
 
-def compare(reference: Front, other: Front, gap_m: float, windows_s=None) -> Comparison:
+def compare(reference: Front, other: Front, gap_m: float, windows=()) -> Comparison:
     """`other` against `reference` at pooled gap error `gap_m` (clipped into the overlap of
-    both fronts; all NaN when they do not overlap); `windows_s` names the windows."""
+    both fronts; all NaN when they do not overlap); `windows` names the windows."""
     lo = max(reference.gap_m[0], other.gap_m[0])
     hi = min(reference.gap_m[-1], other.gap_m[-1])
     nan2 = (math.nan, math.nan)
     if lo > hi:
         empty = np.full(1, math.nan)
         return Comparison(other.family, gap_m, True, math.nan, empty, math.nan, math.nan,
-                          math.nan, nan2, nan2)  # fmt: skip
+                          math.nan, 0, nan2, nan2)  # fmt: skip
     g = float(np.clip(gap_m, lo, hi))
     ref_w, oth_w = reference.window_fuel_at(g), other.window_fuel_at(g)
     window = 100.0 * (ref_w - oth_w) / ref_w
@@ -264,6 +281,7 @@ def compare(reference: Front, other: Front, gap_m: float, windows_s=None) -> Com
         braking_lead_s((t,), oth_on)
         for ref_on, oth_on in zip(ref_p.brake_onsets_s, oth_p.brake_onsets_s, strict=True)
         for t in ref_on
+        if t >= ONSET_FROM_S
     ]
     leads = [x for x in leads if math.isfinite(x)]
     return Comparison(
@@ -275,6 +293,7 @@ def compare(reference: Front, other: Front, gap_m: float, windows_s=None) -> Com
         best_saving_pct=float(savings[best]),
         best_gap_m=float(grid[best]),
         braking_lead_s=float(np.median(leads)) if leads else math.nan,
+        braking_matches=len(leads),
         min_time_gap_s=(
             float(np.nanmin(ref_p.min_time_gap_s)),
             float(np.nanmin(oth_p.min_time_gap_s)),
@@ -284,7 +303,7 @@ def compare(reference: Front, other: Front, gap_m: float, windows_s=None) -> Com
             float(np.nanmax(oth_p.peak_jerk_mps3)),
         ),  # fmt: skip
         nearest=(ref_p.label, oth_p.label),
-        window_starts_s=np.asarray(windows_s if windows_s is not None else [], dtype=float),
+        windows=tuple(windows),
     )
 
 
@@ -296,14 +315,17 @@ class ParetoStudy:
     comparisons: dict[str, Comparison]
 
 
-def analyse(table, reference: str = REFERENCE) -> ParetoStudy:
-    """Fronts of every family in the table and each against `reference` at g*."""
-    campaign = campaign_points(table)
+def analyse(
+    table, reference: str = REFERENCE, window_keys: tuple[str, ...] = (WINDOW_AXIS,)
+) -> ParetoStudy:
+    """Fronts of every family in the table and each against `reference` at g*; a window is
+    one value of the `window_keys` axes."""
+    campaign = campaign_points(table, window_keys)
     if reference not in campaign.points:
         raise ValueError(f"acc_pareto: the campaign has no '{reference}:' settings")
     fronts = {name: Front.of(name, pts) for name, pts in campaign.points.items()}
     g = reference_gap_m(fronts[reference], reference)
-    windows = campaign.windows_s
+    windows = campaign.windows
     comparisons = {name: compare(fronts[reference], front, g, windows)
                    for name, front in fronts.items() if name != reference}  # fmt: skip
     return ParetoStudy(campaign, fronts, g, comparisons)

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjdrive.scenarios.studies.acc_pareto import CONTROLLER_AXIS, WINDOW_AXIS
+from mjdrive.scenarios.studies.acc_pareto import CONTROLLER_AXIS, WINDOW_AXIS, window_ids
 
 
 @dataclass(frozen=True)
 class WindowBound:
-    window_s: float
+    window: str  # its id (acc_pareto.window_ids)
     reference_fuel_g: float  # model fuel of the LQ run
     optimum_fuel_g: float
     status: str  # the solver's, or the reason there is no bound
@@ -31,7 +31,7 @@ class WindowBound:
         return 100.0 * (self.reference_fuel_g - self.optimum_fuel_g) / self.reference_fuel_g
 
 
-def window_bound(window_s: float, scenario_toml: str) -> WindowBound:
+def window_bound(window: str, scenario_toml: str) -> WindowBound:
     """Run one window's reference scenario and solve its bound (a Dask task)."""
     from mjdrive.scenarios.runner import ScenarioRun
     from mjdrive.scenarios.studies.fuel_bound import trace_fuel_bound
@@ -42,28 +42,37 @@ def window_bound(window_s: float, scenario_toml: str) -> WindowBound:
         acc = run.longitudinal.acc
         bound = trace_fuel_bound(result.trace, fuel_model=acc.fuel_model, config=acc.config)
     except (ValueError, RuntimeError) as exc:
-        return WindowBound(window_s, math.nan, math.nan, f"{type(exc).__name__}: {exc}")
-    return WindowBound(window_s, bound.reference_fuel_g, bound.optimum_fuel_g,
+        return WindowBound(window, math.nan, math.nan, f"{type(exc).__name__}: {exc}")
+    return WindowBound(window, bound.reference_fuel_g, bound.optimum_fuel_g,
                        bound.solver_status)  # fmt: skip
 
 
-def reference_scenarios(table, label: str, windows_s) -> list[tuple[float, str]]:
-    """(window, resolved scenario TOML) of `label`'s runs on `windows_s`."""
+def reference_scenarios(
+    table, label: str, windows, window_keys: tuple[str, ...] = (WINDOW_AXIS,)
+) -> list[tuple[str, str]]:
+    """(window id, resolved scenario TOML) of `label`'s runs on `windows`."""
     labels = table.column(CONTROLLER_AXIS).to_pylist()
-    starts = table.column(WINDOW_AXIS).to_pylist()
+    ids = window_ids(table, window_keys)
     tomls = table.column("scenario_toml").to_pylist()
-    chosen = {float(w): t for lab, w, t in zip(labels, starts, tomls, strict=True) if lab == label}
-    missing = [w for w in windows_s if float(w) not in chosen]
+    chosen = {w: t for lab, w, t in zip(labels, ids, tomls, strict=True) if lab == label}
+    missing = [w for w in windows if w not in chosen]
     if missing:
         raise ValueError(f"acc_pareto_bound: no '{label}' run for windows {missing}")
-    return [(float(w), chosen[float(w)]) for w in windows_s]
+    return [(w, chosen[w]) for w in windows]
 
 
-def window_bounds(table, label: str, windows_s, *, workers: int | None = None) -> list[WindowBound]:
+def window_bounds(
+    table,
+    label: str,
+    windows,
+    window_keys: tuple[str, ...] = (WINDOW_AXIS,),
+    *,
+    workers: int | None = None,
+) -> list[WindowBound]:
     """The bound of every window, against `label`'s runs, on the embedded Dask cluster."""
     from mjdrive.scenarios.sweep.engine import open_client
 
-    jobs = reference_scenarios(table, label, windows_s)
+    jobs = reference_scenarios(table, label, windows, window_keys)
     with open_client(workers=workers, scheduler=None) as client:
         futures = [client.submit(window_bound, w, t, pure=False) for w, t in jobs]
         return list(client.gather(futures))

@@ -23,7 +23,7 @@ def write_figure(study: ParetoStudy, path: Path, *, title: str = "acc-pareto") -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = study.campaign.windows_s.size
+    n = len(study.campaign.windows)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.5, 4.6), width_ratios=(1.4, 1.0))
     for name, front in study.fronts.items():
         colour, label = _style(name)
@@ -37,19 +37,18 @@ def write_figure(study: ParetoStudy, path: Path, *, title: str = "acc-pareto") -
     ax.set_title(f"{title}: fronts over {n} windows", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    windows = study.campaign.windows_s
+    windows = study.campaign.windows
     width = 0.8 / max(len(study.comparisons), 1)
     for k, (name, comp) in enumerate(study.comparisons.items()):
         colour, label = _style(name)
-        x = np.arange(windows.size) + (k - (len(study.comparisons) - 1) / 2) * width
+        x = np.arange(n) + (k - (len(study.comparisons) - 1) / 2) * width
         bx.bar(x, comp.window_saving_pct, width=width, color=colour,
                label=f"{label}: pooled {comp.saving_pct:+.2f} %")  # fmt: skip
     bx.axhline(0.0, color="k", lw=0.6)
     bx.axhline(-1.0, color="r", lw=0.6, ls=":")
-    step = max(1, windows.size // 12)
-    bx.set_xticks(np.arange(windows.size)[::step], [f"{w:.0f}" for w in windows[::step]],
-                  rotation=60, fontsize=7)  # fmt: skip
-    bx.set_xlabel("window start on the trace [s]")
+    step = max(1, n // 12)
+    bx.set_xticks(np.arange(n)[::step], list(windows[::step]), rotation=60, fontsize=7)
+    bx.set_xlabel("window (start on the trace [s])")
     bx.set_ylabel(f"saving vs {_style(REFERENCE)[1]} at g* [%]")
     bx.set_title("per window at equal pooled RMS gap error", fontsize=10)
     bx.legend(fontsize=7)

@@ -2,10 +2,12 @@
 RMS gap error (scenarios/studies/acc_pareto.py) over the 30 s windows of the FHWA platoon
 trace, from the campaign `acc-pareto` (scenarios/sweeps/acc-pareto.toml) on the embedded Dask
 cluster, with the whole-window bound on the same windows. Quick: the spec's `quick` windows and
-settings. Writes docs/figures/acc-pareto.png.
+settings behind car 2; full: also behind the followers cars 3-5 and the HWFET cycle
+(scenarios/studies/acc_pareto_venues.py), whose rows are reported (the issue's targets are the
+platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
-An existing campaign folder is analysed without running anything again:
-`python -m mjdrive.scenarios.studies.acc_pareto_rows runs/sweeps/acc-pareto [--no-bound]`.
+    python -m mjdrive.scenarios.studies.acc_pareto_rows runs/sweeps/acc-pareto  # a finished one
+    python -m mjdrive.scenarios.studies.acc_pareto_rows --run hwfet [--quick] [--out DIR]
 """
 
 from __future__ import annotations
@@ -13,15 +15,23 @@ from __future__ import annotations
 import math
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
-from mjdrive.scenarios.studies.acc_pareto import FAMILIES, REFERENCE, Comparison, ParetoStudy
+from mjdrive.scenarios.studies.acc_pareto import (
+    FAMILIES,
+    REFERENCE,
+    WINDOW_AXIS,
+    Comparison,
+    ParetoStudy,
+    window_ids,
+)
 from mjdrive.scenarios.studies.acc_pareto import analyse as analyse_table
+from mjdrive.scenarios.studies.acc_pareto_venues import FRONT_AXIS, SPEC, VENUES, Venue, venue_spec
 from mjdrive.scenarios.studies.acc_rows import THESIS_BRAKING_LEAD_S, THESIS_FUEL_SAVING_PCT
 from mjdrive.scenarios.studies.recorded_offline import REPO
 from mjdrive.scenarios.studies.reproduce import ResultRow
 
-SPEC = "acc-pareto"
 FIGURE = REPO / "docs" / "figures" / "acc-pareto.png"
 WORST_WINDOW_PCT = -1.0  # no window more than 1 % worse than the LQ
 BOUND_SHARE = 0.5  # at least half of the whole-window bound
@@ -33,7 +43,7 @@ def _title(name: str) -> str:
 
 
 def _front_rows(case: str, study: ParetoStudy) -> list[ResultRow]:
-    n = study.campaign.windows_s.size
+    n = len(study.campaign.windows)
     rows = []
     for name, front in study.fronts.items():
         vertices = "; ".join(f"{p.label} {p.pooled_gap_m:.2f} m {p.pooled_fuel_g / n:.3f} g"
@@ -43,7 +53,7 @@ def _front_rows(case: str, study: ParetoStudy) -> list[ResultRow]:
             f"{len(front.vertices)} of {len(front.points)} settings: {vertices}", "reported",
             None,
         ))  # fmt: skip
-    dropped = study.campaign.dropped_windows_s
+    dropped = study.campaign.dropped_windows
     rows.append(ResultRow(
         case, "reference gap error g* (the LQ default's pooled RMS gap error)", "-",
         f"{study.gap_m:.3f} m over {n} windows"
@@ -57,17 +67,19 @@ def _ge(a: float, b: float) -> bool:
     return bool(round(a, 2) >= round(b, 2))
 
 
-def _comparison_rows(case: str, c: Comparison, bound_pct: float) -> list[ResultRow]:
+def _comparison_rows(case: str, c: Comparison, bound_pct: float | None) -> list[ResultRow]:
+    """The issue's target rows of one family against the reference (the bound row only when
+    the bound was computed)."""
     title, target = _title(c.family), FAMILIES.get(c.family)
     target_pct = target.target_saving_pct if target else None
     where = f"g* = {c.gap_m:.3f} m" + (" (clipped into both fronts' range)" if c.clipped else "")
-    worst_at = float("nan")
-    if c.window_saving_pct.size and math.isfinite(c.worst_window_pct):
-        worst_at = c.window_starts_s[int(c.window_saving_pct.argmin())]
+    worst_at = "-"
+    if c.windows and math.isfinite(c.worst_window_pct):
+        worst_at = c.windows[int(c.window_saving_pct.argmin())]
     n, worse = c.window_saving_pct.size, int((c.window_saving_pct < 0.0).sum())
     vertices = f"vertices {c.nearest[0]} / {c.nearest[1]}"
-    half = BOUND_SHARE * bound_pct
-    return [
+    half = BOUND_SHARE * (math.nan if bound_pct is None else bound_pct)
+    rows = [
         ResultRow(
             case, f"fuel saving at equal RMS gap error, pooled: {title} vs LQ",
             f"{THESIS_FUEL_SAVING_PCT} % (Table 5.4)",
@@ -78,18 +90,19 @@ def _comparison_rows(case: str, c: Comparison, bound_pct: float) -> list[ResultR
         ),
         ResultRow(
             case, f"saving against the whole-window bound: {title}", "-",
-            f"{c.saving_pct:+.2f} % of the bound's {bound_pct:.2f} %",
+            f"{c.saving_pct:+.2f} % of the bound's {2.0 * half:.2f} %",
             f">= half the bound ({half:.2f} %)", bool(c.saving_pct >= half),
         ),
         ResultRow(
             case, f"per window at g*: worst window, windows worse than LQ: {title}", "-",
-            f"worst {c.worst_window_pct:+.2f} % (window at {worst_at:.0f} s); worse in {worse} of "
+            f"worst {c.worst_window_pct:+.2f} % (window {worst_at}); worse in {worse} of "
             f"{n} ({100.0 * c.share_worse:.0f} %)",
             f"no window below {WORST_WINDOW_PCT:g} %", bool(c.worst_window_pct >= WORST_WINDOW_PCT),
         ),
         ResultRow(
             case, f"braking onset lead, median over matched onsets: {title} vs LQ",
-            f"{THESIS_BRAKING_LEAD_S} s", f"{c.braking_lead_s:.2f} s ({vertices})",
+            f"{THESIS_BRAKING_LEAD_S} s",
+            f"{c.braking_lead_s:.2f} s over {c.braking_matches} matched onsets ({vertices})",
             f">= {THESIS_BRAKING_LEAD_S} s", bool(c.braking_lead_s >= THESIS_BRAKING_LEAD_S),
         ),
         ResultRow(
@@ -103,19 +116,41 @@ def _comparison_rows(case: str, c: Comparison, bound_pct: float) -> list[ResultR
             "no higher than the LQ's (to 0.01 m/s^3)", _ge(*c.peak_jerk_mps3),
         ),
     ]  # fmt: skip
+    return rows if bound_pct is not None else [rows[0], *rows[2:]]
 
 
-def study_rows(case: str, table, *, bound: bool = True, figure: Path | None = None) -> list:
-    """The rows of one campaign table (and its figure)."""
+def _reported(row: ResultRow) -> ResultRow:
+    """A row whose target is the platoon trace's: reported here."""
+    if row.met is None:
+        return row
+    return replace(row, target=f"reported ({row.target} on the platoon trace)", met=None)
+
+
+def study_rows(
+    case: str,
+    table,
+    *,
+    bound: bool = True,
+    figure: Path | None = None,
+    targets: bool = True,
+    window_keys: tuple[str, ...] | None = None,
+) -> list[ResultRow]:
+    """The rows of one campaign table (and its figure); a window is one value of
+    `window_keys` (default: the start time, and the front car where the table has it)."""
     from mjdrive.scenarios.studies.acc_pareto_bound import pooled_bound_pct, window_bounds
 
-    study = analyse_table(table)
-    bound_pct, with_bound = math.nan, 0
+    if window_keys is None:
+        window_keys = (
+            (FRONT_AXIS, WINDOW_AXIS) if FRONT_AXIS in table.column_names else (WINDOW_AXIS,)
+        )
+    study = analyse_table(table, window_keys=window_keys)
+    bound_pct = None
     rows = _front_rows(case, study)
     if bound:
-        bounds = window_bounds(table, FAMILIES[REFERENCE].default, study.campaign.windows_s)
+        windows = study.campaign.windows
+        bounds = window_bounds(table, FAMILIES[REFERENCE].default, windows, window_keys)
         bound_pct, with_bound = pooled_bound_pct(bounds)
-        failed = [f"{b.window_s:.0f} s: {b.status}" for b in bounds if b.status != SOLVED]
+        failed = [f"{b.window}: {b.status}" for b in bounds if b.status != SOLVED]
         rows.append(ResultRow(
             case, "whole-window fuel bound, pooled (the LQ default's gap error and end state; "
             "NMPC fuel model both sides)", "-",
@@ -128,36 +163,65 @@ def study_rows(case: str, table, *, bound: bool = True, figure: Path | None = No
         from mjdrive.scenarios.studies.acc_pareto_figure import write_figure
 
         write_figure(study, figure, title=case.split(" (")[0])
-    return rows
+    return rows if targets else [_reported(r) for r in rows]
 
 
-def reproduction_rows(quick: bool) -> list[ResultRow]:
+def venue_rows(venue: Venue, quick: bool, *, out: Path | None = None) -> list[ResultRow]:
+    """Run `venue`'s campaign (in `out`, else a temporary folder) and report it."""
     from mjdrive.scenarios.studies.sweep_rows import _health_rows
     from mjdrive.scenarios.sweep import sweep
 
-    with tempfile.TemporaryDirectory(prefix=f"mjdrive-{SPEC}-") as folder:
-        result = sweep(SPEC, out=Path(folder) / SPEC, quick=quick)
-    windows = len(set(result.table.column("traffic.start_s").to_pylist()))
-    case = (f"{SPEC} ({windows} windows of 30 s of the FHWA platoon trace behind car 2; "
-            f"mjdrive sweep {SPEC}{' --quick' if quick else ''})")  # fmt: skip
-    return [*_health_rows(case, result), *study_rows(case, result.table, figure=FIGURE)]
+    spec = venue_spec(venue, quick=quick)
+    with tempfile.TemporaryDirectory(prefix=f"mjdrive-{spec.name}-") as folder:
+        result = sweep(spec, out=out or Path(folder) / spec.name)
+    n = len(set(window_ids(result.table, venue.window_keys)))
+    case = f"{spec.name} ({n} {venue.where}; {_command(venue, quick)})"
+    figure = FIGURE if venue.name == "platoon" else FIGURE.with_name(f"{spec.name}.png")
+    rows = study_rows(case, result.table, figure=figure, targets=venue.targets,
+                      window_keys=venue.window_keys)  # fmt: skip
+    return [*_health_rows(case, result), *rows]
+
+
+def _command(venue: Venue, quick: bool) -> str:
+    flag = " --quick" if quick else ""
+    if venue.name == "platoon":
+        return f"mjdrive sweep {SPEC}{flag}"
+    return f"python -m mjdrive.scenarios.studies.acc_pareto_rows --run {venue.name}{flag}"
+
+
+def reproduction_rows(quick: bool) -> list[ResultRow]:
+    """Quick: the platoon windows of the spec's quick version; full: every venue."""
+    venues = [VENUES["platoon"]] if quick else list(VENUES.values())
+    return [row for venue in venues for row in venue_rows(venue, quick)]
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Analyse a campaign folder, or run a venue's campaign (`--run`) and analyse it."""
+    import argparse
+
     import pyarrow.parquet as pq
 
     from mjdrive.scenarios.studies.reproduce import format_results
 
-    args = sys.argv[1:] if argv is None else argv
-    if not args or args[0].startswith("-"):
-        print("usage: python -m mjdrive.scenarios.studies.acc_pareto_rows CAMPAIGN_DIR "
-              "[--no-bound] [--figure PATH]", file=sys.stderr)  # fmt: skip
-        return 2
-    folder = Path(args[0])
-    figure = Path(args[args.index("--figure") + 1]) if "--figure" in args else FIGURE
-    table = pq.read_table(folder / "runs.parquet")
-    print(format_results(study_rows(str(folder), table, bound="--no-bound" not in args,
-                                    figure=figure)))  # fmt: skip
+    parser = argparse.ArgumentParser(prog="python -m mjdrive.scenarios.studies.acc_pareto_rows")
+    parser.add_argument("folder", nargs="?", type=Path, help="a finished campaign's folder")
+    parser.add_argument("--run", choices=list(VENUES), help="run this venue's campaign first")
+    parser.add_argument("--out", type=Path, help="--run: the campaign folder (default: temp)")
+    parser.add_argument("--quick", action="store_true", help="--run: the quick version")
+    parser.add_argument("--no-bound", action="store_true", help="skip the whole-window bound")
+    parser.add_argument("--figure", type=Path, help=f"figure path (default {FIGURE})")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.run:
+        rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
+    elif args.folder is not None:
+        parquet = args.folder / "runs.parquet"
+        if not parquet.is_file():
+            parser.error(f"{parquet}: no campaign table there")
+        rows = study_rows(str(args.folder), pq.read_table(parquet), bound=not args.no_bound,
+                          figure=args.figure or FIGURE)  # fmt: skip
+    else:
+        parser.error("give a campaign folder or --run VENUE")
+    print(format_results(rows))
     return 0
 
 

@@ -9,7 +9,10 @@ A sweep axis sets a scenario key; some campaigns vary something that is not one 
   (`metrics.steady_*_station_m`) is the arc from 100 m after its start.
 - `platoon-window` (no inputs; reads `traffic.start_s`): the ego starts at platoon car 2's
   measured speed at the window start, and car 1 at the measured spacing IVS1 ahead of car 2,
-  as `acc-traffic-platoon` does for its 1500 s window.
+  as `acc-traffic-platoon` does for its 1500 s window. The front car is the column of the
+  first vehicle (`SpeedK`, default Speed2), and the second vehicle starts at IVS(K-1) ahead.
+- `lead-window` (no inputs; reads `traffic.start_s`): the ego starts at the lead trace's speed
+  at the window start (the first vehicle's column, else the trace's auto-detected one).
 
 Each rule returns extra `--set` overrides and the files they name (name -> text).
 """
@@ -76,33 +79,50 @@ def _banked_curve(scenario: dict[str, Any], inputs: dict[str, Any]):
 
 
 def _platoon_window(scenario: dict[str, Any], inputs: dict[str, Any]):
+    traffic = scenario["traffic"]
+    start = float(traffic.get("start_s", 0.0))
+    vehicles = [dict(v) for v in traffic.get("vehicles", [])]
+    if len(vehicles) < 2:
+        raise ScenarioError("sweep: derive 'platoon-window' needs traffic.vehicles for cars 2, 1")
+    column = str(vehicles[0].get("column", "Speed2"))
+    car = int(column[5:]) if column[:5] == "Speed" and column[5:].isdigit() else 0
+    if car < 2:
+        raise ScenarioError(
+            f"sweep: derive 'platoon-window': traffic.vehicles[0].column must be SpeedK with "
+            f"K >= 2 (a platoon follower), got {column!r}"
+        )
+    path, speed = _trace_speed(scenario, "platoon-window", column)
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    spacing = float(np.interp(start, table["Time"], table[f"IVS{car - 1}"]))
+    vehicles[1]["gap_m"] = round(spacing, 3)
+    return [f"initial.speed_kph={speed}", f"traffic.vehicles={_literal(vehicles)}"], {}
+
+
+def _trace_speed(scenario: dict[str, Any], rule: str, column: str | None):
+    """(trace path, speed in km/h at traffic.start_s) of the lead trace's `column`."""
     from mjdrive.scenarios.traffic_spec import resolve_path
     from mjdrive.world.traffic import load_speed_trace
 
     traffic = scenario["traffic"]
-    start = float(traffic.get("start_s", 0.0))
     path = resolve_path(str(traffic.get("lead_trace", "")))
     if not path.is_file():
-        raise ScenarioError(f"sweep: derive 'platoon-window' needs traffic.lead_trace ({path})")
-    car2 = load_speed_trace(
-        path, speed_column="Speed2", smoothing_s=traffic.get("smoothing_s", 1.0)
-    )
-    table = np.genfromtxt(path, delimiter=",", names=True)
-    spacing = float(np.interp(start, table["Time"], table["IVS1"]))
-    vehicles = [dict(v) for v in traffic.get("vehicles", [])]
-    if len(vehicles) < 2:
-        raise ScenarioError("sweep: derive 'platoon-window' needs traffic.vehicles for cars 2, 1")
-    vehicles[1]["gap_m"] = round(spacing, 3)
-    return [
-        f"initial.speed_kph={round(car2.speed_at(start) / KPH, 3)}",
-        f"traffic.vehicles={_literal(vehicles)}",
-    ], {}
+        raise ScenarioError(f"sweep: derive '{rule}' needs traffic.lead_trace ({path})")
+    trace = load_speed_trace(path, speed_column=column, smoothing_s=traffic.get("smoothing_s", 1.0))
+    return path, round(trace.speed_at(float(traffic.get("start_s", 0.0))) / KPH, 3)
+
+
+def _lead_window(scenario: dict[str, Any], inputs: dict[str, Any]):
+    vehicles = scenario["traffic"].get("vehicles", [])
+    column = vehicles[0].get("column") if vehicles else None
+    _, speed = _trace_speed(scenario, "lead-window", column)
+    return [f"initial.speed_kph={speed}"], {}
 
 
 # rule -> (its `derive.NAME` inputs, the function)
 _RULES: dict[str, tuple[tuple[str, ...], Callable]] = {
     "banked-curve": (("radius_m", "bank_deg"), _banked_curve),
     "platoon-window": ((), _platoon_window),
+    "lead-window": ((), _lead_window),
 }
 DERIVE_RULES: dict[str, tuple[str, ...]] = {k: v[0] for k, v in _RULES.items()}
 
