@@ -246,3 +246,14 @@ def test_derive_rules_for_followers_and_drive_cycles():
     ])  # fmt: skip
     with pytest.raises(ScenarioError, match="SpeedK with K >= 2"):
         derive("platoon-window", bad, {})
+
+
+def test_a_family_without_an_entry_is_analysed_under_its_prefix():
+    from mjdrive.scenarios.studies.acc_pareto_rows import study_rows
+
+    table = _table({DEFAULT: [(0.5, 10.0)], "lq:low": [(0.3, 11.0)], "new:a": [(0.4, 10.0)]})
+    study = analyse(table)
+    assert list(study.fronts) == ["lq", "new"] and study.comparisons["new"].saving_pct > 0.0
+    rows = study_rows("t", table, bound=False)
+    saving = next(r for r in rows if r.quantity.startswith("fuel saving") and "new" in r.quantity)
+    assert saving.met is None and saving.target == "reported"
