@@ -12,6 +12,7 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import tempfile
@@ -217,7 +218,10 @@ def main(argv: list[str] | None = None) -> int:
         parquet = args.folder / "runs.parquet"
         if not parquet.is_file():
             parser.error(f"{parquet}: no campaign table there")
-        rows = study_rows(str(args.folder), pq.read_table(parquet), bound=not args.no_bound,
+        summary = args.folder / "summary.json"
+        name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
+        case = f"{name} ({args.folder})"
+        rows = study_rows(case, pq.read_table(parquet), bound=not args.no_bound,
                           figure=args.figure or FIGURE)  # fmt: skip
     else:
         parser.error("give a campaign folder or --run VENUE")
