@@ -51,7 +51,8 @@ def write_figure(study: ParetoStudy, path: Path, *, title: str = "acc-pareto") -
     bx.set_xlabel("window (start on the trace [s])")
     bx.set_ylabel(f"saving vs {_style(REFERENCE)[1]} at g* [%]")
     bx.set_title("per window at equal pooled RMS gap error", fontsize=10)
-    bx.legend(fontsize=7)
+    if study.comparisons:
+        bx.legend(fontsize=7)
     bx.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
