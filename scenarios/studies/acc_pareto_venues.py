@@ -49,16 +49,16 @@ class Venue:
 VENUES: dict[str, Venue] = {
     v.name: v
     for v in (
-        Venue("platoon", "30 s windows of the FHWA platoon trace behind car 2", targets=True),
+        Venue("platoon", "windows of 30 s of the FHWA platoon trace behind car 2", targets=True),
         Venue(
             "followers",
-            "30 s windows behind the recorded followers cars 3, 4 and 5",
+            "windows of 30 s behind the recorded followers cars 3, 4 and 5",
             windows_s=tuple(31.0 + 240.0 * k for k in range(9)),
             fronts=(3, 4, 5),
         ),
         Venue(
             "hwfet",
-            "30 s windows behind the HWFET drive cycle",
+            "windows of 30 s behind the HWFET drive cycle",
             base="acc-traffic-cycle",
             derive="lead-window",
             fixed=("metrics.settle_s=0.0",),
