@@ -43,7 +43,7 @@ def test_ignored_elements_named_in_one_warning():
     assert len(rec) == 1
     msg = str(rec[0].message)
     assert "fabriksgatan.xodr" in msg and "objects" in msg and "signals" in msg
-    assert "height" in msg  # lane height is not read (yet): named, not silently dropped
+    assert "height" not in msg.split(":")[-1]  # lane height is read (world/lane_height.py)
 
 
 def _closed_form(g, p):

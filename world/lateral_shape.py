@@ -5,8 +5,8 @@ give h = a + b dt + c dt^2 + d dt^3 with dt = t - t_j for t_j <= t < t_{j+1} (th
 also below its t, the last beyond); between two stations the heights are interpolated linearly
 in s. Like crossfall, h is added along the reference frame's normal. `RouteLateral` is what a
 route `Road` holds: the route's crossfall profiles plus each piece's road shape, mapped into
-route coordinates (S, tau); its creases (shape record t's, the crossfall crown) become strip
-edges of the MuJoCo surface.
+route coordinates (S, tau), and the lanes' heights (`world.lane_height`); its creases (shape
+record t's, the crossfall crown) become strip edges of the MuJoCo surface.
 """
 
 from __future__ import annotations
@@ -67,13 +67,17 @@ class RouteLateral:
 
     crossfall: Crossfall
     shapes: tuple[ShapePiece, ...] = ()
+    lane_heights: object | None = None  # world.lane_height.RouteLaneHeights
 
     @property
     def is_zero(self) -> bool:
-        return self.crossfall.is_zero and not self.shapes
+        return self.crossfall.is_zero and not self.shapes and self.lane_heights is None
 
     def height(self, s, t):
         h, dh_ds, dh_dt = self.crossfall.height(s, t)
+        if self.lane_heights is not None:
+            lh = self.lane_heights.height(s, t)
+            h, dh_ds, dh_dt = h + lh[0], dh_ds + lh[1], dh_dt + lh[2]
         if not self.shapes:
             return h, dh_ds, dh_dt
         h, dh_ds, dh_dt = (np.array(v, dtype=float) for v in (h, dh_ds, dh_dt))
@@ -109,6 +113,8 @@ class RouteLateral:
     @property
     def s_m(self) -> np.ndarray:
         extra = [p.s0_m + abs(g[0] - p.entry_m) for p in self.shapes for g in p.shape.groups]
+        if self.lane_heights is not None:
+            extra += self.lane_heights.s_m
         return np.union1d(self.crossfall.s_m, extra)
 
     def creases_t_m(self) -> list[float]:

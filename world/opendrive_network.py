@@ -3,7 +3,7 @@
 Read (ASAM OpenDRIVE 1.4-1.6): planView geometry (line, arc, spiral, poly3, paramPoly3 in both
 pRange forms), elevationProfile, lateralProfile (superelevation, crossfall, shape), road links
 (predecessor, successor, contactPoint), road type speed records, lanes/laneOffset, every
-laneSection with its lanes' width polynomials (sOffset records) and lane links, junction
+laneSection with its lanes' width polynomials (sOffset records), heights and lane links, junction
 connections with laneLinks, the road `rule` (RHT/LHT). Every other element is ignored and
 named in one warning per file (`OpenDriveNetwork.ignored`).
 """
@@ -56,6 +56,7 @@ READ_ELEMENTS = frozenset(
         "right",
         "lane",
         "width",
+        "height",
         "junction",
         "connection",
         "laneLink",
@@ -112,6 +113,7 @@ class Lane:
     width: CubicProfile
     predecessor: int | None
     successor: int | None
+    heights: tuple[tuple[float, float, float], ...] = ()  # (sOffset, inner, outer), `height`
 
     def width_m(self, ds: float) -> float:
         return float(self.width.evaluate(ds))
@@ -305,6 +307,22 @@ def _check_width(rows: list[ET.Element], lane_id: int, *, driving: bool, file: s
             )
 
 
+def _heights(rows: list[ET.Element], *, file: str, where: str) -> tuple:
+    """Lane `<height sOffset inner outer>` records (OpenDRIVE 1.6 sec. 9.5.7), sOffset >= 0
+    and strictly increasing."""
+    out = tuple(
+        (_num(r, "sOffset", file=file), _num(r, "inner", file=file), _num(r, "outer", file=file))
+        for r in rows
+    )
+    offsets = [r[0] for r in out]
+    if any(v < 0.0 for v in offsets) or any(b <= a for a, b in zip(offsets, offsets[1:], strict=False)):
+        raise RoadFileError(
+            f"{file}: {where}<height>: expected sOffset >= 0 and strictly increasing, got "
+            f"{offsets}"
+        )
+    return out
+
+
 def _sections(road: ET.Element, *, file: str, rid: str) -> list[LaneSection]:
     lanes = road.find("lanes")
     secs = [] if lanes is None else lanes.findall("laneSection")
@@ -324,12 +342,14 @@ def _sections(road: ET.Element, *, file: str, rid: str) -> list[LaneSection]:
                 raise RoadFileError(f"{file}: {where} has no <width> records")
             width = cubic_records(rows, file=file, tag=f"{where}<width>", key="sOffset")
             _check_width(rows, lane_id, driving=lane.get("type") == "driving", file=file)
+            heights = _heights(lane.findall("height"), file=file, where=where)
             found[lane_id] = Lane(
                 lane_id=lane_id,
                 kind=lane.get("type", "none"),
                 width=width,
                 predecessor=_lane_link(lane, "predecessor"),
                 successor=_lane_link(lane, "successor"),
+                heights=heights,
             )
         out.append(LaneSection(s_m=s0, lanes=found))
     if any(b.s_m <= a.s_m for a, b in zip(out, out[1:], strict=False)):

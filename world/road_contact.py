@@ -10,7 +10,10 @@ surface normal, i.e. at the stationary point of |c - P(s, t)|^2:
 sphere radius times the normal curvature, ~0.3 m x 0.014 1/m on a 60 deg bank at R = 125 m, so
 each iteration shrinks the error ~250 times), warm-started from the last solution. The plane
 tangent to the surface there (normal n = P_s x P_t / |...|) is the contact surface a wheel
-feels (`vehicle.wheel_contact`): exact in height and normal at the contact point.
+feels (`vehicle.wheel_contact`): exact in height and normal at the contact point. Where lane
+heights (`world.lane_height`) make a step in the surface, the wall of a step nearer to c than
+the foot point takes its place (`_nearest_step`): one plane per wheel, so a wheel pressed
+against a kerb meets the nearer of the kerb and the ground, not both.
 
 `pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
 quadrature nodes) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
@@ -30,6 +33,7 @@ from mjdrive.world.road import Road
 MAX_ITERATIONS = 20
 STEP_TOLERANCE_M = 1e-10
 MAX_STEP_M = 5.0  # a Newton step is clipped to this (a far start stays on its branch)
+STEP_REACH_M = 1.0  # lane-height steps this close (laterally) to a foot point are checked
 
 
 @dataclass(frozen=True)
@@ -84,14 +88,38 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     f = road.frame(s, t)
     normal = np.cross(f.d_ds, f.d_dt)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    position = np.array(f.position, dtype=float)
+    steps = None if road.lateral is None else getattr(road.lateral, "lane_heights", None)
+    if steps is not None:
+        for w in range(n):
+            _nearest_step(road, steps, c[w], s[w], t[w], position[w], normal[w])
     return FootPoints(
         s_m=s,
         t_m=t,
-        position=f.position,
+        position=position,
         normal=normal,
         iterations=iterations,
         converged=~active,
     )
+
+
+def _nearest_step(road: Road, steps, c, s, t, position, normal) -> None:
+    """Where a lane-height step (a kerb, `world.lane_height`) is nearer to the centre c than
+    the foot point, move the contact to the nearest point Q of the step's wall (the segment
+    between the surface points just either side of it, at the foot's station) with the normal
+    (c - Q) / |c - Q|: a sphere touching that plane touches the kerb's edge or wall exactly
+    there. `position` and `normal` are updated in place."""
+    best = float(np.linalg.norm(c - position))
+    for (sa, ta), (sb, tb) in steps.steps_near(float(s), float(t), STEP_REACH_M):
+        pa, pb = road.frame(np.array([sa, sb]), np.array([ta, tb])).position
+        u = pb - pa
+        x = min(max(float(np.dot(c - pa, u) / np.dot(u, u)), 0.0), 1.0)
+        q = pa + x * u
+        d = float(np.linalg.norm(c - q))
+        if d < best:
+            best = d
+            position[:] = q
+            normal[:] = (c - q) / d
 
 
 def plane_quaternion(normal: np.ndarray) -> np.ndarray:

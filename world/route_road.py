@@ -9,7 +9,8 @@ written by RoadRunner place a junction road's reference line on its lane centre.
 c != 0 is the offset curve of its road (`OffsetCurve`). Elevation is re-expanded about each
 piece start (exact Taylor shift of the cubics; reversed records have their odd terms negated),
 superelevation is multiplied by the direction (the route's left is the road's right when
-driven backwards) and crossfall swaps its sides there (`world.crossfall`).
+driven backwards) and crossfall swaps its sides there (`world.crossfall`); lane heights are
+read through each piece's own lanes (`world.lane_height`).
 
 Joints are checked: the route's reference line must be continuous to 1 mm in position (z
 included) and 1e-4 rad in heading, else a RoadFileError names both roads.
@@ -22,6 +23,7 @@ import math
 import numpy as np
 
 from mjdrive.world.crossfall import Crossfall
+from mjdrive.world.lane_height import RouteLaneHeights, has_heights
 from mjdrive.world.lateral_shape import RouteLateral, ShapePiece
 from mjdrive.world.opendrive_network import OdrRoad
 from mjdrive.world.opendrive_route import RouteStep
@@ -192,9 +194,11 @@ def build_route_road(
     _check_joints(route, pieces, file=file)
     lanes = RouteLanes(tuple(pieces))
     lo, hi, count = lanes.driving_envelope()
+    raised = tuple(p for p in pieces if has_heights(p.step.road))
     lateral = RouteLateral(
         crossfall=Crossfall(left=_profile(cross_left), right=_profile(cross_right)),
         shapes=tuple(shapes),
+        lane_heights=RouteLaneHeights(raised) if raised else None,
     )
     return Road(
         name=name,

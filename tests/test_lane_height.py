@@ -1,0 +1,104 @@
+"""OpenDRIVE lane `height` (1.6 sec. 9.5.7) as surface geometry: hand-computed heights on a
+synthetic road, the route path through fabriksgatan's kerbs, the exact normal, and the wheel
+contact against a kerb's edge."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjdrive.world.opendrive import load_opendrive
+from mjdrive.world.opendrive_network import OpenDriveIgnoredWarning
+from mjdrive.world.road_contact import foot_points
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
+
+ROAD = """<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="100" junction="-1"><planView>
+<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry></planView>
+<lanes>
+<laneSection s="0">
+<left><lane id="1" type="shoulder"><width sOffset="0" a="3" b="0.01"/>
+<height sOffset="0" inner="0" outer="0.3"/></lane></left>
+<center><lane id="0" type="none"/></center>
+<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane>
+<lane id="-2" type="sidewalk"><width sOffset="0" a="2"/>
+<height sOffset="0" inner="0.10" outer="0.20"/>
+<height sOffset="50" inner="0.15" outer="0.15"/></lane></right>
+</laneSection>
+<laneSection s="80">
+<center><lane id="0" type="none"/></center>
+<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane>
+<lane id="-2" type="sidewalk"><width sOffset="0" a="2"/></lane></right>
+</laneSection></lanes></road></OpenDRIVE>"""
+
+
+@pytest.fixture
+def road(tmp_path):
+    f = tmp_path / "kerb.xodr"
+    f.write_text(ROAD)
+    return load_opendrive(f)
+
+
+def test_lane_height_hand_computed(road):
+    """Lane -2 spans t = -3.5 .. -5.5: at s = 20, t = -4.5 (u = 0.5) h = 0.10 + 0.5 x 0.10 =
+    0.15 m; from sOffset 50 the second record (0.15 flat) holds; the section at s = 80 has no
+    height: 0. Lane 1 (width 3 + 0.01 s, 0 -> 0.3 m across) at s = 20, t = 1.6: u = 0.5,
+    h = 0.15 m, dh/dt = 0.3 / 3.2, dh/ds = -0.3 x 0.5 x 0.01 / 3.2. The driving lane stays at 0."""
+    assert road.point(20.0, -4.5).z_m == pytest.approx(0.15, abs=1e-12)
+    assert road.point(20.0, -5.0).z_m == pytest.approx(0.175, abs=1e-12)
+    assert road.point(60.0, -4.0).z_m == pytest.approx(0.15, abs=1e-12)
+    assert road.point(90.0, -4.5).z_m == pytest.approx(0.0, abs=1e-12)
+    assert road.point(20.0, -2.0).z_m == pytest.approx(0.0, abs=1e-12)
+    assert road.point(20.0, -7.0).z_m == pytest.approx(0.20, abs=1e-12)  # beyond: outer height
+    p = road.point(20.0, 1.6)
+    assert p.z_m == pytest.approx(0.15, abs=1e-12)
+    h, dh_ds, dh_dt = road.lateral.height(20.0, 1.6)
+    assert float(dh_dt) == pytest.approx(0.3 / 3.2, rel=1e-12)
+    assert float(dh_ds) == pytest.approx(-0.3 * 0.5 * 0.01 / 3.2, rel=1e-9)
+    # the normal is the surface's (finite differences of the position)
+    e = 1e-6
+    for s, t in ((20.0, 1.6), (30.0, -4.2)):
+        ds = (road.frame(s + e, t).position - road.frame(s - e, t).position) / (2 * e)
+        dt = (road.frame(s, t + e).position - road.frame(s, t - e).position) / (2 * e)
+        n = np.cross(ds, dt)
+        n /= np.linalg.norm(n)
+        assert np.degrees(np.arccos(min(1.0, float(np.dot(n, road.point(s, t).normal))))) < 1e-4
+    assert math.degrees(road.point(20.0, 1.6).bank_rad) == pytest.approx(0.0)  # reference bank
+    assert road.lateral.bank_offset(20.0, 1.6) == pytest.approx(math.atan(0.3 / 3.2))
+
+
+def test_route_through_fabriksgatan_raises_its_sidewalks():
+    """The town route (roads 2, 14, 0): the sidewalks (lanes +-3, 0.12 m in the file) are raised
+    0.12 m above the road surface, the driving lanes are not."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OpenDriveIgnoredWarning)
+        road = load_opendrive(DATA / "fabriksgatan.xodr", start_road="2", lane=-1, goal_road="0")
+    for s in (5.0, 20.0, road.length_m - 5.0):
+        b = road.lanes.borders(s)
+        base = road.point(s, 0.0).z_m
+        for lane in (-3, 3):
+            mid = 0.5 * sum(b[lane])
+            assert road.point(s, mid).z_m - base == pytest.approx(0.11999999731779099, abs=1e-9)
+        assert road.point(s, 0.5 * sum(b[-1])).z_m == pytest.approx(base, abs=1e-9)
+
+
+def test_wheel_contact_meets_the_kerb_edge(road):
+    """A wheel centre 0.2 m inside the kerb of lane -2 (edge at t = -3.5, 0.10 m high), 0.3 m
+    above the road: the edge is 0.283 m away, nearer than the ground (0.3 m), so the contact is
+    at the edge with the normal from the edge to the centre; far from it, the ground."""
+    c = np.array([[20.0, -3.3, 0.3], [20.0, -2.0, 0.3], [20.0, -4.5, 0.45]])
+    fp = foot_points(road, c, np.array([20.0, 20.0, 20.0]), np.array([-3.3, -2.0, -4.5]))
+    np.testing.assert_allclose(fp.position[0], [20.0, -3.5, 0.10], atol=1e-8)
+    np.testing.assert_allclose(fp.normal[0], [0.0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-8)
+    np.testing.assert_allclose(fp.position[1], [20.0, -2.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(fp.normal[1], [0.0, 0.0, 1.0], atol=1e-12)
+    q = road.point(fp.s_m[2], fp.t_m[2])  # on the sidewalk's 5 % slope: the foot point
+    np.testing.assert_allclose(fp.position[2], [q.x_m, q.y_m, q.z_m], atol=1e-12)
+    assert abs(np.dot(c[2] - fp.position[2], q.normal)) == pytest.approx(
+        np.linalg.norm(c[2] - fp.position[2]), rel=1e-9
+    )
