@@ -26,7 +26,7 @@ from dm_control import mjcf
 from mjdrive.models.sedan_mjcf import CORNER_PREFIX
 from mjdrive.vehicle.bus import WHEEL_ORDER
 from mjdrive.vehicle.wheel_contact_native import ContactArgs
-from mjdrive.world.road_contact import foot_points, pack_road, plane_quaternion
+from mjdrive.world.road_contact import PackedRoad, foot_points, pack_road, plane_quaternion
 
 PLANE_GROUP = 3  # with the tire collision spheres
 _PREFIXES = [CORNER_PREFIX[w] for w in WHEEL_ORDER]
@@ -62,6 +62,29 @@ def add_contact_planes(root: mjcf.RootElement, *, friction: float = 1.0) -> None
         )
 
 
+def road_args(pk: PackedRoad) -> ContactArgs:
+    """The road part of the C `ContactArgs` (no wheels yet) for a packed road (`pk` must
+    outlive it: the struct points into its arrays)."""
+    return ContactArgs(
+        knots=pk.knots.ctypes.data,
+        elev=pk.elevation.ctypes.data,
+        sup=pk.superelevation.ctypes.data,
+        gl=pk.quadrature.ctypes.data,
+        nk=len(pk.knots),
+        ne=len(pk.elevation),
+        ns=len(pk.superelevation),
+        cfl=pk.cross_left.ctypes.data,
+        cfr=pk.cross_right.ctypes.data,
+        spieces=pk.shape_pieces.ctypes.data,
+        sgroups=pk.shape_groups.ctypes.data,
+        srows=pk.shape_rows.ctypes.data,
+        ncl=len(pk.cross_left),
+        ncr=len(pk.cross_right),
+        nsp=pk.shape_count,
+        lateral=int(pk.lateral),
+    )
+
+
 class WheelContacts:
     """The planes of one plant: state (s, t per wheel), placement, and error bookkeeping.
 
@@ -95,30 +118,25 @@ class WheelContacts:
         if lib is not None and packed is None:
             warnings.warn(
                 f"road contact: road '{road.name}' has surface features the compiled evaluator "
-                "does not reproduce; the contact planes (and so the whole plant step) run in "
-                "Python",
+                "does not reproduce (lane heights); the contact planes (and so the whole plant "
+                "step) run in Python (plant path 'compiled-tire')",
                 RuntimeWarning,
                 stacklevel=2,
             )
         if packed is not None:
             self._packed = pk = packed
-            self.args = ContactArgs(
-                knots=pk.knots.ctypes.data,
-                elev=pk.elevation.ctypes.data,
-                sup=pk.superelevation.ctypes.data,
-                gl=pk.quadrature.ctypes.data,
-                nk=len(pk.knots),
-                ne=len(pk.elevation),
-                ns=len(pk.superelevation),
-                nwheel=4,
-                s=self.s_m.ctypes.data,
-                t=self.t_m.ctypes.data,
-                pos=self.position.ctypes.data,
-                normal=self.normal.ctypes.data,
-                iterations=self.iterations.ctypes.data,
-                body=self.wheel_bodies.ctypes.data,
-                mocap=self.mocap.ctypes.data,
-            )
+            self.args = road_args(pk)
+            for name, value in (
+                ("nwheel", 4),
+                ("s", self.s_m.ctypes.data),
+                ("t", self.t_m.ctypes.data),
+                ("pos", self.position.ctypes.data),
+                ("normal", self.normal.ctypes.data),
+                ("iterations", self.iterations.ctypes.data),
+                ("body", self.wheel_bodies.ctypes.data),
+                ("mocap", self.mocap.ctypes.data),
+            ):
+                setattr(self.args, name, value)
             self._call = (
                 lib.contact_place,
                 ctypes.byref(self.args),

@@ -23,7 +23,7 @@ record count (a plan-view knot per 0.1 rad of heading or 50 m), not a surface te
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -132,20 +132,31 @@ def plane_quaternion(normal: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PackedRoad:
-    """The road as flat float64 arrays (C order): `knots` (n, 6) rows (s, x, y, heading,
-    curvature, curvature rate); `elevation`, `superelevation` (m, 5) rows (s, a, b, c, d);
-    `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]."""
+    """The road as flat float64 arrays (C order): `knots` (n, 7) rows (s, x, y, heading,
+    curvature, curvature rate, arc length per station: 1 but on a paramPoly3); `elevation`, `superelevation` (m, 5) rows (s, a, b, c, d);
+    `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]; the lateral
+    surface (`lateral` True): crossfall `cross_left`, `cross_right` (m, 5) records, the shape's
+    `shape_pieces` (p, 6) rows (s0, s1, entry, direction, first group, groups), `shape_groups`
+    (g, 3) rows (s, first row, rows) and `shape_rows` (r, 5) rows (t, a, b, c, d)."""
 
     knots: np.ndarray
     elevation: np.ndarray
     superelevation: np.ndarray
     quadrature: np.ndarray
+    lateral: bool = False
+    cross_left: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    cross_right: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    shape_pieces: np.ndarray = field(default_factory=lambda: np.zeros((1, 6)))
+    shape_groups: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
+    shape_rows: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    shape_count: int = 0
 
 
-# The Road fields the compiled evaluator reproduces; a road with more (a lateral shape, lane
-# heights) or another `frame` is evaluated in Python only (`pack_road` returns None).
-# Fields that say nothing about the surface (the lanes on it), and fields the compiled evaluator
-# packs only when they are empty (`lateral`: crossfall and shape).
+# The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
+# evaluated in Python only (`pack_road` returns None). Fields that say nothing about the surface
+# (the lanes on it), and `lateral` (crossfall and shape, packed; lane heights are not: such a
+# road falls back to Python, announced by `vehicle.wheel_contact` and recorded as the run's
+# `plant_path`).
 SURFACE_NEUTRAL_FIELDS = frozenset({"lanes", "lateral"})
 PACKED_FIELDS = frozenset(
     {
@@ -162,29 +173,90 @@ PACKED_FIELDS = frozenset(
         "_table",
     }
 )
+CURVE_KNOT_STEP_M = 1.0  # first knot spacing on a poly3 / paramPoly3 / offset-curve segment
+CURVE_KNOT_TOLERANCE_M = 1e-7  # a knot interval's clothoid must meet the curve this closely
+
+
+def _records(profile) -> np.ndarray:
+    return np.ascontiguousarray(np.column_stack([profile.s_m, profile.coefficients]), dtype=float)
+
+
+def _curve_knots(pv, i: int) -> list[tuple]:
+    """Clothoid knots (s, x, y, heading, curvature, curvature rate, arc length per station)
+    standing in for the curve of knot i (poly3, paramPoly3, offset curve): exact pose and
+    curvature at every knot, the secant curvature rate between, spaced so that each interval's
+    clothoid meets the curve's exact position at its midpoint and end within
+    `CURVE_KNOT_TOLERANCE_M` (halving the spacing). A paramPoly3's station runs `scale` metres
+    of arc per metre (`world.planview_curves`), so its heading turns k x scale per station."""
+    s0 = pv._ks[i]
+    s1 = pv._ks[i + 1] if i + 1 < len(pv._ks) else pv.length_m
+    curve = pv._curves[i]  # its own end, not the next segment's start
+    sc = float(getattr(curve, "scale", 1.0))
+    n = max(1, int(np.ceil((s1 - s0) / CURVE_KNOT_STEP_M)))
+    for _ in range(8):
+        st = np.linspace(s0, s1, n + 1)
+        ex_x, ex_y, ex_h, ex_k, _ = curve.evaluate(st - s0)
+        mid_x, mid_y, *_ = curve.evaluate(0.5 * (st[:-1] + st[1:]) - s0)
+        dk = np.diff(ex_k) / np.diff(st)
+        h0, k0 = ex_h[:-1], ex_k[:-1]
+        err = 0.0
+        for u, ref_x, ref_y in (
+            (0.5 * np.diff(st), mid_x, mid_y),
+            (np.diff(st), ex_x[1:], ex_y[1:]),
+        ):
+            x, y = planview._advance(ex_x[:-1], ex_y[:-1], h0, k0, dk / sc, sc * u)
+            err = max(err, float(np.max(np.hypot(x - ref_x, y - ref_y))))
+        if err < CURVE_KNOT_TOLERANCE_M:
+            break
+        n *= 2
+    else:
+        raise ValueError(f"plan-view curve at s = {s0:.1f} m: no knot spacing meets the tolerance")
+    return [(*row, sc) for row in zip(st[:-1], ex_x[:-1], ex_y[:-1], h0, k0, dk, strict=True)]
+
+
+def _shape_tables(lateral) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    pieces, groups, rows = [], [], []
+    for p in lateral.shapes:
+        pieces.append((p.s0_m, p.s1_m, p.entry_m, p.direction, len(groups), len(p.shape.groups)))
+        for s, recs in p.shape.groups:
+            groups.append((s, len(rows), len(recs)))
+            rows.extend(recs)
+    tables = [pieces or [(0.0,) * 6], groups or [(0.0,) * 3], rows or [(0.0,) * 5]]
+    return tuple(np.ascontiguousarray(np.array(t, dtype=float)) for t in tables)
 
 
 def pack_road(road: Road) -> PackedRoad | None:
-    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses), or None
-    if the road's surface has features the compiled `Road.frame` does not reproduce."""
+    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses; a curve
+    segment as fine clothoid knots), or None if the road's surface has features the compiled
+    `Road.frame` does not reproduce (lane heights)."""
     fields = set(getattr(type(road), "__dataclass_fields__", {}))
     if type(road).frame is not Road.frame or fields - SURFACE_NEUTRAL_FIELDS != PACKED_FIELDS:
         return None
-    if road.lateral is not None or road.plan_view._curve_knots:
-        return None  # crossfall or a lateral shape; a poly3 / paramPoly3 / offset-curve segment
+    lateral = road.lateral
+    if lateral is not None and getattr(lateral, "lane_heights", None) is not None:
+        return None  # lane heights: steps in the surface, evaluated in Python only
     pv = road.plan_view
-    knots = np.ascontiguousarray(
-        np.stack([pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd], axis=1), dtype=float
-    )
-
-    def records(profile) -> np.ndarray:
-        return np.ascontiguousarray(
-            np.column_stack([profile.s_m, profile.coefficients]), dtype=float
-        )
-
-    return PackedRoad(
+    ones = np.ones(len(pv._ks))
+    rows = list(zip(pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd, ones, strict=True))
+    for i in reversed(pv._curve_knots):
+        rows[i : i + 1] = _curve_knots(pv, i)
+    knots = np.ascontiguousarray(np.array(rows, dtype=float))
+    packed = PackedRoad(
         knots=knots,
-        elevation=records(road.elevation),
-        superelevation=records(road.superelevation),
+        elevation=_records(road.elevation),
+        superelevation=_records(road.superelevation),
         quadrature=np.ascontiguousarray(np.stack([planview._GL_X, planview._GL_W]), dtype=float),
+    )
+    if lateral is None:
+        return packed
+    pieces, groups, shape_rows = _shape_tables(lateral)
+    return replace(
+        packed,
+        lateral=True,
+        cross_left=_records(lateral.crossfall.left),
+        cross_right=_records(lateral.crossfall.right),
+        shape_pieces=pieces,
+        shape_count=len(lateral.shapes),
+        shape_groups=groups,
+        shape_rows=shape_rows,
     )

@@ -1,0 +1,88 @@
+"""The compiled contact evaluator on crossfall, lateral shape and curve (poly3, paramPoly3,
+offset-curve) roads: it agrees with `Road.frame` (height within 0.1 mm, normal within
+0.005 deg) at random points; a road with lane heights falls back to Python, announced."""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjdrive.vehicle.plant_native import load_plant_library_or_none
+from mjdrive.vehicle.wheel_contact import road_args
+from mjdrive.world.opendrive import load_opendrive
+from mjdrive.world.opendrive_network import OpenDriveIgnoredWarning
+from mjdrive.world.road_contact import pack_road
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
+SHAPE = (
+    '<lateralProfile><shape s="0" t="-10" a="-0.2" b="0.02"/><shape s="0" t="0" a="0" '
+    'b="-0.02"/><shape s="60" t="-10" a="-0.1" b="0.01"/><shape s="60" t="0" a="0" '
+    'b="-0.01" c="0.001"/></lateralProfile>'
+)
+
+
+def _load(path, **route):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OpenDriveIgnoredWarning)
+        return load_opendrive(path, **route)
+
+
+def _shape_road(tmp_path):
+    f = tmp_path / "shape.xodr"
+    f.write_text(
+        """<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="120" junction="-1"><planView>
+<geometry s="0" x="3" y="4" hdg="0.4" length="120"><paramPoly3 aU="0" bU="1" cU="0" dU="0"
+ aV="0" bV="0" cV="0.004" dV="-0.00002" pRange="arcLength"/></geometry></planView>
+<elevationProfile><elevation s="0" a="1" b="0.03" c="0.0001"/></elevationProfile>"""
+        + SHAPE
+        + """<lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane></right>
+</laneSection></lanes></road></OpenDRIVE>"""
+    )
+    return _load(f)
+
+
+def test_compiled_frame_agrees_with_python_on_lateral_and_curve_roads(tmp_path):
+    lib = load_plant_library_or_none()
+    if lib is None:
+        pytest.skip("no C compiler here: the Python placement is the only one")
+    roads = [
+        _load(DATA / "banked_network.xodr", route=["1", "2", "3"]),  # crossfall, reversal
+        _load(DATA / "jolengatan.xodr"),  # paramPoly3
+        _load(MERGE := DATA / "highway_example_with_merge_and_split.xodr", route=["8", "7", "1"]),
+        _shape_road(tmp_path),  # shape records on a graded paramPoly3
+    ]
+    assert MERGE.exists()
+    rng = np.random.default_rng(3)
+    P, Ps, Pt = np.zeros(3), np.zeros(3), np.zeros(3)
+    for road in roads:
+        pk = pack_road(road)
+        assert pk is not None, road.name
+        args = road_args(pk)
+        s = rng.uniform(0.0, road.length_m, 300)
+        t = rng.uniform(-7.0, 7.0, 300)
+        f = road.frame(s, t)
+        n_py = np.cross(f.d_ds, f.d_dt)
+        n_py /= np.linalg.norm(n_py, axis=-1, keepdims=True)
+        for i in range(len(s)):
+            lib.contact_frame(ctypes.byref(args), s[i], t[i], *(v.ctypes.data for v in (P, Ps, Pt)))
+            n = np.cross(Ps, Pt)
+            n /= np.linalg.norm(n)
+            assert abs(P[2] - f.position[i, 2]) < 1e-4, (road.name, s[i], t[i])
+            assert np.linalg.norm(P - f.position[i]) < 1e-4, (road.name, s[i], t[i])
+            angle = math.degrees(math.acos(min(1.0, float(np.dot(n, n_py[i])))))
+            assert angle < 0.005, (road.name, s[i], t[i], angle)
+
+
+def test_lane_height_roads_fall_back_to_python():
+    """fabriksgatan's sidewalks (lane heights: steps) are not packed; the plant announces
+    that its contact planes run in Python, and the run records it as its plant path."""
+    road = _load(DATA / "fabriksgatan.xodr", start_road="2", lane=-1, goal_road="0")
+    assert road.lateral is not None and road.lateral.lane_heights is not None
+    assert pack_road(road) is None
