@@ -315,10 +315,10 @@ def _heights(rows: list[ET.Element], *, file: str, where: str) -> tuple:
         for r in rows
     )
     offsets = [r[0] for r in out]
-    if any(v < 0.0 for v in offsets) or any(b <= a for a, b in zip(offsets, offsets[1:], strict=False)):
+    increasing = all(b > a for a, b in zip(offsets, offsets[1:], strict=False))
+    if any(v < 0.0 for v in offsets) or not increasing:
         raise RoadFileError(
-            f"{file}: {where}<height>: expected sOffset >= 0 and strictly increasing, got "
-            f"{offsets}"
+            f"{file}: {where}<height>: expected sOffset >= 0 and strictly increasing, got {offsets}"
         )
     return out
 

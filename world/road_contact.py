@@ -133,7 +133,8 @@ def plane_quaternion(normal: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class PackedRoad:
     """The road as flat float64 arrays (C order): `knots` (n, 7) rows (s, x, y, heading,
-    curvature, curvature rate, arc length per station: 1 but on a paramPoly3); `elevation`, `superelevation` (m, 5) rows (s, a, b, c, d);
+    curvature, curvature rate, arc length per station: 1 but on a paramPoly3); `elevation`,
+    `superelevation` (m, 5) rows (s, a, b, c, d);
     `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]; the lateral
     surface (`lateral` True): crossfall `cross_left`, `cross_right` (m, 5) records, the shape's
     `shape_pieces` (p, 6) rows (s0, s1, entry, direction, first group, groups), `shape_groups`
