@@ -102,3 +102,40 @@ def test_wheel_contact_meets_the_kerb_edge(road):
     assert abs(np.dot(c[2] - fp.position[2], q.normal)) == pytest.approx(
         np.linalg.norm(c[2] - fp.position[2]), rel=1e-9
     )
+
+
+@pytest.mark.slow
+def test_tires_feel_the_raised_lane_in_mujoco(road):
+    """A sedan settled with all four wheels on the 0.15 m sidewalk (s = 65 m, t = -4.5 m) sits
+    on planes 0.15 m up; with only its right wheels on it (t = -3.1 m: wheels at about -2.3 and
+    -3.9 m, the kerb at -3.5 m) the right planes are 0.15 m up, the left ones at 0, and the
+    body rolls to the left-down side by about atan(0.15 / track)."""
+    from mjdrive.models.params import load_vehicle
+    from mjdrive.vehicle.plant import InitialState, Plant
+    from mjdrive.vehicle.sensors import SensorConfig
+
+    params = load_vehicle("sedan")
+
+    def settled(t):
+        plant = Plant(
+            road=road,
+            params=params,
+            initial=InitialState(station_m=65.0, lateral_offset_m=t, speed_mps=0.0),
+            sensors=SensorConfig.default(),
+            rng=np.random.default_rng(0),
+        )
+        plant.contacts.place()
+        return plant
+
+    up = settled(-4.5)
+    np.testing.assert_allclose(up.contacts.position[:, 2], 0.15, atol=1e-9)
+    np.testing.assert_allclose(up.contacts.normal[:, 2], 1.0, atol=1e-12)
+    half = settled(-3.1)
+    z = half.contacts.position[:, 2]
+    right = half.contacts.t_m < -3.5
+    assert right.sum() == 2
+    np.testing.assert_allclose(z[right], 0.15, atol=1e-9)
+    np.testing.assert_allclose(z[~right], 0.0, atol=1e-9)
+    track = float(np.ptp(half.contacts.t_m[:2]))
+    roll = float(half.truth().roll_rad)
+    assert abs(abs(roll) - math.atan(0.15 / track)) < math.radians(1.0), math.degrees(roll)

@@ -171,8 +171,14 @@ def tessellate(
     """Adaptive pieces covering the drivable width plus `EDGE_MARGIN_M` on each side.
 
     Raises ValueError once more than `max_pieces` would be needed (a steep bank ramp at a tight
-    normal tolerance: the count grows with (phi' / tolerance)^2).
+    normal tolerance: the count grows with (phi' / tolerance)^2), and for a road with lane
+    heights (`world.lane_height`: steps, which a C0 tiling cannot carry).
     """
+    if road.lateral is not None and getattr(road.lateral, "lane_heights", None) is not None:
+        raise ValueError(
+            f"road '{road.name}' has lane heights (kerbs: steps in the surface), which the "
+            'tiling cannot carry; use road.contact = "planes" (the default)'
+        )
     t_lo, t_hi = road.drivable_t_m
     t_lo, t_hi = t_lo - EDGE_MARGIN_M, t_hi + EDGE_MARGIN_M
     width = t_hi - t_lo
