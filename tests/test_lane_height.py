@@ -109,7 +109,7 @@ def test_tires_feel_the_raised_lane_in_mujoco(road):
     """A sedan settled with all four wheels on the 0.15 m sidewalk (s = 65 m, t = -4.5 m) sits
     on planes 0.15 m up; with only its right wheels on it (t = -3.1 m: wheels at about -2.3 and
     -3.9 m, the kerb at -3.5 m) the right planes are 0.15 m up, the left ones at 0, and the
-    body rolls to the left-down side by about atan(0.15 / track)."""
+    body rolls by about atan(0.15 / track). The contact runs in Python here, announced."""
     from mjdrive.models.params import load_vehicle
     from mjdrive.vehicle.plant import InitialState, Plant
     from mjdrive.vehicle.sensors import SensorConfig
@@ -127,7 +127,14 @@ def test_tires_feel_the_raised_lane_in_mujoco(road):
         plant.contacts.place()
         return plant
 
-    up = settled(-4.5)
+    from mjdrive.vehicle.plant_native import load_plant_library_or_none
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        up = settled(-4.5)
+    if load_plant_library_or_none() is not None:  # the fallback is announced and recorded
+        assert any("lane heights" in str(w.message) for w in rec)
+        assert up.compute_path == "compiled-tire"
     np.testing.assert_allclose(up.contacts.position[:, 2], 0.15, atol=1e-9)
     np.testing.assert_allclose(up.contacts.normal[:, 2], 1.0, atol=1e-12)
     half = settled(-3.1)
