@@ -17,31 +17,12 @@ from mjdrive.world.road_contact import foot_points
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
 
-ROAD = """<OpenDRIVE><header revMajor="1" revMinor="6"/>
-<road id="1" length="100" junction="-1"><planView>
-<geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry></planView>
-<lanes>
-<laneSection s="0">
-<left><lane id="1" type="shoulder"><width sOffset="0" a="3" b="0.01"/>
-<height sOffset="0" inner="0" outer="0.3"/></lane></left>
-<center><lane id="0" type="none"/></center>
-<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane>
-<lane id="-2" type="sidewalk"><width sOffset="0" a="2"/>
-<height sOffset="0" inner="0.10" outer="0.20"/>
-<height sOffset="50" inner="0.15" outer="0.15"/></lane></right>
-</laneSection>
-<laneSection s="80">
-<center><lane id="0" type="none"/></center>
-<right><lane id="-1" type="driving"><width sOffset="0" a="3.5"/></lane>
-<lane id="-2" type="sidewalk"><width sOffset="0" a="2"/></lane></right>
-</laneSection></lanes></road></OpenDRIVE>"""
+ROAD = DATA / "kerb_road.xodr"  # written for these tests (data/roads/README.md)
 
 
 @pytest.fixture
-def road(tmp_path):
-    f = tmp_path / "kerb.xodr"
-    f.write_text(ROAD)
-    return load_opendrive(f)
+def road():
+    return load_opendrive(ROAD)
 
 
 def test_lane_height_hand_computed(road):
@@ -109,7 +90,7 @@ def test_tires_feel_the_raised_lane_in_mujoco(road):
     """A sedan settled with all four wheels on the 0.15 m sidewalk (s = 65 m, t = -4.5 m) sits
     on planes 0.15 m up; with only its right wheels on it (t = -3.1 m: wheels at about -2.3 and
     -3.9 m, the kerb at -3.5 m) the right planes are 0.15 m up, the left ones at 0, and the
-    body rolls by about atan(0.15 / track). The contact runs in Python here, announced."""
+    body rolls by about atan(0.15 / track). The planes are placed by the compiled kernel."""
     from mjdrive.models.params import load_vehicle
     from mjdrive.vehicle.plant import InitialState, Plant
     from mjdrive.vehicle.sensors import SensorConfig
@@ -132,9 +113,9 @@ def test_tires_feel_the_raised_lane_in_mujoco(road):
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
         up = settled(-4.5)
-    if load_plant_library_or_none() is not None:  # the fallback is announced and recorded
-        assert any("lane heights" in str(w.message) for w in rec)
-        assert up.compute_path == "compiled-tire"
+    if load_plant_library_or_none() is not None:  # the planes are placed in C
+        assert not any("run in Python" in str(w.message) for w in rec)
+        assert up.compute_path == "compiled"
     np.testing.assert_allclose(up.contacts.position[:, 2], 0.15, atol=1e-9)
     np.testing.assert_allclose(up.contacts.normal[:, 2], 1.0, atol=1e-12)
     half = settled(-3.1)

@@ -1,6 +1,6 @@
-"""The compiled contact evaluator on crossfall, lateral shape and curve (poly3, paramPoly3,
-offset-curve) roads: it agrees with `Road.frame` (height within 0.1 mm, normal within
-0.005 deg) at random points; a road with lane heights falls back to Python, announced."""
+"""The compiled contact evaluator on crossfall, lateral shape, lane height and curve (poly3,
+paramPoly3, offset-curve) roads: it agrees with `Road.frame` (height within 0.1 mm, normal
+within 0.005 deg) at random points, and with the Python foot points next to kerbs."""
 
 from __future__ import annotations
 
@@ -57,6 +57,8 @@ def test_compiled_frame_agrees_with_python_on_lateral_and_curve_roads(tmp_path):
         _load(DATA / "jolengatan.xodr"),  # paramPoly3
         _load(MERGE := DATA / "highway_example_with_merge_and_split.xodr", route=["8", "7", "1"]),
         _shape_road(tmp_path),  # shape records on a graded paramPoly3
+        _town(),  # lane heights (0.12 m sidewalks), paramPoly3, an offset junction road
+        _kerb_road(),  # lane heights: two records, a sloped widening lane, sections
     ]
     assert MERGE.exists()
     rng = np.random.default_rng(3)
@@ -80,9 +82,56 @@ def test_compiled_frame_agrees_with_python_on_lateral_and_curve_roads(tmp_path):
             assert angle < 0.005, (road.name, s[i], t[i], angle)
 
 
-def test_lane_height_roads_fall_back_to_python():
-    """fabriksgatan's sidewalks (lane heights: steps) are not packed; the plant announces
-    that its contact planes run in Python, and the run records it as its plant path."""
-    road = _load(DATA / "fabriksgatan.xodr", start_road="2", lane=-1, goal_road="0")
+def _town():
+    return _load(DATA / "fabriksgatan.xodr", start_road="2", lane=-1, goal_road="0")
+
+
+def _kerb_road():
+    """The synthetic road of `test_lane_height.py` (data/roads/README: kerb_road.xodr)."""
+    return _load(DATA / "kerb_road.xodr")
+
+
+def test_compiled_foot_points_meet_the_kerbs_as_python_does(tmp_path):
+    """Wheel centres 0.3 m above the road in a band around the kerbs (lane -2 of the synthetic
+    road, fabriksgatan's sidewalks): the C solver's contact point and normal (edge, wall or
+    ground) are Python's."""
+    from mjdrive.world.road_contact import foot_points
+
+    lib = load_plant_library_or_none()
+    if lib is None:
+        pytest.skip("no C compiler here: the Python placement is the only one")
+    rng = np.random.default_rng(5)
+    for road, kerbs in ((_kerb_road(), (-3.5,)), (_town(), (-3.8, 3.8))):
+        pk = pack_road(road)
+        args = road_args(pk)
+        s = rng.uniform(5.0, 75.0, 200)
+        t = rng.choice(kerbs, 200) + rng.uniform(-0.6, 0.6, 200)
+        p = road.point(s, t)
+        c = np.stack([p.x_m, p.y_m, p.z_m + 0.3], axis=-1)
+        fp = foot_points(road, c, s, t)
+        on_edge = 0
+        for i in range(len(s)):
+            si, ti = ctypes.c_double(s[i]), ctypes.c_double(t[i])
+            P, n = np.zeros(3), np.zeros(3)
+            ci = np.ascontiguousarray(c[i])
+            it = lib.contact_foot(
+                ctypes.byref(args),
+                ci.ctypes.data,
+                ctypes.addressof(si),
+                ctypes.addressof(ti),
+                P.ctypes.data,
+                n.ctypes.data,
+            )
+            assert it > 0
+            np.testing.assert_allclose(P, fp.position[i], atol=1e-7)
+            np.testing.assert_allclose(n, fp.normal[i], atol=1e-7)
+            on_edge += abs(fp.normal[i][2]) < 0.999
+        assert on_edge > 20  # the band does reach the kerbs' edges
+
+
+def test_lane_height_roads_run_compiled():
+    """fabriksgatan's route (lane heights) is packed for the compiled placement."""
+    road = _town()
     assert road.lateral is not None and road.lateral.lane_heights is not None
-    assert pack_road(road) is None
+    pk = pack_road(road)
+    assert pk is not None and len(pk.lane_heights[0]) == 2  # roads 2 and 0 have sidewalks

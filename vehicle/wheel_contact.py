@@ -65,7 +65,7 @@ def add_contact_planes(root: mjcf.RootElement, *, friction: float = 1.0) -> None
 def road_args(pk: PackedRoad) -> ContactArgs:
     """The road part of the C `ContactArgs` (no wheels yet) for a packed road (`pk` must
     outlive it: the struct points into its arrays)."""
-    return ContactArgs(
+    args = ContactArgs(
         knots=pk.knots.ctypes.data,
         elev=pk.elevation.ctypes.data,
         sup=pk.superelevation.ctypes.data,
@@ -83,6 +83,13 @@ def road_args(pk: PackedRoad) -> ContactArgs:
         nsp=pk.shape_count,
         lateral=int(pk.lateral),
     )
+    if pk.lane_heights:
+        for name, table in zip(
+            ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh"), pk.lane_heights, strict=True
+        ):
+            setattr(args, name, table.ctypes.data)
+        args.nlh = len(pk.lane_heights[0])
+    return args
 
 
 class WheelContacts:
@@ -118,8 +125,8 @@ class WheelContacts:
         if lib is not None and packed is None:
             warnings.warn(
                 f"road contact: road '{road.name}' has surface features the compiled evaluator "
-                "does not reproduce (lane heights); the contact planes (and so the whole plant "
-                "step) run in Python (plant path 'compiled-tire')",
+                "does not reproduce (a Road subclass); the contact planes (and so the whole "
+                "plant step) run in Python (plant path 'compiled-tire')",
                 RuntimeWarning,
                 stacklevel=2,
             )

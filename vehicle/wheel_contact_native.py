@@ -32,6 +32,13 @@ typedef struct {
     const double *spieces, *sgroups, *srows; /* shape pieces (s0, s1, entry, dir, g0, ng),
                                                 groups (s, r0, nr), rows (t, a, b, c, d) */
     int ncl, ncr, nsp, lateral;
+    /* lane heights (world.lane_height): pieces (S0, S1, dir, c, road length, map row, map rows,
+       section row, sections, laneOffset row, laneOffset rows), station map rows (u, a, da/du)
+       of offset pieces, laneOffset rows (s, a, b, c, d), sections (s, lane row, lanes), lanes
+       (id, width row, widths, height row, heights, 0) by side (left, right) then |id|, width
+       rows (sOffset, a, b, c, d), height rows (sOffset, inner, outer) */
+    const double *lhp, *lhm, *lho, *lhs, *lhl, *lhw, *lhh;
+    int nlh, pad2;
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -65,7 +72,85 @@ static void shape_section(const ContactArgs *a, int g, double t, double *h, doub
     *dh = r[2] + u * (2.0 * r[3] + 3.0 * r[4] * u);
 }
 
-/* RouteLateral.height without lane heights: crossfall plus the shape of the piece under s. */
+/* road_lane_height: (h, dh/ds, dh/dt) of an OpenDRIVE road's lane heights at road station s,
+   lateral t; pc is its piece row. */
+static void road_lane_height(const ContactArgs *a, const double *pc, double s, double t,
+                             double *h, double *hs, double *ht) {
+    *h = 0.0; *hs = 0.0; *ht = 0.0;
+    const double *secs = a->lhs + 3 * (int)pc[7];
+    const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], s);
+    double base, dbase, ds = s - sec[0];
+    profile(a->lho + 5 * (int)pc[9], (int)pc[10], s, &base, &dbase, NULL);
+    int side = t > base ? 1 : -1;
+    const double *lanes = a->lhl + 6 * (int)sec[1];
+    int nl = (int)sec[2], n = 0, count = 0;
+    for (int i = 0; i < nl; ++i) count += lanes[6 * i] * side > 0;
+    double tt = base, dtt = dbase;
+    for (int i = 0; i < nl; ++i) {
+        const double *ln = lanes + 6 * i;
+        if (ln[0] * side <= 0) continue;
+        double w, dw;
+        profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+        double t_in = tt, t_out = tt + side * w, d_in = dtt, d_out = dtt + side * dw;
+        tt = t_out; dtt = d_out;
+        int last = ++n == count;
+        if (!(last || (t - t_out) * side <= 0.0)) continue;
+        const double *hr = a->lhh + 3 * (int)ln[3];
+        int nh = (int)ln[4];
+        if (nh == 0 || ds < hr[0]) return;
+        const double *r = hr + 3 * last_le(hr, 3, nh, ds);
+        double inner = r[1], outer = r[2], wl = t_out - t_in;
+        if (fabs(wl) < 1e-12 || inner == outer) { *h = fabs(wl) < 1e-12 ? outer : inner; return; }
+        double u = (t - t_in) / wl;
+        if (u < 0.0 || u > 1.0) { *h = u > 1.0 ? outer : inner; return; }
+        double dh = outer - inner;
+        *h = inner + u * dh;
+        *hs = -dh * (d_in + u * (d_out - d_in)) / wl;
+        *ht = dh / wl;
+        return;
+    }
+}
+
+/* The lane-height piece under route station S (RouteLaneHeights._piece), or NULL; its road
+   station and d s_road / dS. */
+static const double *lane_piece(const ContactArgs *a, double S, double *sr, double *dsr) {
+    int i = -1;
+    for (int k = 0; k < a->nlh; ++k) if (a->lhp[11 * k] <= S) i = k;
+    if (i < 0) return NULL;
+    const double *pc = a->lhp + 11 * i;
+    if (!(S < pc[1] || i == a->nlh - 1)) return NULL;
+    double u = S - pc[0], len = pc[1] - pc[0];
+    u = u < 0.0 ? 0.0 : (u > len ? len : u);
+    double base = u, dbase = 1.0;
+    int nm = (int)pc[6];
+    if (nm > 0) {  /* offset curve: cubic Hermite of the base station (u, a, da/du) */
+        const double *m = a->lhm + 3 * (int)pc[5];
+        const double *r = m + 3 * last_le(m, 3, nm - 1, u);
+        double hh = r[3] - r[0], x = (u - r[0]) / hh, m0 = r[2] * hh, m1 = r[5] * hh;
+        double x2 = x * x, x3 = x2 * x;
+        base = (2 * x3 - 3 * x2 + 1) * r[1] + (x3 - 2 * x2 + x) * m0 + (-2 * x3 + 3 * x2) * r[4]
+               + (x3 - x2) * m1;
+        dbase = ((6 * x2 - 6 * x) * r[1] + (3 * x2 - 4 * x + 1) * m0 + (-6 * x2 + 6 * x) * r[4]
+                 + (3 * x2 - 2 * x) * m1) / hh;
+    }
+    *sr = pc[2] > 0 ? base : pc[4] - base;
+    *dsr = pc[2] * dbase;
+    return pc;
+}
+
+/* RouteLaneHeights.height_at: (h, dh/dS, dh/dtau) at a route point. */
+static void lane_height(const ContactArgs *a, double S, double tau, double *h, double *hs,
+                        double *ht) {
+    double sr, dsr;
+    const double *pc = lane_piece(a, S, &sr, &dsr);
+    *h = 0.0; *hs = 0.0; *ht = 0.0;
+    if (!pc) return;
+    road_lane_height(a, pc, sr, pc[2] * (tau + pc[3]), h, hs, ht);
+    *hs *= dsr;
+    *ht *= pc[2];
+}
+
+/* RouteLateral.height: crossfall, lane heights and the shape of the piece under s. */
 static void lateral_height(const ContactArgs *a, double s, double t, double *h, double *hs,
                            double *ht) {
     double cf, dcf;
@@ -75,6 +160,11 @@ static void lateral_height(const ContactArgs *a, double s, double t, double *h, 
     *h = -at * tn;
     *hs = -at * dcf / (c * c);
     *ht = -sg * tn;
+    if (a->nlh) {
+        double lh, lhs_, lht;
+        lane_height(a, s, t, &lh, &lhs_, &lht);
+        *h += lh; *hs += lhs_; *ht += lht;
+    }
     for (int p = 0; p < a->nsp; ++p) {
         const double *pc = a->spieces + 6 * p;
         if (!(s >= pc[0] && s < pc[1])) continue;
@@ -152,6 +242,53 @@ void contact_frame(const ContactArgs *a, double s, double t, double *P, double *
     road_frame(a, s, t, P, Ps, Pt);
 }
 
+/* world.road_contact._nearest_step: the wall of a lane-height step within 1 m (laterally) of
+   the foot point (s, t), where nearer to the centre c, replaces the contact (P, n). */
+static void nearest_step(const ContactArgs *a, const double *c, double s, double t, double *P,
+                         double *n) {
+    double sr, dsr;
+    const double *pc = lane_piece(a, s, &sr, &dsr);
+    if (!pc) return;
+    double best = sqrt((c[0] - P[0]) * (c[0] - P[0]) + (c[1] - P[1]) * (c[1] - P[1])
+                       + (c[2] - P[2]) * (c[2] - P[2]));
+    const double *secs = a->lhs + 3 * (int)pc[7];
+    const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
+    double base, dbase, ds = sr - sec[0], eps = 1e-9;
+    profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
+    const double *lanes = a->lhl + 6 * (int)sec[1];
+    double tl = base, tr = base;  /* the borders, outwards on each side */
+    for (int i = 0; i <= (int)sec[2]; ++i) {
+        double tb;
+        if (i == 0) tb = base;
+        else {
+            const double *ln = lanes + 6 * (i - 1);
+            double w, dw;
+            profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+            if (ln[0] > 0) { tl += w; tb = tl; } else { tr -= w; tb = tr; }
+        }
+        double taub = pc[2] * tb - pc[3];
+        if (fabs(taub - t) > 1.0) continue;
+        double lo, hi, x1, x2;
+        road_lane_height(a, pc, sr, tb - eps, &lo, &x1, &x2);
+        road_lane_height(a, pc, sr, tb + eps, &hi, &x1, &x2);
+        if (fabs(hi - lo) <= 1e-6) continue;
+        double pa[3], pb[3], d1[3], d2[3];
+        road_frame(a, s, taub - eps, pa, d1, d2);
+        road_frame(a, s, taub + eps, pb, d1, d2);
+        double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+        double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+        double x = ((c[0] - pa[0]) * u[0] + (c[1] - pa[1]) * u[1] + (c[2] - pa[2]) * u[2]) / uu;
+        x = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+        double q[3] = {pa[0] + x * u[0], pa[1] + x * u[1], pa[2] + x * u[2]};
+        double e[3] = {c[0] - q[0], c[1] - q[1], c[2] - q[2]};
+        double d = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+        if (d < best) {
+            best = d;
+            for (int k = 0; k < 3; ++k) { P[k] = q[k]; n[k] = e[k] / d; }
+        }
+    }
+}
+
 static double clip_step(double x) { return x < -5.0 ? -5.0 : (x > 5.0 ? 5.0 : x); }
 
 /* world.road_contact.foot_points for one centre; returns iterations, negated if the step
@@ -182,6 +319,7 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
     n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
     double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     for (int i = 0; i < 3; ++i) n[i] /= norm;
+    if (a->nlh) nearest_step(a, c, *s, *t, P, n);
     return ok ? it : -it;
 }
 
@@ -214,6 +352,8 @@ class ContactArgs(ctypes.Structure):
         + [("failures", ctypes.c_int), ("pad", ctypes.c_int)]
         + [(name, _P) for name in ("cfl", "cfr", "spieces", "sgroups", "srows")]
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
+        + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh")]
+        + [("nlh", ctypes.c_int), ("pad2", ctypes.c_int)]
     )
 
 
@@ -225,6 +365,8 @@ def declare(lib) -> None:
     lib.contact_frame.argtypes = [ctypes.POINTER(ContactArgs), ctypes.c_double, ctypes.c_double]
     lib.contact_frame.argtypes += [_P, _P, _P]
     lib.contact_frame.restype = None
+    lib.contact_foot.argtypes = [ctypes.POINTER(ContactArgs), _P, _P, _P, _P, _P]
+    lib.contact_foot.restype = ctypes.c_int
     if lib.contact_struct_size() != ctypes.sizeof(ContactArgs):
         raise RuntimeError("wheel contact kernel: ctypes mirror does not match the C layout")
 

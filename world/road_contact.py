@@ -16,7 +16,7 @@ the foot point takes its place (`_nearest_step`): one plane per wheel, so a whee
 against a kerb meets the nearer of the kerb and the ground, not both.
 
 `pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
-quadrature nodes) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
+quadrature nodes, crossfall, shape and lane-height tables) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
 which repeats `Road.frame` and this solver operation for operation. Their size is the road's
 record count (a plan-view knot per 0.1 rad of heading or 50 m), not a surface tessellation.
 """
@@ -151,13 +151,13 @@ class PackedRoad:
     shape_groups: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
     shape_rows: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
     shape_count: int = 0
+    lane_heights: tuple = ()  # (pieces, map, offsets, sections, lanes, widths, heights) arrays
 
 
 # The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
-# evaluated in Python only (`pack_road` returns None). Fields that say nothing about the surface
-# (the lanes on it), and `lateral` (crossfall and shape, packed; lane heights are not: such a
-# road falls back to Python, announced by `vehicle.wheel_contact` and recorded as the run's
-# `plant_path`).
+# evaluated in Python only (`pack_road` returns None; `vehicle.wheel_contact` announces it and
+# the run records `plant_path = "compiled-tire"`). Fields that say nothing about the surface
+# (the lanes on it), and `lateral` (crossfall, shape and lane heights, all packed).
 SURFACE_NEUTRAL_FIELDS = frozenset({"lanes", "lateral"})
 PACKED_FIELDS = frozenset(
     {
@@ -226,16 +226,58 @@ def _shape_tables(lateral) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(np.ascontiguousarray(np.array(t, dtype=float)) for t in tables)
 
 
+STATION_MAP_STEP_M = 0.5  # an offset piece's station map is tabulated this finely
+
+
+def _lane_height_tables(lh) -> tuple:
+    """`world.lane_height.RouteLaneHeights` as flat tables (see `ContactArgs` in
+    `vehicle.wheel_contact_native`): per piece its road's laneOffset records, sections, lanes
+    (left then right, inner first) with their width and height records, and for a laterally
+    shifted piece the map of its station to its road's (cubic Hermite, exact slopes)."""
+    pieces, smap, offsets, sections, lanes, widths, heights = ([] for _ in range(7))
+    for p in lh.pieces:
+        road, d = p.step.road, p.step.direction
+        m0 = len(smap)
+        if p.curve is not None:
+            u = np.linspace(
+                0.0, p.length_m, max(2, int(np.ceil(p.length_m / STATION_MAP_STEP_M)) + 1)
+            )
+            a = p.curve._base_station(u)
+            k = np.asarray(p.curve.base.evaluate(a)[3], dtype=float)
+            smap.extend(zip(u, a, 1.0 / (1.0 - k * p.offset_m), strict=True))
+        row = [p.s0_m, p.s0_m + p.length_m, d, p.offset_m, road.length_m, m0, len(smap) - m0]
+        row += [len(sections), len(road.sections), len(offsets), len(road.lane_offset.s_m)]
+        pieces.append(row)
+        offsets.extend(_records(road.lane_offset))
+        for sec in road.sections:
+            ids = sorted(i for i in sec.lanes if i > 0) + sorted(
+                (i for i in sec.lanes if i < 0), reverse=True
+            )
+            sections.append((sec.s_m, len(lanes), len(ids)))
+            for i in ids:
+                lane = sec.lanes[i]
+                lanes.append(
+                    (i, len(widths), len(lane.width.s_m), len(heights), len(lane.heights), 0)
+                )
+                widths.extend(_records(lane.width))
+                heights.extend(lane.heights)
+    shapes = (11, 3, 5, 3, 6, 5, 3)
+    return tuple(
+        np.ascontiguousarray(np.array(t if t else [(0.0,) * n], dtype=float).reshape(-1, n))
+        for t, n in zip(
+            (pieces, smap, offsets, sections, lanes, widths, heights), shapes, strict=True
+        )
+    )
+
+
 def pack_road(road: Road) -> PackedRoad | None:
     """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses; a curve
-    segment as fine clothoid knots), or None if the road's surface has features the compiled
-    `Road.frame` does not reproduce (lane heights)."""
+    segment as fine clothoid knots), or None if the road is of another kind than `Road` (its
+    own fields or `frame`), which the compiled evaluator does not reproduce."""
     fields = set(getattr(type(road), "__dataclass_fields__", {}))
     if type(road).frame is not Road.frame or fields - SURFACE_NEUTRAL_FIELDS != PACKED_FIELDS:
         return None
     lateral = road.lateral
-    if lateral is not None and getattr(lateral, "lane_heights", None) is not None:
-        return None  # lane heights: steps in the surface, evaluated in Python only
     pv = road.plan_view
     ones = np.ones(len(pv._ks))
     rows = list(zip(pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd, ones, strict=True))
@@ -258,6 +300,9 @@ def pack_road(road: Road) -> PackedRoad | None:
         cross_right=_records(lateral.crossfall.right),
         shape_pieces=pieces,
         shape_count=len(lateral.shapes),
+        lane_heights=()
+        if lateral.lane_heights is None
+        else _lane_height_tables(lateral.lane_heights),
         shape_groups=groups,
         shape_rows=shape_rows,
     )
