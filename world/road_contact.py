@@ -16,9 +16,11 @@ the foot point takes its place (`_nearest_step`): one plane per wheel, so a whee
 against a kerb meets the nearer of the kerb and the ground, not both.
 
 `pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
-quadrature nodes, crossfall, shape and lane-height tables) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
-which repeats `Road.frame` and this solver operation for operation. Their size is the road's
-record count (a plan-view knot per 0.1 rad of heading or 50 m), not a surface tessellation.
+quadrature nodes, crossfall, shape and lane-height tables) into float64 arrays for the compiled
+evaluator (`vehicle.wheel_contact_native`), which repeats `Road.frame` and this solver (a
+poly3 / paramPoly3 / offset curve as fine clothoid knots, to 1e-7 m). Their size is the road's
+record count (a plan-view knot per 0.1 rad of heading or 50 m, ~1 m on a curve), not a surface
+tessellation.
 """
 
 from __future__ import annotations
