@@ -71,13 +71,19 @@ def test_route_through_fabriksgatan_raises_its_sidewalks():
 def test_wheel_contact_meets_the_kerb_edge(road):
     """A wheel centre 0.2 m inside the kerb of lane -2 (edge at t = -3.5, 0.10 m high), 0.3 m
     above the road: the edge is 0.283 m away, nearer than the ground (0.3 m), so the contact is
-    at the edge with the normal from the edge to the centre; far from it, the ground."""
+    at the edge with the normal from the edge to the centre; far from it, the ground. The same
+    at a step along s (the end of the sidewalk's height at a section)."""
     c = np.array([[20.0, -3.3, 0.3], [20.0, -2.0, 0.3], [20.0, -4.5, 0.45]])
     fp = foot_points(road, c, np.array([20.0, 20.0, 20.0]), np.array([-3.3, -2.0, -4.5]))
     np.testing.assert_allclose(fp.position[0], [20.0, -3.5, 0.10], atol=1e-8)
     np.testing.assert_allclose(fp.normal[0], [0.0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-8)
     np.testing.assert_allclose(fp.position[1], [20.0, -2.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(fp.normal[1], [0.0, 0.0, 1.0], atol=1e-12)
+    # along s: the sidewalk ends at the section s = 80 m (0.15 m -> 0); a centre 0.2 m past it,
+    # 0.3 m above the road, is 0.25 m from the step's top edge (80, -4.5, 0.15)
+    e = foot_points(road, np.array([[80.2, -4.5, 0.3]]), np.array([80.2]), np.array([-4.5]))
+    np.testing.assert_allclose(e.position[0], [80.0, -4.5, 0.15], atol=1e-8)
+    np.testing.assert_allclose(e.normal[0], [0.8, 0.0, 0.6], atol=1e-8)
     q = road.point(fp.s_m[2], fp.t_m[2])  # on the sidewalk's 5 % slope: the foot point
     np.testing.assert_allclose(fp.position[2], [q.x_m, q.y_m, q.z_m], atol=1e-12)
     assert abs(np.dot(c[2] - fp.position[2], q.normal)) == pytest.approx(

@@ -85,10 +85,11 @@ def road_args(pk: PackedRoad) -> ContactArgs:
     )
     if pk.lane_heights:
         for name, table in zip(
-            ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh"), pk.lane_heights, strict=True
+            ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb"), pk.lane_heights, strict=True
         ):
             setattr(args, name, table.ctypes.data)
         args.nlh = len(pk.lane_heights[0])
+        args.nlhb = len(pk.lane_heights[-1])
     return args
 
 

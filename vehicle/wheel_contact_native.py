@@ -38,7 +38,8 @@ typedef struct {
        (id, width row, widths, height row, heights, 0) by side (left, right) then |id|, width
        rows (sOffset, a, b, c, d), height rows (sOffset, inner, outer) */
     const double *lhp, *lhm, *lho, *lhs, *lhl, *lhw, *lhh;
-    int nlh, pad2;
+    const double *lhb;      /* route stations where a lane height may jump along s, sorted */
+    int nlh, nlhb;
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -242,50 +243,64 @@ void contact_frame(const ContactArgs *a, double s, double t, double *P, double *
     road_frame(a, s, t, P, Ps, Pt);
 }
 
-/* world.road_contact._nearest_step: the wall of a lane-height step within 1 m (laterally) of
-   the foot point (s, t), where nearer to the centre c, replaces the contact (P, n). */
+/* The nearest point Q of the wall between the surface points (sa, ta) and (sb, tb) (just
+   either side of a step); where nearer to c than *best, it becomes the contact (P, n). */
+static void step_wall(const ContactArgs *a, const double *c, double sa, double ta, double sb,
+                      double tb, double *best, double *P, double *n) {
+    double pa[3], pb[3], d1[3], d2[3];
+    road_frame(a, sa, ta, pa, d1, d2);
+    road_frame(a, sb, tb, pb, d1, d2);
+    double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+    double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    double x = ((c[0] - pa[0]) * u[0] + (c[1] - pa[1]) * u[1] + (c[2] - pa[2]) * u[2]) / uu;
+    x = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+    double q[3] = {pa[0] + x * u[0], pa[1] + x * u[1], pa[2] + x * u[2]};
+    double e[3] = {c[0] - q[0], c[1] - q[1], c[2] - q[2]};
+    double d = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    if (d < *best) {
+        *best = d;
+        for (int k = 0; k < 3; ++k) { P[k] = q[k]; n[k] = e[k] / d; }
+    }
+}
+
+/* world.road_contact._nearest_step: the walls of the lane-height steps within 1 m of the foot
+   point (s, t) (RouteLaneHeights.steps_near: lane borders, then stations), where nearer to the
+   centre c, replace the contact (P, n). */
 static void nearest_step(const ContactArgs *a, const double *c, double s, double t, double *P,
                          double *n) {
-    double sr, dsr;
-    const double *pc = lane_piece(a, s, &sr, &dsr);
-    if (!pc) return;
+    double sr, dsr, eps = 1e-9, x1, x2;
     double best = sqrt((c[0] - P[0]) * (c[0] - P[0]) + (c[1] - P[1]) * (c[1] - P[1])
                        + (c[2] - P[2]) * (c[2] - P[2]));
-    const double *secs = a->lhs + 3 * (int)pc[7];
-    const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
-    double base, dbase, ds = sr - sec[0], eps = 1e-9;
-    profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
-    const double *lanes = a->lhl + 6 * (int)sec[1];
-    double tl = base, tr = base;  /* the borders, outwards on each side */
-    for (int i = 0; i <= (int)sec[2]; ++i) {
-        double tb;
-        if (i == 0) tb = base;
-        else {
-            const double *ln = lanes + 6 * (i - 1);
-            double w, dw;
-            profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
-            if (ln[0] > 0) { tl += w; tb = tl; } else { tr -= w; tb = tr; }
+    const double *pc = lane_piece(a, s, &sr, &dsr);
+    if (pc) {
+        const double *secs = a->lhs + 3 * (int)pc[7];
+        const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
+        double base, dbase, ds = sr - sec[0];
+        profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
+        const double *lanes = a->lhl + 6 * (int)sec[1];
+        double tl = base, tr = base;  /* the borders, outwards on each side */
+        for (int i = 0; i <= (int)sec[2]; ++i) {
+            double tb;
+            if (i == 0) tb = base;
+            else {
+                const double *ln = lanes + 6 * (i - 1);
+                double w, dw;
+                profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+                if (ln[0] > 0) { tl += w; tb = tl; } else { tr -= w; tb = tr; }
+            }
+            double taub = pc[2] * tb - pc[3], lo, hi;
+            if (fabs(taub - t) > 1.0) continue;
+            road_lane_height(a, pc, sr, tb - eps, &lo, &x1, &x2);
+            road_lane_height(a, pc, sr, tb + eps, &hi, &x1, &x2);
+            if (fabs(hi - lo) > 1e-6) step_wall(a, c, s, taub - eps, s, taub + eps, &best, P, n);
         }
-        double taub = pc[2] * tb - pc[3];
-        if (fabs(taub - t) > 1.0) continue;
-        double lo, hi, x1, x2;
-        road_lane_height(a, pc, sr, tb - eps, &lo, &x1, &x2);
-        road_lane_height(a, pc, sr, tb + eps, &hi, &x1, &x2);
-        if (fabs(hi - lo) <= 1e-6) continue;
-        double pa[3], pb[3], d1[3], d2[3];
-        road_frame(a, s, taub - eps, pa, d1, d2);
-        road_frame(a, s, taub + eps, pb, d1, d2);
-        double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
-        double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
-        double x = ((c[0] - pa[0]) * u[0] + (c[1] - pa[1]) * u[1] + (c[2] - pa[2]) * u[2]) / uu;
-        x = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
-        double q[3] = {pa[0] + x * u[0], pa[1] + x * u[1], pa[2] + x * u[2]};
-        double e[3] = {c[0] - q[0], c[1] - q[1], c[2] - q[2]};
-        double d = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
-        if (d < best) {
-            best = d;
-            for (int k = 0; k < 3; ++k) { P[k] = q[k]; n[k] = e[k] / d; }
-        }
+    }
+    for (int i = 0; i < a->nlhb; ++i) {
+        double sb = a->lhb[i], lo, hi;
+        if (sb < s - 1.0 || sb > s + 1.0) continue;
+        lane_height(a, sb - eps, t, &lo, &x1, &x2);
+        lane_height(a, sb + eps, t, &hi, &x1, &x2);
+        if (fabs(hi - lo) > 1e-6) step_wall(a, c, sb - eps, t, sb + eps, t, &best, P, n);
     }
 }
 
@@ -352,8 +367,8 @@ class ContactArgs(ctypes.Structure):
         + [("failures", ctypes.c_int), ("pad", ctypes.c_int)]
         + [(name, _P) for name in ("cfl", "cfr", "spieces", "sgroups", "srows")]
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
-        + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh")]
-        + [("nlh", ctypes.c_int), ("pad2", ctypes.c_int)]
+        + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
+        + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
     )
 
 

@@ -10,9 +10,9 @@ the offset is linear between the inner border (`inner`) and the outer border (`o
 
 so dh/dt = (outer - inner) / w and dh/ds = -(outer - inner) (t_in' + u w') / w with w the lane
 width. Beyond the outermost lane the surface keeps that lane's outer height (u is clipped to
-[0, 1]). Neighbouring lanes of different heights meet in a step (a kerb): `steps_near` names
-every step close to a point, the wall the contact solver (`world.road_contact`) checks a wheel
-against.
+[0, 1]). Neighbouring lanes of different heights meet in a step (a kerb), and so do two
+records, sections or roads of different heights along s: `steps_near` names every step close
+to a point, the walls the contact solver (`world.road_contact`) checks a wheel against.
 """
 
 from __future__ import annotations
@@ -93,6 +93,7 @@ class RouteLaneHeights:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_starts", [p.s0_m for p in self.pieces])
+        object.__setattr__(self, "station_steps", _station_steps(self.pieces))
 
     def _piece(self, s: float) -> RoutePiece | None:
         i = bisect.bisect_right(self._starts, s) - 1
@@ -126,7 +127,20 @@ class RouteLaneHeights:
 
     def steps_near(self, s: float, tau: float, reach_m: float) -> list[tuple[tuple, tuple]]:
         """Steps of the surface within `reach_m` of (S, tau): pairs of (S, tau) points just
-        either side of a lane border (at station S) whose lanes' heights differ."""
+        either side of a lane border (at station S) whose lanes' heights differ, then just
+        either side of a station (`station_steps`, at tau) where the height changes."""
+        out = self._lateral_steps(s, tau, reach_m)
+        i = bisect.bisect_left(self.station_steps, s - reach_m)
+        while i < len(self.station_steps) and self.station_steps[i] <= s + reach_m:
+            s_b = self.station_steps[i]
+            lo = self.height_at(s_b - STEP_EPS_M, tau)[0]
+            hi = self.height_at(s_b + STEP_EPS_M, tau)[0]
+            if abs(hi - lo) > MIN_STEP_M:
+                out.append(((s_b - STEP_EPS_M, tau), (s_b + STEP_EPS_M, tau)))
+            i += 1
+        return out
+
+    def _lateral_steps(self, s: float, tau: float, reach_m: float) -> list[tuple[tuple, tuple]]:
         p = self._piece(s)
         if p is None:
             return []
@@ -146,11 +160,29 @@ class RouteLaneHeights:
 
     @property
     def s_m(self) -> list[float]:
-        """Route stations where a height record starts (section starts and sOffsets)."""
-        out = []
-        for p in self.pieces:
-            for sec in p.step.road.sections:
-                for lane in sec.lanes.values():
-                    for rec in lane.heights:
-                        out.append(p.route_station(sec.s_m + rec[0]))
-        return out
+        """Route stations where the lane heights may change (`station_steps`)."""
+        return list(self.station_steps)
+
+
+def _route_station(p: RoutePiece, s_road: float) -> float:
+    """Exact route station of road station `s_road` on piece p (an offset piece's arc runs
+    a - c (theta(a) - theta(0)) for base arc a, `world.planview_curves.OffsetCurve`)."""
+    road, d = p.step.road, p.step.direction
+    a = min(max(s_road if d > 0 else road.length_m - s_road, 0.0), road.length_m)
+    if p.curve is None:
+        return p.s0_m + a
+    heading = float(p.curve.base.evaluate(a)[2])
+    return p.s0_m + a - p.offset_m * (heading - p.curve._h0)
+
+
+def _station_steps(pieces: tuple[RoutePiece, ...]) -> list[float]:
+    """Sorted route stations where a lane height may jump along s: the ends of each piece, its
+    road's section starts and every height record's start."""
+    out = set()
+    for p in pieces:
+        out |= {p.s0_m, p.s0_m + p.length_m}
+        for sec in p.step.road.sections:
+            out.add(_route_station(p, sec.s_m))
+            for lane in sec.lanes.values():
+                out |= {_route_station(p, sec.s_m + rec[0]) for rec in lane.heights}
+    return sorted(out)

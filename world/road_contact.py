@@ -153,7 +153,7 @@ class PackedRoad:
     shape_groups: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
     shape_rows: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
     shape_count: int = 0
-    lane_heights: tuple = ()  # (pieces, map, offsets, sections, lanes, widths, heights) arrays
+    lane_heights: tuple = ()  # (pieces, map, offsets, sections, lanes, widths, heights, steps)
 
 
 # The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
@@ -264,12 +264,13 @@ def _lane_height_tables(lh) -> tuple:
                 widths.extend(_records(lane.width))
                 heights.extend(lane.heights)
     shapes = (11, 3, 5, 3, 6, 5, 3)
-    return tuple(
+    tables = tuple(
         np.ascontiguousarray(np.array(t if t else [(0.0,) * n], dtype=float).reshape(-1, n))
         for t, n in zip(
             (pieces, smap, offsets, sections, lanes, widths, heights), shapes, strict=True
         )
     )
+    return (*tables, np.ascontiguousarray(np.array(lh.station_steps, dtype=float)))
 
 
 def pack_road(road: Road) -> PackedRoad | None:
