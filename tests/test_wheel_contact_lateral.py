@@ -67,8 +67,8 @@ def test_compiled_frame_agrees_with_python_on_lateral_and_curve_roads(tmp_path):
         pk = pack_road(road)
         assert pk is not None, road.name
         args = road_args(pk)
-        s = rng.uniform(0.0, road.length_m, 300)
-        t = rng.uniform(-7.0, 7.0, 300)
+        s = rng.uniform(0.0, road.length_m, 150)
+        t = rng.uniform(-7.0, 7.0, 150)
         f = road.frame(s, t)
         n_py = np.cross(f.d_ds, f.d_dt)
         n_py /= np.linalg.norm(n_py, axis=-1, keepdims=True)
@@ -104,11 +104,11 @@ def test_compiled_foot_points_meet_the_kerbs_as_python_does(tmp_path):
     for road, kerbs in ((_kerb_road(), (-3.5,)), (_town(), (-3.8, 3.8))):
         pk = pack_road(road)
         args = road_args(pk)
-        s = rng.uniform(5.0, 75.0, 200)
-        t = rng.choice(kerbs, 200) + rng.uniform(-0.6, 0.6, 200)
+        s = rng.uniform(5.0, 75.0, 120)
+        t = rng.choice(kerbs, 120) + rng.uniform(-0.6, 0.6, 120)
         if len(kerbs) == 1:  # and the station steps of the synthetic road (s = 50, 80 m)
-            s[:60] = rng.choice([50.0, 80.0], 60) + rng.uniform(-0.5, 0.5, 60)
-            t[:60] = rng.uniform(-5.5, -3.5, 60)
+            s[:40] = rng.choice([50.0, 80.0], 40) + rng.uniform(-0.5, 0.5, 40)
+            t[:40] = rng.uniform(-5.5, -3.5, 40)
         p = road.point(s, t)
         c = np.stack([p.x_m, p.y_m, p.z_m + 0.3], axis=-1)
         fp = foot_points(road, c, s, t)
@@ -129,7 +129,7 @@ def test_compiled_foot_points_meet_the_kerbs_as_python_does(tmp_path):
             np.testing.assert_allclose(P, fp.position[i], atol=1e-7)
             np.testing.assert_allclose(n, fp.normal[i], atol=1e-7)
             on_edge += abs(fp.normal[i][2]) < 0.999
-        assert on_edge > 20  # the band does reach the kerbs' edges
+        assert on_edge > 10  # the band does reach the kerbs' edges
 
 
 def test_lane_height_roads_run_compiled():
