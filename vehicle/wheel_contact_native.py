@@ -4,7 +4,8 @@ foot-point solver, compiled into the plant's kernel library.
 `contact_place` reads each wheel body's centre from `mjData.xpos` (current after
 `mj_kinematics`), solves the foot point on the analytic road from the packed road
 (`world.road_contact.pack_road`: plan-view knots with their 8-point Gauss-Legendre
-quadrature, cubic elevation and superelevation records) and writes the plane's mocap pose.
+quadrature, cubic elevation and superelevation records, the crossfall records and the lateral
+shape's pieces, groups and rows) and writes the plane's mocap pose.
 `plant_steps` (`vehicle.plant_native`) calls `mj_kinematics` and `contact_place` before every
 `mj_step1`, so the planes follow the wheels without leaving C. The arithmetic is the Python
 reference's (same formulas, same order; `tests/test_wheel_contact.py` checks agreement).
@@ -26,6 +27,19 @@ typedef struct {
     int *iterations;        /* iterations of the last solve (negative: not converged) */
     const int *body, *mocap;
     int failures, pad;
+    /* the lateral surface h e_h (world.crossfall, world.lateral_shape); lateral = 0: none */
+    const double *cfl, *cfr;               /* crossfall left / right records (s, a, b, c, d) */
+    const double *spieces, *sgroups, *srows; /* shape pieces (s0, s1, entry, dir, g0, ng),
+                                                groups (s, r0, nr), rows (t, a, b, c, d) */
+    int ncl, ncr, nsp, lateral;
+    /* lane heights (world.lane_height): pieces (S0, S1, dir, c, road length, map row, map rows,
+       section row, sections, laneOffset row, laneOffset rows), station map rows (u, a, da/du)
+       of offset pieces, laneOffset rows (s, a, b, c, d), sections (s, lane row, lanes), lanes
+       (id, width row, widths, height row, heights, 0) by side (left, right) then |id|, width
+       rows (sOffset, a, b, c, d), height rows (sOffset, inner, outer) */
+    const double *lhp, *lhm, *lho, *lhs, *lhl, *lhw, *lhh;
+    const double *lhb;      /* route stations where a lane height may jump along s, sorted */
+    int nlh, nlhb;
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -49,20 +63,145 @@ static void profile(const double *rec, int n, double s, double *v, double *d1, d
     if (d2) *d2 = 2.0 * c + 6.0 * d * u;
 }
 
+/* (h, dh/dt) of one shape group's cross-section at t (RoadShape._section). */
+static void shape_section(const ContactArgs *a, int g, double t, double *h, double *dh) {
+    const double *grp = a->sgroups + 3 * g;
+    int r0 = (int)grp[1], nr = (int)grp[2];
+    const double *r = a->srows + 5 * (r0 + last_le(a->srows + 5 * r0, 5, nr, t));
+    double u = t - r[0];
+    *h = r[1] + u * (r[2] + u * (r[3] + u * r[4]));
+    *dh = r[2] + u * (2.0 * r[3] + 3.0 * r[4] * u);
+}
+
+/* road_lane_height: (h, dh/ds, dh/dt) of an OpenDRIVE road's lane heights at road station s,
+   lateral t; pc is its piece row. */
+static void road_lane_height(const ContactArgs *a, const double *pc, double s, double t,
+                             double *h, double *hs, double *ht) {
+    *h = 0.0; *hs = 0.0; *ht = 0.0;
+    const double *secs = a->lhs + 3 * (int)pc[7];
+    const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], s);
+    double base, dbase, ds = s - sec[0];
+    profile(a->lho + 5 * (int)pc[9], (int)pc[10], s, &base, &dbase, NULL);
+    int side = t > base ? 1 : -1;
+    const double *lanes = a->lhl + 6 * (int)sec[1];
+    int nl = (int)sec[2], n = 0, count = 0;
+    for (int i = 0; i < nl; ++i) count += lanes[6 * i] * side > 0;
+    double tt = base, dtt = dbase;
+    for (int i = 0; i < nl; ++i) {
+        const double *ln = lanes + 6 * i;
+        if (ln[0] * side <= 0) continue;
+        double w, dw;
+        profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+        double t_in = tt, t_out = tt + side * w, d_in = dtt, d_out = dtt + side * dw;
+        tt = t_out; dtt = d_out;
+        int last = ++n == count;
+        if (!(last || (t - t_out) * side <= 0.0)) continue;
+        const double *hr = a->lhh + 3 * (int)ln[3];
+        int nh = (int)ln[4];
+        if (nh == 0 || ds < hr[0]) return;
+        const double *r = hr + 3 * last_le(hr, 3, nh, ds);
+        double inner = r[1], outer = r[2], wl = t_out - t_in;
+        if (fabs(wl) < 1e-12 || inner == outer) { *h = fabs(wl) < 1e-12 ? outer : inner; return; }
+        double u = (t - t_in) / wl;
+        if (u < 0.0 || u > 1.0) { *h = u > 1.0 ? outer : inner; return; }
+        double dh = outer - inner;
+        *h = inner + u * dh;
+        *hs = -dh * (d_in + u * (d_out - d_in)) / wl;
+        *ht = dh / wl;
+        return;
+    }
+}
+
+/* The lane-height piece under route station S (RouteLaneHeights._piece), or NULL; its road
+   station and d s_road / dS. */
+static const double *lane_piece(const ContactArgs *a, double S, double *sr, double *dsr) {
+    int i = -1;
+    for (int k = 0; k < a->nlh; ++k) if (a->lhp[11 * k] <= S) i = k;
+    if (i < 0) return NULL;
+    const double *pc = a->lhp + 11 * i;
+    if (!(S < pc[1] || i == a->nlh - 1)) return NULL;
+    double u = S - pc[0], len = pc[1] - pc[0];
+    u = u < 0.0 ? 0.0 : (u > len ? len : u);
+    double base = u, dbase = 1.0;
+    int nm = (int)pc[6];
+    if (nm > 0) {  /* offset curve: cubic Hermite of the base station (u, a, da/du) */
+        const double *m = a->lhm + 3 * (int)pc[5];
+        const double *r = m + 3 * last_le(m, 3, nm - 1, u);
+        double hh = r[3] - r[0], x = (u - r[0]) / hh, m0 = r[2] * hh, m1 = r[5] * hh;
+        double x2 = x * x, x3 = x2 * x;
+        base = (2 * x3 - 3 * x2 + 1) * r[1] + (x3 - 2 * x2 + x) * m0 + (-2 * x3 + 3 * x2) * r[4]
+               + (x3 - x2) * m1;
+        dbase = ((6 * x2 - 6 * x) * r[1] + (3 * x2 - 4 * x + 1) * m0 + (-6 * x2 + 6 * x) * r[4]
+                 + (3 * x2 - 2 * x) * m1) / hh;
+    }
+    *sr = pc[2] > 0 ? base : pc[4] - base;
+    *dsr = pc[2] * dbase;
+    return pc;
+}
+
+/* RouteLaneHeights.height_at: (h, dh/dS, dh/dtau) at a route point. */
+static void lane_height(const ContactArgs *a, double S, double tau, double *h, double *hs,
+                        double *ht) {
+    double sr, dsr;
+    const double *pc = lane_piece(a, S, &sr, &dsr);
+    *h = 0.0; *hs = 0.0; *ht = 0.0;
+    if (!pc) return;
+    road_lane_height(a, pc, sr, pc[2] * (tau + pc[3]), h, hs, ht);
+    *hs *= dsr;
+    *ht *= pc[2];
+}
+
+/* RouteLateral.height: crossfall, lane heights and the shape of the piece under s. */
+static void lateral_height(const ContactArgs *a, double s, double t, double *h, double *hs,
+                           double *ht) {
+    double cf, dcf;
+    if (t > 0.0) profile(a->cfl, a->ncl, s, &cf, &dcf, NULL);
+    else profile(a->cfr, a->ncr, s, &cf, &dcf, NULL);
+    double tn = tan(cf), at = fabs(t), sg = (t > 0.0) - (t < 0.0), c = cos(cf);
+    *h = -at * tn;
+    *hs = -at * dcf / (c * c);
+    *ht = -sg * tn;
+    if (a->nlh) {
+        double lh, lhs_, lht;
+        lane_height(a, s, t, &lh, &lhs_, &lht);
+        *h += lh; *hs += lhs_; *ht += lht;
+    }
+    for (int p = 0; p < a->nsp; ++p) {
+        const double *pc = a->spieces + 6 * p;
+        if (!(s >= pc[0] && s < pc[1])) continue;
+        double dir = pc[3], sr = pc[2] + dir * (s - pc[0]), tr = dir * t;
+        int g0 = (int)pc[4], ng = (int)pc[5];
+        int k = 0;  /* bisect_right over the group stations - 1, clipped */
+        while (k + 1 < ng && a->sgroups[3 * (g0 + k + 1)] <= sr) ++k;
+        double h0, d0, h1, d1, v, sl, dv;
+        shape_section(a, g0 + k, tr, &h0, &d0);
+        if (k + 1 >= ng || sr < a->sgroups[3 * g0]) {
+            v = h0; sl = 0.0; dv = d0;
+        } else {
+            double sa = a->sgroups[3 * (g0 + k)], sb = a->sgroups[3 * (g0 + k + 1)];
+            shape_section(a, g0 + k + 1, tr, &h1, &d1);
+            double w = (sr - sa) / (sb - sa);
+            v = (1 - w) * h0 + w * h1; sl = (h1 - h0) / (sb - sa); dv = (1 - w) * d0 + w * d1;
+        }
+        *h += v; *hs += dir * sl; *ht += dir * dv;
+    }
+}
+
 /* Road.frame: P(s, t), dP/ds, dP/dt. */
 static void road_frame(const ContactArgs *a, double s, double t, double *P, double *Ps,
                        double *Pt) {
-    const double *kn = a->knots + 6 * last_le(a->knots, 6, a->nk, s);
-    double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5];
+    /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
+    const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
+    double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
     double cx = 0.0, cy = 0.0;
     for (int j = 0; j < 8; ++j) {
         double uu = u * a->gl[j];
-        double th = h0 + k0 * uu + 0.5 * dk * uu * uu;
+        double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
         cx += a->gl[8 + j] * cos(th);
         cy += a->gl[8 + j] * sin(th);
     }
-    double x = kn[1] + u * cx, y = kn[2] + u * cy;
-    double heading = h0 + k0 * u + 0.5 * dk * u * u, k = k0 + dk * u;
+    double x = kn[1] + sc * u * cx, y = kn[2] + sc * u * cy;
+    double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
     double z, dz, ddz, phi, dphi;
     profile(a->elev, a->ne, s, &z, &dz, &ddz);
     profile(a->sup, a->ns, s, &phi, &dphi, NULL);
@@ -82,6 +221,86 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
         P[i] = r[i] + t * et[i];
         Ps[i] = dr[i] + t * det[i];
         Pt[i] = et[i];
+    }
+    if (a->lateral) {  /* + h e_h, e_h the reference frame's normal (world.crossfall) */
+        double h, hs, ht, cb = cp, sb = sp;
+        lateral_height(a, s, t, &h, &hs, &ht);
+        double eh[3] = {sh * sb - sg * cb * ch, -sg * cb * sh - ch * sb, cg * cb};
+        double d_h[3] = {ch * sb + sg * cb * sh, -sg * cb * ch + sh * sb, 0.0};
+        double d_g[3] = {-cg * cb * ch, -cg * cb * sh, -sg * cb};
+        double d_b[3] = {sh * cb + sg * sb * ch, sg * sb * sh - ch * cb, -cg * sb};
+        for (int i = 0; i < 3; ++i) {
+            double rate = k * d_h[i] + dg * d_g[i] + dphi * d_b[i];
+            P[i] += h * eh[i];
+            Ps[i] += hs * eh[i] + h * rate;
+            Pt[i] += ht * eh[i];
+        }
+    }
+}
+
+/* Road.frame at one point, for tests: P, dP/ds, dP/dt (3 each). */
+void contact_frame(const ContactArgs *a, double s, double t, double *P, double *Ps, double *Pt) {
+    road_frame(a, s, t, P, Ps, Pt);
+}
+
+/* The nearest point Q of the wall between the surface points (sa, ta) and (sb, tb) (just
+   either side of a step); where nearer to c than *best, it becomes the contact (P, n). */
+static void step_wall(const ContactArgs *a, const double *c, double sa, double ta, double sb,
+                      double tb, double *best, double *P, double *n) {
+    double pa[3], pb[3], d1[3], d2[3];
+    road_frame(a, sa, ta, pa, d1, d2);
+    road_frame(a, sb, tb, pb, d1, d2);
+    double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+    double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    double x = ((c[0] - pa[0]) * u[0] + (c[1] - pa[1]) * u[1] + (c[2] - pa[2]) * u[2]) / uu;
+    x = x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x);
+    double q[3] = {pa[0] + x * u[0], pa[1] + x * u[1], pa[2] + x * u[2]};
+    double e[3] = {c[0] - q[0], c[1] - q[1], c[2] - q[2]};
+    double d = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    if (d < *best) {
+        *best = d;
+        for (int k = 0; k < 3; ++k) { P[k] = q[k]; n[k] = e[k] / d; }
+    }
+}
+
+/* world.road_contact._nearest_step: the walls of the lane-height steps within 1 m of the foot
+   point (s, t) (RouteLaneHeights.steps_near: lane borders, then stations), where nearer to the
+   centre c, replace the contact (P, n). */
+static void nearest_step(const ContactArgs *a, const double *c, double s, double t, double *P,
+                         double *n) {
+    double sr, dsr, eps = 1e-9, x1, x2;
+    double best = sqrt((c[0] - P[0]) * (c[0] - P[0]) + (c[1] - P[1]) * (c[1] - P[1])
+                       + (c[2] - P[2]) * (c[2] - P[2]));
+    const double *pc = lane_piece(a, s, &sr, &dsr);
+    if (pc) {
+        const double *secs = a->lhs + 3 * (int)pc[7];
+        const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
+        double base, dbase, ds = sr - sec[0];
+        profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
+        const double *lanes = a->lhl + 6 * (int)sec[1];
+        double tl = base, tr = base;  /* the borders, outwards on each side */
+        for (int i = 0; i <= (int)sec[2]; ++i) {
+            double tb;
+            if (i == 0) tb = base;
+            else {
+                const double *ln = lanes + 6 * (i - 1);
+                double w, dw;
+                profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+                if (ln[0] > 0) { tl += w; tb = tl; } else { tr -= w; tb = tr; }
+            }
+            double taub = pc[2] * tb - pc[3], lo, hi;
+            if (fabs(taub - t) > 1.0) continue;
+            road_lane_height(a, pc, sr, tb - eps, &lo, &x1, &x2);
+            road_lane_height(a, pc, sr, tb + eps, &hi, &x1, &x2);
+            if (fabs(hi - lo) > 1e-6) step_wall(a, c, s, taub - eps, s, taub + eps, &best, P, n);
+        }
+    }
+    for (int i = 0; i < a->nlhb; ++i) {
+        double sb = a->lhb[i], lo, hi;
+        if (sb < s - 1.0 || sb > s + 1.0) continue;
+        lane_height(a, sb - eps, t, &lo, &x1, &x2);
+        lane_height(a, sb + eps, t, &hi, &x1, &x2);
+        if (fabs(hi - lo) > 1e-6) step_wall(a, c, sb - eps, t, sb + eps, t, &best, P, n);
     }
 }
 
@@ -115,6 +334,7 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
     n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
     double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     for (int i = 0; i < 3; ++i) n[i] /= norm;
+    if (a->nlh) nearest_step(a, c, *s, *t, P, n);
     return ok ? it : -it;
 }
 
@@ -145,6 +365,10 @@ class ContactArgs(ctypes.Structure):
         + [(name, ctypes.c_int) for name in ("nk", "ne", "ns", "nwheel")]
         + [(name, _P) for name in ("s", "t", "pos", "normal", "iterations", "body", "mocap")]
         + [("failures", ctypes.c_int), ("pad", ctypes.c_int)]
+        + [(name, _P) for name in ("cfl", "cfr", "spieces", "sgroups", "srows")]
+        + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
+        + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
+        + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
     )
 
 
@@ -153,6 +377,11 @@ def declare(lib) -> None:
     lib.contact_struct_size.restype = ctypes.c_int
     lib.contact_place.argtypes = [ctypes.POINTER(ContactArgs), _P, _P, _P]
     lib.contact_place.restype = None
+    lib.contact_frame.argtypes = [ctypes.POINTER(ContactArgs), ctypes.c_double, ctypes.c_double]
+    lib.contact_frame.argtypes += [_P, _P, _P]
+    lib.contact_frame.restype = None
+    lib.contact_foot.argtypes = [ctypes.POINTER(ContactArgs), _P, _P, _P, _P, _P]
+    lib.contact_foot.restype = ctypes.c_int
     if lib.contact_struct_size() != ctypes.sizeof(ContactArgs):
         raise RuntimeError("wheel contact kernel: ctypes mirror does not match the C layout")
 

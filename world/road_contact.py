@@ -10,17 +10,22 @@ surface normal, i.e. at the stationary point of |c - P(s, t)|^2:
 sphere radius times the normal curvature, ~0.3 m x 0.014 1/m on a 60 deg bank at R = 125 m, so
 each iteration shrinks the error ~250 times), warm-started from the last solution. The plane
 tangent to the surface there (normal n = P_s x P_t / |...|) is the contact surface a wheel
-feels (`vehicle.wheel_contact`): exact in height and normal at the contact point.
+feels (`vehicle.wheel_contact`): exact in height and normal at the contact point. Where lane
+heights (`world.lane_height`) make a step in the surface, the wall of a step nearer to c than
+the foot point takes its place (`_nearest_step`): one plane per wheel, so a wheel pressed
+against a kerb meets the nearer of the kerb and the ground, not both.
 
 `pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
-quadrature nodes) into float64 arrays for the compiled evaluator (`vehicle.wheel_contact_native`),
-which repeats `Road.frame` and this solver operation for operation. Their size is the road's
-record count (a plan-view knot per 0.1 rad of heading or 50 m), not a surface tessellation.
+quadrature nodes, crossfall, shape and lane-height tables) into float64 arrays for the compiled
+evaluator (`vehicle.wheel_contact_native`), which repeats `Road.frame` and this solver (a
+poly3 / paramPoly3 / offset curve as fine clothoid knots, to 1e-7 m). Their size is the road's
+record count (a plan-view knot per 0.1 rad of heading or 50 m, ~1 m on a curve), not a surface
+tessellation.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -30,6 +35,7 @@ from mjdrive.world.road import Road
 MAX_ITERATIONS = 20
 STEP_TOLERANCE_M = 1e-10
 MAX_STEP_M = 5.0  # a Newton step is clipped to this (a far start stays on its branch)
+STEP_REACH_M = 1.0  # lane-height steps this close (laterally) to a foot point are checked
 
 
 @dataclass(frozen=True)
@@ -84,14 +90,38 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     f = road.frame(s, t)
     normal = np.cross(f.d_ds, f.d_dt)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    position = np.array(f.position, dtype=float)
+    steps = None if road.lateral is None else getattr(road.lateral, "lane_heights", None)
+    if steps is not None:
+        for w in range(n):
+            _nearest_step(road, steps, c[w], s[w], t[w], position[w], normal[w])
     return FootPoints(
         s_m=s,
         t_m=t,
-        position=f.position,
+        position=position,
         normal=normal,
         iterations=iterations,
         converged=~active,
     )
+
+
+def _nearest_step(road: Road, steps, c, s, t, position, normal) -> None:
+    """Where a lane-height step (a kerb, `world.lane_height`) is nearer to the centre c than
+    the foot point, move the contact to the nearest point Q of the step's wall (the segment
+    between the surface points just either side of it, at the foot's station) with the normal
+    (c - Q) / |c - Q|: a sphere touching that plane touches the kerb's edge or wall exactly
+    there. `position` and `normal` are updated in place."""
+    best = float(np.linalg.norm(c - position))
+    for (sa, ta), (sb, tb) in steps.steps_near(float(s), float(t), STEP_REACH_M):
+        pa, pb = road.frame(np.array([sa, sb]), np.array([ta, tb])).position
+        u = pb - pa
+        x = min(max(float(np.dot(c - pa, u) / np.dot(u, u)), 0.0), 1.0)
+        q = pa + x * u
+        d = float(np.linalg.norm(c - q))
+        if d < best:
+            best = d
+            position[:] = q
+            normal[:] = (c - q) / d
 
 
 def plane_quaternion(normal: np.ndarray) -> np.ndarray:
@@ -104,20 +134,32 @@ def plane_quaternion(normal: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PackedRoad:
-    """The road as flat float64 arrays (C order): `knots` (n, 6) rows (s, x, y, heading,
-    curvature, curvature rate); `elevation`, `superelevation` (m, 5) rows (s, a, b, c, d);
-    `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]."""
+    """The road as flat float64 arrays (C order): `knots` (n, 7) rows (s, x, y, heading,
+    curvature, curvature rate, arc length per station: 1 but on a paramPoly3); `elevation`,
+    `superelevation` (m, 5) rows (s, a, b, c, d);
+    `quadrature` (2, 8) the plan view's Gauss-Legendre nodes and weights on [0, 1]; the lateral
+    surface (`lateral` True): crossfall `cross_left`, `cross_right` (m, 5) records, the shape's
+    `shape_pieces` (p, 6) rows (s0, s1, entry, direction, first group, groups), `shape_groups`
+    (g, 3) rows (s, first row, rows) and `shape_rows` (r, 5) rows (t, a, b, c, d)."""
 
     knots: np.ndarray
     elevation: np.ndarray
     superelevation: np.ndarray
     quadrature: np.ndarray
+    lateral: bool = False
+    cross_left: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    cross_right: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    shape_pieces: np.ndarray = field(default_factory=lambda: np.zeros((1, 6)))
+    shape_groups: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
+    shape_rows: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
+    shape_count: int = 0
+    lane_heights: tuple = ()  # (pieces, map, offsets, sections, lanes, widths, heights, steps)
 
 
-# The Road fields the compiled evaluator reproduces; a road with more (a lateral shape, lane
-# heights) or another `frame` is evaluated in Python only (`pack_road` returns None).
-# Fields that say nothing about the surface (the lanes on it), and fields the compiled evaluator
-# packs only when they are empty (`lateral`: crossfall and shape).
+# The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
+# evaluated in Python only (`pack_road` returns None; `vehicle.wheel_contact` announces it and
+# the run records `plant_path = "compiled-tire"`). Fields that say nothing about the surface
+# (the lanes on it), and `lateral` (crossfall, shape and lane heights, all packed).
 SURFACE_NEUTRAL_FIELDS = frozenset({"lanes", "lateral"})
 PACKED_FIELDS = frozenset(
     {
@@ -134,29 +176,136 @@ PACKED_FIELDS = frozenset(
         "_table",
     }
 )
+CURVE_KNOT_STEP_M = 1.0  # first knot spacing on a poly3 / paramPoly3 / offset-curve segment
+CURVE_KNOT_TOLERANCE_M = 1e-7  # a knot interval's clothoid must meet the curve this closely
+
+
+def _records(profile) -> np.ndarray:
+    return np.ascontiguousarray(np.column_stack([profile.s_m, profile.coefficients]), dtype=float)
+
+
+def _curve_knots(pv, i: int) -> list[tuple]:
+    """Clothoid knots (s, x, y, heading, curvature, curvature rate, arc length per station)
+    standing in for the curve of knot i (poly3, paramPoly3, offset curve): exact pose and
+    curvature at every knot, the secant curvature rate between, spaced so that each interval's
+    clothoid meets the curve's exact position at its midpoint and end within
+    `CURVE_KNOT_TOLERANCE_M` (halving the spacing). A paramPoly3's station runs `scale` metres
+    of arc per metre (`world.planview_curves`), so its heading turns k x scale per station."""
+    s0 = pv._ks[i]
+    s1 = pv._ks[i + 1] if i + 1 < len(pv._ks) else pv.length_m
+    curve = pv._curves[i]  # its own end, not the next segment's start
+    sc = float(getattr(curve, "scale", 1.0))
+    n = max(1, int(np.ceil((s1 - s0) / CURVE_KNOT_STEP_M)))
+    for _ in range(8):
+        st = np.linspace(s0, s1, n + 1)
+        ex_x, ex_y, ex_h, ex_k, _ = curve.evaluate(st - s0)
+        mid_x, mid_y, *_ = curve.evaluate(0.5 * (st[:-1] + st[1:]) - s0)
+        dk = np.diff(ex_k) / np.diff(st)
+        h0, k0 = ex_h[:-1], ex_k[:-1]
+        err = 0.0
+        for u, ref_x, ref_y in (
+            (0.5 * np.diff(st), mid_x, mid_y),
+            (np.diff(st), ex_x[1:], ex_y[1:]),
+        ):
+            x, y = planview._advance(ex_x[:-1], ex_y[:-1], h0, k0, dk / sc, sc * u)
+            err = max(err, float(np.max(np.hypot(x - ref_x, y - ref_y))))
+        if err < CURVE_KNOT_TOLERANCE_M:
+            break
+        n *= 2
+    else:
+        raise ValueError(f"plan-view curve at s = {s0:.1f} m: no knot spacing meets the tolerance")
+    return [(*row, sc) for row in zip(st[:-1], ex_x[:-1], ex_y[:-1], h0, k0, dk, strict=True)]
+
+
+def _shape_tables(lateral) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    pieces, groups, rows = [], [], []
+    for p in lateral.shapes:
+        pieces.append((p.s0_m, p.s1_m, p.entry_m, p.direction, len(groups), len(p.shape.groups)))
+        for s, recs in p.shape.groups:
+            groups.append((s, len(rows), len(recs)))
+            rows.extend(recs)
+    tables = [pieces or [(0.0,) * 6], groups or [(0.0,) * 3], rows or [(0.0,) * 5]]
+    return tuple(np.ascontiguousarray(np.array(t, dtype=float)) for t in tables)
+
+
+STATION_MAP_STEP_M = 0.5  # an offset piece's station map is tabulated this finely
+
+
+def _lane_height_tables(lh) -> tuple:
+    """`world.lane_height.RouteLaneHeights` as flat tables (see `ContactArgs` in
+    `vehicle.wheel_contact_native`): per piece its road's laneOffset records, sections, lanes
+    (left then right, inner first) with their width and height records, and for a laterally
+    shifted piece the map of its station to its road's (cubic Hermite, exact slopes)."""
+    pieces, smap, offsets, sections, lanes, widths, heights = ([] for _ in range(7))
+    for p in lh.pieces:
+        road, d = p.step.road, p.step.direction
+        m0 = len(smap)
+        if p.curve is not None:
+            u = np.linspace(
+                0.0, p.length_m, max(2, int(np.ceil(p.length_m / STATION_MAP_STEP_M)) + 1)
+            )
+            a = p.curve._base_station(u)
+            k = np.asarray(p.curve.base.evaluate(a)[3], dtype=float)
+            smap.extend(zip(u, a, 1.0 / (1.0 - k * p.offset_m), strict=True))
+        row = [p.s0_m, p.s0_m + p.length_m, d, p.offset_m, road.length_m, m0, len(smap) - m0]
+        row += [len(sections), len(road.sections), len(offsets), len(road.lane_offset.s_m)]
+        pieces.append(row)
+        offsets.extend(_records(road.lane_offset))
+        for sec in road.sections:
+            ids = sorted(i for i in sec.lanes if i > 0) + sorted(
+                (i for i in sec.lanes if i < 0), reverse=True
+            )
+            sections.append((sec.s_m, len(lanes), len(ids)))
+            for i in ids:
+                lane = sec.lanes[i]
+                lanes.append(
+                    (i, len(widths), len(lane.width.s_m), len(heights), len(lane.heights), 0)
+                )
+                widths.extend(_records(lane.width))
+                heights.extend(lane.heights)
+    shapes = (11, 3, 5, 3, 6, 5, 3)
+    tables = tuple(
+        np.ascontiguousarray(np.array(t if t else [(0.0,) * n], dtype=float).reshape(-1, n))
+        for t, n in zip(
+            (pieces, smap, offsets, sections, lanes, widths, heights), shapes, strict=True
+        )
+    )
+    return (*tables, np.ascontiguousarray(np.array(lh.station_steps, dtype=float)))
 
 
 def pack_road(road: Road) -> PackedRoad | None:
-    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses), or None
-    if the road's surface has features the compiled `Road.frame` does not reproduce."""
+    """Flatten `road` for the compiled evaluator (the same numbers `Road.frame` uses; a curve
+    segment as fine clothoid knots), or None if the road is of another kind than `Road` (its
+    own fields or `frame`), which the compiled evaluator does not reproduce."""
     fields = set(getattr(type(road), "__dataclass_fields__", {}))
     if type(road).frame is not Road.frame or fields - SURFACE_NEUTRAL_FIELDS != PACKED_FIELDS:
         return None
-    if road.lateral is not None or road.plan_view._curve_knots:
-        return None  # crossfall or a lateral shape; a poly3 / paramPoly3 / offset-curve segment
+    lateral = road.lateral
     pv = road.plan_view
-    knots = np.ascontiguousarray(
-        np.stack([pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd], axis=1), dtype=float
-    )
-
-    def records(profile) -> np.ndarray:
-        return np.ascontiguousarray(
-            np.column_stack([profile.s_m, profile.coefficients]), dtype=float
-        )
-
-    return PackedRoad(
+    ones = np.ones(len(pv._ks))
+    rows = list(zip(pv._ks, pv._kx, pv._ky, pv._kh, pv._kk, pv._kd, ones, strict=True))
+    for i in reversed(pv._curve_knots):
+        rows[i : i + 1] = _curve_knots(pv, i)
+    knots = np.ascontiguousarray(np.array(rows, dtype=float))
+    packed = PackedRoad(
         knots=knots,
-        elevation=records(road.elevation),
-        superelevation=records(road.superelevation),
+        elevation=_records(road.elevation),
+        superelevation=_records(road.superelevation),
         quadrature=np.ascontiguousarray(np.stack([planview._GL_X, planview._GL_W]), dtype=float),
+    )
+    if lateral is None:
+        return packed
+    pieces, groups, shape_rows = _shape_tables(lateral)
+    return replace(
+        packed,
+        lateral=True,
+        cross_left=_records(lateral.crossfall.left),
+        cross_right=_records(lateral.crossfall.right),
+        shape_pieces=pieces,
+        shape_count=len(lateral.shapes),
+        lane_heights=()
+        if lateral.lane_heights is None
+        else _lane_height_tables(lateral.lane_heights),
+        shape_groups=groups,
+        shape_rows=shape_rows,
     )
