@@ -4,7 +4,8 @@
 
 - FCC, free cruise: a = k (v_set - v) (the thesis gives no law).
 - FOC, following control: the NMPC (`mode="nmpc"`), the NMPC with optimal gear selection
-  (`"nmpc_gear"`) or the LQ baseline (`"lq"`); inactive without a radar front track.
+  (`"nmpc_gear"`), the LQ baseline (`"lq"`) or the economic NMPC of issue 19 with its gear
+  enumeration (`"economic"`, `control.acc_economic`); inactive without a radar front track.
 - CSL, curve speed limit: v_max(s) = sqrt(a_y,max / |kappa(s)|) over the lane preview, and the
   constant deceleration that reaches v_max(s) at distance s.
 - RL_j: jerk limit (rate limiter); sat: acceleration bounds.
@@ -21,20 +22,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+import dataclasses
+
 import numpy as np
 
 from mjdrive.control.acc_config import AccConfig
+from mjdrive.control.acc_economic import EconomicNmpc, extend_lead_accel
 from mjdrive.control.acc_follower import NmpcFollower
 from mjdrive.control.acc_lq import LqAcc
 from mjdrive.control.acc_nmpc import AccNmpc, FollowState, NmpcPlan
 from mjdrive.control.fuel_model import FuelModel
+from mjdrive.control.fuel_model_plant import PlantFuelModel
 from mjdrive.control.gear_selection import GearChoice, select_gear
 from mjdrive.models.engine_map import EngineMap, load_engine_map
 from mjdrive.models.params import VehicleParams
 from mjdrive.vehicle.bus import LanePreview, RadarSample, SensorSample, finite_or_zero
 
-Mode = Literal["nmpc", "lq", "nmpc_gear"]
-MODES: tuple[str, ...] = ("lq", "nmpc", "nmpc_gear")
+Mode = Literal["nmpc", "lq", "nmpc_gear", "economic"]
+MODES: tuple[str, ...] = ("lq", "nmpc", "nmpc_gear", "economic")
 
 
 class LeadPredictionLike(Protocol):
@@ -52,6 +57,28 @@ def _predicted_accel(prediction: LeadPredictionLike) -> np.ndarray:
         if hasattr(prediction, name):
             return np.asarray(getattr(prediction, name), dtype=float)
     raise ValueError("prediction needs an 'acceleration_mps2' or 'accel_mps2' array")
+
+
+def _relative_prediction(
+    prediction: LeadPredictionLike, now_s: float, sample_time_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The prediction's times relative to now, and its accelerations."""
+    pt = np.asarray(prediction.time_s, dtype=float)
+    pa = _predicted_accel(prediction)
+    if pt.ndim != 1 or pt.shape != pa.shape or pt.size < 1:
+        raise ValueError("prediction.time_s and acceleration_mps2 must be equal-length 1-D arrays")
+    rel = pt - now_s if abs(pt[0] - now_s) < 0.5 * pt.size * sample_time_s else pt - pt[0]
+    return rel, pa
+
+
+def prediction_steps(
+    prediction: LeadPredictionLike | None, *, now_s: float, sample_time_s: float, default: int
+) -> int:
+    """How many steps k Ts (k = 0, 1, ..) the prediction covers; `default` without one."""
+    if prediction is None:
+        return default
+    rel, _ = _relative_prediction(prediction, now_s, sample_time_s)
+    return max(int(np.sum(sample_time_s * np.arange(1000) <= rel[-1] + 1e-9)), 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,13 +111,7 @@ def lead_accel_sequence(
     the front vehicle would stop)."""
     t = sample_time_s * np.arange(horizon)
     if prediction is not None:
-        pt = np.asarray(prediction.time_s, dtype=float)
-        pa = _predicted_accel(prediction)
-        if pt.ndim != 1 or pt.shape != pa.shape or pt.size < 1:
-            raise ValueError(
-                "prediction.time_s and acceleration_mps2 must be equal-length 1-D arrays"
-            )
-        rel = pt - now_s if abs(pt[0] - now_s) < 0.5 * pt.size * sample_time_s else pt - pt[0]
+        rel, pa = _relative_prediction(prediction, now_s, sample_time_s)
         seq = np.interp(t, rel, pa)
         if np.all(np.isfinite(seq)):
             return seq
@@ -130,9 +151,29 @@ class Acc:
             fuel_model=self.fuel_model,
             engine_map=engine_map,
         )
+        self.economic: EconomicNmpc | None = None
         self.follower = NmpcFollower(self.nmpc)
+        self.gear_config = cfg.gear
+        if mode == "economic":
+            self.economic = EconomicNmpc(
+                config=cfg.economic,
+                gap=cfg.gap,
+                limits=cfg.limits,
+                fuel_model=PlantFuelModel.from_params(params, engine_map),
+                engine_map=engine_map,
+                lq=cfg.lq,
+            )
+            self.follower = NmpcFollower(self.economic)  # type: ignore[arg-type]
+            threshold = cfg.economic.gear_cost_threshold_g
+            self.gear_config = dataclasses.replace(cfg.gear, cost_threshold=threshold)
         self._last: AccOutput | None = None
         self._gear_request: int | None = None
+
+    @property
+    def follow_config(self):
+        """The active predictive controller's config (`NmpcConfig` or `EconomicConfig`): its
+        sample time, horizon and actuator lag."""
+        return self.follower.nmpc.config
 
     def reset(self) -> None:
         self.follower.reset()
@@ -169,7 +210,7 @@ class Acc:
         prediction: LeadPredictionLike | None,
         preview: LanePreview | None,
     ) -> AccOutput:
-        cfg, ts = self.config, self.config.nmpc.sample_time_s
+        cfg, ts = self.config, self.follow_config.sample_time_s
         now = float(sample.time_s)
         if self._last is not None and now - self._last.time_s < ts - 1e-6:
             return self._last
@@ -196,11 +237,22 @@ class Acc:
                     now_s=now,
                     radar_accel_mps2=front.acceleration_mps2,
                     lead_speed_mps=speed + state.rel_speed_mps,
-                    horizon=cfg.nmpc.horizon,
+                    horizon=self.follow_config.horizon,
                     sample_time_s=ts,
                 )
+                if self.economic is not None:
+                    covered = prediction_steps(
+                        prediction, now_s=now, sample_time_s=ts, default=cfg.nmpc.horizon
+                    )
+                    lead = extend_lead_accel(
+                        lead,
+                        covered=covered,
+                        lead_speed_mps=speed + state.rel_speed_mps,
+                        config=self.economic.config,
+                    )
                 solve, solve_time = None, 0.0
-                use_gears = self.mode == "nmpc_gear" and speed >= cfg.gear.min_speed_mps
+                use_gears = self.mode in ("nmpc_gear", "economic")
+                use_gears = use_gears and speed >= cfg.gear.min_speed_mps
                 if use_gears:
                     choice = select_gear(
                         follower=self.follower,
@@ -208,7 +260,7 @@ class Acc:
                         lead_accel_mps2=lead,
                         set_speed_mps=cfg.set_speed_mps,
                         gear=gear,
-                        config=cfg.gear,
+                        config=self.gear_config,
                     )
                     solve, gear_request = choice.plan, choice.gear
                 else:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from mjdrive.control.acc_economic_config import EconomicConfig
+
 
 def _positive(owner: str, **values: float) -> None:
     for name, value in values.items():
@@ -127,6 +129,7 @@ class AccConfig:
     nmpc: NmpcConfig = field(default_factory=NmpcConfig)
     lq: LqConfig = field(default_factory=LqConfig)
     gear: GearConfig = field(default_factory=GearConfig)
+    economic: EconomicConfig = field(default_factory=EconomicConfig)  # issue 19
 
     def __post_init__(self) -> None:
         _positive(

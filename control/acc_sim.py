@@ -144,7 +144,7 @@ def simulate_acc(
 ) -> AccTrace:
     """Closed loop of `acc` on the point-mass plant; the prediction handed to the ACC is None
     (the ACC's own constant-acceleration prediction from the radar track) or the future trace."""
-    cfg = acc.config.nmpc
+    cfg = acc.follow_config
     lag = cfg.actuator_lag_s if actuator_lag_s is None else actuator_lag_s
     every = max(int(round(cfg.sample_time_s / plant_dt_s)), 1)
     n_steps = int(round(scenario.duration_s / plant_dt_s))

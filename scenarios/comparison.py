@@ -117,6 +117,9 @@ def merge_metrics(runs: dict[str, dict[str, float]], onsets: dict[str, tuple]) -
     if "lq" in runs and "nmpc_gear" in runs:
         out["fuel_saving_gear_pct"] = _saving_pct(fuel["lq"], fuel["nmpc_gear"])
         out["braking_lead_gear_s"] = braking_lead_s(onsets["lq"], onsets["nmpc_gear"])
+    if "lq" in runs and "economic" in runs:  # issue 19: the economic NMPC against the LQ
+        out["fuel_saving_economic_pct"] = _saving_pct(fuel["lq"], fuel["economic"])
+        out["braking_lead_economic_s"] = braking_lead_s(onsets["lq"], onsets["economic"])
     return out
 
 
@@ -130,7 +133,8 @@ def _summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path, 
         reason = metrics.get(f"end_reason_{label}", "duration")
         if reason in DESCRIPTIONS:
             lines.append(f"  {label}: ended early: {DESCRIPTIONS[reason]} (end_reason = {reason})")
-    for key in ("fuel_saving_pct", "gear_extra_saving_pct", "braking_lead_s"):
+    for key in ("fuel_saving_pct", "gear_extra_saving_pct", "braking_lead_s",
+                "fuel_saving_economic_pct"):  # fmt: skip
         if key in metrics:
             lines.append(f"  {key:<32} {metrics[key]: .4g}")
     for key in CONTRACT_KEYS:

@@ -364,7 +364,7 @@ _STACK_CHOICES: dict[str, tuple[str, ...]] = {
     "estimator": ("none", "dual-ukf"),
     "lead_estimator": ("none", "aggressivity-ukf"),
     "lateral": ("path-follower", "rhsc", "lqr"),
-    "longitudinal": ("speed", "acc-lq", "acc-nmpc", "acc-nmpc-gear"),
+    "longitudinal": ("speed", "acc-lq", "acc-nmpc", "acc-nmpc-gear", "acc-economic"),
 }
 
 

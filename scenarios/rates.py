@@ -16,6 +16,7 @@ from dataclasses import fields
 from typing import Any
 
 from mjdrive.control.acc_config import NmpcConfig
+from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.lane_lqr import LqrConfig
 from mjdrive.control.rhsc_config import RhscConfig
 from mjdrive.estimation.dual_ukf_config import DualUkfConfig
@@ -34,6 +35,14 @@ PERIOD_FIELDS = (
         "longitudinal_hz",
         "longitudinal",
         ("acc-nmpc", "acc-nmpc-gear"),
+    ),
+    (
+        ("acc", "config", "economic"),
+        EconomicConfig,
+        "sample_time_s",
+        "longitudinal_hz",
+        "longitudinal",
+        ("acc-economic",),
     ),
 )
 

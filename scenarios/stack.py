@@ -366,7 +366,8 @@ def build_lead_estimator(name: str) -> LeadPredictor | None:
     raise ValueError(f"unknown lead estimator '{name}'")
 
 
-ACC_MODES = {"acc-lq": "lq", "acc-nmpc": "nmpc", "acc-nmpc-gear": "nmpc_gear"}
+ACC_MODES = {"acc-lq": "lq", "acc-nmpc": "nmpc", "acc-nmpc-gear": "nmpc_gear",
+             "acc-economic": "economic"}  # fmt: skip
 
 
 def build_longitudinal(name: str, *, params: VehicleParams, plan: DrivingPlan, acc: dict):

@@ -1,0 +1,62 @@
+"""Configuration of the economic NMPC (issue 19, `control.acc_economic`); SI units.
+
+Costs are in grams of fuel: the weights price comfort and the gap corridor in grams per unit.
+Every field is a `[acc] config.economic` key (`--set 'acc.config={economic={weight_jerk=0.05}}'`),
+which is how a sweep varies them. The reasons for the defaults are in docs/acc.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class EconomicConfig:
+    """Horizon, cost weights, corridor and solver settings of the economic NMPC."""
+
+    sample_time_s: float = 0.2  # the ACC's period (Acc holds its output between calls)
+    horizon: int = 30  # 6 s at 0.2 s
+    actuator_lag_s: float = 0.1  # tau_a of eq. 5.13, as the thesis NMPC
+    weight_fuel: float = 1.0  # per g
+    weight_accel: float = 0.03  # g per (m/s^2)^2 s
+    weight_jerk: float = 0.02  # g per (m/s^3)^2 s
+    weight_gap_inner: float = 0.002  # g per m^2 s: weak pull to d_des inside the corridor
+    corridor_below_s: float = 0.25  # soft corridor: time gap tau_h - below .. tau_h + above
+    corridor_above_s: float = 0.35
+    weight_corridor: float = 0.2  # g per m^2 s outside the corridor (quadratic)
+    weight_corridor_linear: float = 0.2  # g per m s outside the corridor (exact penalty)
+    terminal_weight: float = 0.1  # scale of the LQ Riccati cost-to-go on [d_e, v_rel] at N
+    terminal_fuel_credit: bool = True  # speed lacking at N costs df/da per m/s (eq. 5.8)
+    safety_slack_weight: float = 1e4  # exact penalty on the hard safety floor (eq. 5.43)
+    lead_accel_decay_s: float = 1.5  # beyond the prediction's end a_f decays to 0 with this
+    gear_cost_threshold_g: float = 0.02  # sec. 5.3.3 hysteresis, in grams over the horizon
+    sqp_iterations: int = 1  # real-time iteration: one QP per step
+    # Levenberg-Marquardt damping of the iteration, g per (m/s^2)^2 of change from the
+    # linearisation point: the fuel map is concave in places (BSFC falls with load), and an
+    # undamped single iteration then jumps between bang-bang plans from step to step
+    weight_prox: float = 0.5
+    qp_solver: str = "qpoases"  # or "osqp" (control.acc_rti)
+    qp_eps: float = 1e-5  # OSQP's tolerances
+    qp_max_iter: int = 500  # qpOASES working-set changes / OSQP iterations
+    # A solve whose thread CPU time exceeds this is late and falls back (as NmpcConfig).
+    max_solve_time_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("sample_time_s", "actuator_lag_s", "max_solve_time_s", "qp_eps"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"EconomicConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in (
+            "weight_fuel", "weight_accel", "weight_jerk", "weight_gap_inner", "corridor_below_s",
+            "corridor_above_s", "weight_corridor", "weight_corridor_linear", "terminal_weight",
+            "safety_slack_weight", "lead_accel_decay_s", "gear_cost_threshold_g", "weight_prox",
+        ):  # fmt: skip
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"EconomicConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if self.horizon < 2:
+            raise ValueError(f"EconomicConfig.horizon must be >= 2, got {self.horizon}")
+        if self.sqp_iterations < 1 or self.qp_max_iter < 1:
+            raise ValueError("EconomicConfig.sqp_iterations and qp_max_iter must be >= 1")
+        if self.qp_solver not in ("qpoases", "osqp"):
+            raise ValueError(
+                f"EconomicConfig.qp_solver must be 'qpoases' or 'osqp', got {self.qp_solver!r}"
+            )
