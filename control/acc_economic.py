@@ -74,6 +74,7 @@ class EconomicNmpc:
         n, ts = config.horizon, config.sample_time_s
         self._fuel = fuel_model.casadi_rate()
         self._fuel_n = self._fuel.map(n)
+        self._rate_n = fuel_model.casadi_rate(derivatives=False).map(n)
         # condensed prediction: quantities at k = 1..N are free(x0, a_f) + G u
         self._free_x = self._response(np.eye(4), None)  # (4 states, 4 x0 components) per k
         self._free_f = self._response(None, np.eye(n))
@@ -182,8 +183,9 @@ class EconomicNmpc:
         status, ok, iters, res = "not solved", False, 0, None
         try:
             free = self._free(state, lead)
+            kappa = self._kappa(state.speed_mps, gear)
             for _ in range(cfg.sqp_iterations):
-                h, g, lba, uba, lbx, ubx = self._qp_data(state, free, lead, u_ref, gear)
+                h, g, lba, uba, lbx, ubx = self._qp_data(state, free, u_ref, gear, kappa)
                 res = self._qp.solve(h=h, g=g, lba=lba, uba=uba, lbx=lbx, ubx=ubx, warm=warm)
                 status, ok, iters = res.status, res.ok, iters + res.iterations
                 if not ok:
@@ -197,7 +199,7 @@ class EconomicNmpc:
         inputs = u_ref if ok else np.full(n, a0)
         if not np.all(np.isfinite(inputs)):
             status, ok, inputs = f"non-finite: {status}", False, np.full(n, a0)
-        cost = self.plan_cost(state, inputs, lead, gear) if ok else float("inf")
+        cost = self.plan_cost(state, inputs, lead, gear, kappa) if ok else float("inf")
         elapsed = time.perf_counter() - start
         plan = self._plan(state, inputs, lead, cost, status, ok, elapsed, iters)
         shifted = None
@@ -207,7 +209,7 @@ class EconomicNmpc:
             shifted = WarmStart(z=z, lam_x=res.lam_x.copy(), lam_g=res.lam_a.copy())
         return _with(plan, warm_start=shifted, solve_cpu_s=cpu)
 
-    def _qp_data(self, state, free, lead, u_ref, gear):
+    def _qp_data(self, state, free, u_ref, gear, kappa):
         """Hessian, gradient and bounds of the QP about the plan u_ref."""
         cfg, n, ts, lim = self.config, self.config.horizon, self.config.sample_time_s, self.limits
         gv, ga, _, _ = self._g
@@ -228,7 +230,7 @@ class EconomicNmpc:
         q_u = qf + 2.0 * ts * (cfg.weight_accel * ga.T @ fa + cfg.weight_jerk * self._gj.T @ fj)
         q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ fe + 2.0 * gt.T @ self._p_term @ ft
         if cfg.terminal_fuel_credit:
-            q_u -= cfg.weight_fuel * self._kappa(state.speed_mps, gear) * gv[-1]
+            q_u -= cfg.weight_fuel * kappa * gv[-1]
         h = np.zeros((self._n_z, self._n_z))
         h[:n, :n] = self._hess_fixed + hf
         h[np.arange(n, self._n_z), np.arange(n, self._n_z)] = self._slack_diag
@@ -254,11 +256,12 @@ class EconomicNmpc:
         _, grad, _ = _rows(self._fuel, speeds, [0.0], *self._gear_terms(gear, speeds))
         return max(float(grad[1, 0]), 0.0)
 
-    def plan_cost(self, state: FollowState, inputs, lead, gear: int) -> float:
-        """The nonlinear cost J of a plan (what the gear candidates compare)."""
+    def plan_cost(self, state: FollowState, inputs, lead, gear: int, kappa: float) -> float:
+        """The nonlinear cost J of a plan (what the gear candidates compare); kappa as
+        `_kappa`."""
         cfg, ts = self.config, self.config.sample_time_s
         v, a, j, d, vr = (x[1:] for x in simulate_plan(cfg, state, inputs, lead))
-        rate = _rows(self._fuel_n, v, a, *self._gear_terms(gear, v))[0].ravel()
+        rate = _rows(self._rate_n, v, a, *self._gear_terms(gear, v))[0].ravel()
         e = d - self.gap.desired_gap_m(v)
         s_lo = np.maximum(-cfg.corridor_below_s * v - e, 0.0)
         s_hi = np.maximum(e - cfg.corridor_above_s * v, 0.0)
@@ -272,7 +275,7 @@ class EconomicNmpc:
         cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
         if cfg.terminal_fuel_credit:
             v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
-            cost += cfg.weight_fuel * self._kappa(state.speed_mps, gear) * (v_lead_end - v[-1])
+            cost += cfg.weight_fuel * kappa * (v_lead_end - v[-1])
         return float(cost)
 
     def rollout(

@@ -41,7 +41,8 @@ COUPLING_SPEED_RATIO = 0.85  # SR_c of a passenger-car converter (Kotwicki 1982,
 SOFTPLUS_TORQUE_NM = 2.0  # width of the smooth cut-off kink
 HINGE_WIDTH_NM = 3.0  # width of the smooth Willans-to-map kink
 SPEED_SCALE_RADPS = 300.0
-IDLE_BLEND_RADPS = 3.0  # width of the idle-floor blend in engine speed
+IDLE_BLEND_RADPS = 1.5  # width of the idle-floor blend in engine speed
+IDLE_BLEND_CENTRE = 1.08  # x w_idle: the map floors at 1.05 w_idle; the blend is on there
 FIT_TARGET_PCT = 3.0  # issue 19: the model matches the plant within 3 % over the ACC range
 
 
@@ -207,7 +208,7 @@ class PlantFuelModel:
         h = softplus(t - self.fit.hinge_torque_nm, HINGE_WIDTH_NM)
         basis = _fit_basis(w, s, h)
         fired = sum(c * b for c, b in zip(self.fit.coefficients, basis, strict=True))
-        near_idle = _sigmoid((1.05 * self.driveline.idle_speed_radps - w) / IDLE_BLEND_RADPS)
+        near_idle = _sigmoid((IDLE_BLEND_CENTRE * self.driveline.idle_speed_radps - w) / IDLE_BLEND_RADPS)
         return fired + near_idle * softplus(IDLE_FUEL_RATE_GPS - fired, 0.02)
 
     def operating_point(self, speed_mps, accel_mps2, ratio, eta, m_eff, locked):
@@ -232,14 +233,15 @@ class PlantFuelModel:
         w, t = self.operating_point(speed_mps, accel_mps2, ratio, eta, m_eff, locked * 1.0)
         return self.engine_rate_gps(w, t)
 
-    def casadi_rate(self) -> ca.Function:
-        """f(v, a, ratio, eta, m_eff, locked) -> (rate, d rate/d(v, a), Hessian [vv, va, aa])."""
+    def casadi_rate(self, *, derivatives: bool = True) -> ca.Function:
+        """f(v, a, ratio, eta, m_eff, locked) -> rate and, with `derivatives`, d rate/d(v, a)
+        and the Hessian [vv, va, aa] (common subexpressions eliminated)."""
         v, a, ratio, eta, m_eff, locked = (ca.SX.sym(n) for n in ("v", "a", "r", "e", "m", "l"))
         rate = self.engine_rate_gps(*self.operating_point(v, a, ratio, eta, m_eff, locked))
-        x = ca.vertcat(v, a)
-        hess, grad = ca.hessian(rate, x)
+        outputs = [rate]
+        if derivatives:
+            hess, grad = ca.hessian(rate, ca.vertcat(v, a))
+            outputs += [grad, ca.vertcat(hess[0, 0], hess[0, 1], hess[1, 1])]
         return ca.Function(
-            "plant_fuel",
-            [v, a, ratio, eta, m_eff, locked],
-            [rate, grad, ca.vertcat(hess[0, 0], hess[0, 1], hess[1, 1])],
+            "plant_fuel", [v, a, ratio, eta, m_eff, locked], outputs, {"cse": True}
         )
