@@ -5,7 +5,9 @@ warm-started, the ch. 4 prediction) behind the FHWA platoon leader, lengthened f
 to `WINDOW_S` from the same trace time so the percentiles rest on 600 solves. It reports the
 wall-clock time of every NMPC solve (the contract keys `nmpc_solve_ms_*`) and, for the
 gear-selection mode, of a whole step (up to three solves: `nmpc_gear_step_*`), plus the
-thread's CPU time, which leaves out preemption on a loaded machine, and the fallbacks.
+thread's CPU time, which leaves out preemption on a loaded machine, and the fallbacks. The
+economic NMPC of issue 19 (`acc-economic`) adds `economic_gear_step_*` (its whole step, up to
+three QPs) and `economic_solve_*` (the applied candidate's single QP).
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ from mjdrive.scenarios.config import resolve_scenario
 from mjdrive.scenarios.runner import ScenarioRun
 
 WINDOW_S = 120.0
-MODES = (("acc-nmpc", "nmpc"), ("acc-nmpc-gear", "nmpc_gear_step"))
+# the economic NMPC of issue 19 (6 s horizon, one QP per gear candidate, gear enumeration):
+# `economic_gear_step_*` is a whole step with all its candidates, `economic_solve_ms_*` one QP
+MODES = (
+    ("acc-nmpc", "nmpc"),
+    ("acc-nmpc-gear", "nmpc_gear_step"),
+    ("acc-economic", "economic_gear_step"),
+)
 
 
 def _cpu_s(output) -> float:
@@ -59,6 +67,12 @@ def bench_acc(*, window_s: float = WINDOW_S) -> dict[str, float]:
         out[f"{prefix}_solve_cpu_ms_p50"] = float(np.percentile(cpu_ms, 50))
         out[f"{prefix}_solve_cpu_ms_p99"] = float(np.percentile(cpu_ms, 99))
         out[f"{prefix}_fallbacks"] = float(sum(o.fallback for o in outputs))
+        if value == "acc-economic":  # one QP: the applied candidate's own solve
+            single = np.array([o.plan.solve_time_s for o in solved if o.following == "nmpc"])
+            single_cpu = np.array([o.plan.solve_cpu_s for o in solved if o.following == "nmpc"])
+            out["economic_solve_ms_p50"] = float(np.percentile(single * 1e3, 50))
+            out["economic_solve_ms_p99"] = float(np.percentile(single * 1e3, 99))
+            out["economic_solve_cpu_ms_p99"] = float(np.percentile(single_cpu * 1e3, 99))
     return out
 
 

@@ -19,10 +19,9 @@ the radar track is used.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal, Protocol
-
-import dataclasses
 
 import numpy as np
 

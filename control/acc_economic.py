@@ -105,8 +105,13 @@ class EconomicNmpc:
         self._gm, self._glo, self._ghi = gm, glo, ghi
         cfg = config
         lq = lq or LqConfig()  # the terminal cost-to-go is the LQ baseline's, same weights
-        p_lq = lq_gains(weight_gap=lq.weight_gap, weight_rel_speed=lq.weight_rel_speed,
-                        weight_input=lq.weight_input, gap=gap, sample_time_s=ts).cost_to_go  # fmt: skip
+        p_lq = lq_gains(
+            weight_gap=lq.weight_gap,
+            weight_rel_speed=lq.weight_rel_speed,
+            weight_input=lq.weight_input,
+            gap=gap,
+            sample_time_s=ts,
+        ).cost_to_go
         self._p_term = cfg.terminal_weight * np.asarray(p_lq)
         hess = 2.0 * ts * (cfg.weight_accel * ga.T @ ga + cfg.weight_jerk * gj.T @ gj)
         hess += 2.0 * ts * cfg.weight_gap_inner * ge.T @ ge

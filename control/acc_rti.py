@@ -46,8 +46,13 @@ def _options(solver: str, *, eps: float, max_iter: int) -> dict:
             "error_on_fail": False,
             "warm_start_primal": True,
             "warm_start_dual": True,
-            "osqp": {"verbose": False, "eps_abs": eps, "eps_rel": eps, "max_iter": max_iter,
-                     "polishing": True},  # fmt: skip
+            "osqp": {
+                "verbose": False,
+                "eps_abs": eps,
+                "eps_rel": eps,
+                "max_iter": max_iter,
+                "polishing": True,
+            },  # fmt: skip
         }
     raise ValueError(f"EconomicConfig.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
 

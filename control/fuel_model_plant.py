@@ -21,7 +21,7 @@ fired part of the map:
   T = c w_e (w_e - w_t), c = 1 / (K^2 (1 - SR_c)) (Kotwicki, SR_c = 0.85), held at idle or above;
 - the engaged gear enters through i_g, eta and the reflected engine inertia.
 
-The 13 coefficients are a least-squares fit to `EngineMap.fuel_rate_gps` over the ACC's operating range
+The 13 coefficients are a least-squares fit to `EngineMap.fuel_rate_gps` over the ACC's range
 (idle to 4000 rpm, closed throttle to full load or 250 N m), weighted by 1 / rate so the fit
 minimises relative error at light load. Every function takes floats, numpy arrays or CasADi
 symbols. The plant's fuel figures still come only from `models.engine_map`.
@@ -208,7 +208,8 @@ class PlantFuelModel:
         h = softplus(t - self.fit.hinge_torque_nm, HINGE_WIDTH_NM)
         basis = _fit_basis(w, s, h)
         fired = sum(c * b for c, b in zip(self.fit.coefficients, basis, strict=True))
-        near_idle = _sigmoid((IDLE_BLEND_CENTRE * self.driveline.idle_speed_radps - w) / IDLE_BLEND_RADPS)
+        w_floor = IDLE_BLEND_CENTRE * self.driveline.idle_speed_radps
+        near_idle = _sigmoid((w_floor - w) / IDLE_BLEND_RADPS)
         return fired + near_idle * softplus(IDLE_FUEL_RATE_GPS - fired, 0.02)
 
     def operating_point(self, speed_mps, accel_mps2, ratio, eta, m_eff, locked):
@@ -242,6 +243,4 @@ class PlantFuelModel:
         if derivatives:
             hess, grad = ca.hessian(rate, ca.vertcat(v, a))
             outputs += [grad, ca.vertcat(hess[0, 0], hess[0, 1], hess[1, 1])]
-        return ca.Function(
-            "plant_fuel", [v, a, ratio, eta, m_eff, locked], outputs, {"cse": True}
-        )
+        return ca.Function("plant_fuel", [v, a, ratio, eta, m_eff, locked], outputs, {"cse": True})

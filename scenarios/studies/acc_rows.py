@@ -10,7 +10,9 @@ Cases, each LQ against NMPC against NMPC with gear selection on the same traffic
 - full mode only: the whole FHWA trace (`acc-traffic-full`, 1980 s) and the HWFET drive cycle
   as the lead (`acc-traffic-cycle`, 765 s), each with both predictions.
 For both 30 s windows a fuel bound (`scenarios.fuel_bound`) says how much any ACC knowing the
-whole window could save at the LQ's RMS gap error.
+whole window could save at the LQ's RMS gap error, and the LQ run checks both controller fuel
+models against the plant's fuel (`scenarios.studies.fuel_fit`). Every comparison also runs the
+economic NMPC of issue 19 (`acc-economic`) beside the thesis's formulation (`acc-nmpc`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ THESIS_FUEL_SAVING_PCT = 3.27  # Table 5.4 recomputed (24.79 g vs 23.98 g); 3.67
 TARGET_FUEL_SAVING_PCT = 5.0
 THESIS_BRAKING_LEAD_S = 1.8
 THESIS_GEAR_EXTRA_PCT = 0.4
+THESIS_ECONOMIC_PCT = 3.3  # issue 19: Table 5.4's saving, with the ch. 4 prediction
+FUEL_FIT_TARGET_PCT = 3.0
 PREDICTIONS = {"car_following": "ch. 4 prediction", "broadcast": "V2V plan"}
 
 
@@ -58,6 +62,43 @@ def acc_rows(case: str, m: dict[str, float]) -> list:
             target="reported",
             met=None,
         ),
+        *economic_rows(case, m),
+    ]
+
+
+def economic_rows(case: str, m: dict[str, float]) -> list:
+    """The economic NMPC (issue 19) against the LQ in the same comparison."""
+    from mjdrive.scenarios.studies.reproduce import ResultRow
+
+    if "fuel_saving_economic_pct" not in m:
+        return []
+    saving = m["fuel_saving_economic_pct"]
+    gap_lq, gap_e = m.get("gap_err_rms_m_lq", math.nan), m.get("gap_err_rms_m_economic", math.nan)
+
+    def pair(key: str, fmt: str = ".2f") -> str:
+        return f"{m.get(f'{key}_economic', math.nan):{fmt}} vs {m.get(f'{key}_lq', math.nan):{fmt}}"
+
+    return [
+        ResultRow(
+            case=case,
+            quantity="fuel saving, economic NMPC vs LQ (plant engine map); economic vs LQ: RMS "
+            "gap error, min time gap, peak jerk",
+            thesis=f"{THESIS_ECONOMIC_PCT} % (Table 5.4)",
+            ours=f"{saving:.2f} % ({m.get('fuel_g_lq', math.nan):.2f} vs "
+            f"{m.get('fuel_g_economic', math.nan):.2f} g); gap RMS {gap_e:.2f} vs {gap_lq:.2f} m; "
+            f"min time gap {pair('min_time_gap_s')} s; peak jerk {pair('peak_jerk_mps3')} m/s^3; "
+            f"fallbacks {m.get('acc_fallback_steps_economic', math.nan):g}",
+            target=f">= {THESIS_ECONOMIC_PCT:g} % (fair test at equal gap error: acc-pareto)",
+            met=bool(saving >= THESIS_ECONOMIC_PCT),
+        ),
+        ResultRow(
+            case=case,
+            quantity="braking onset lead, economic NMPC vs LQ",
+            thesis=f"{THESIS_BRAKING_LEAD_S} s",
+            ours=f"{m.get('braking_lead_economic_s', math.nan):.2f} s",
+            target=f">= {THESIS_BRAKING_LEAD_S} s",
+            met=bool(m.get("braking_lead_economic_s", math.nan) >= THESIS_BRAKING_LEAD_S),
+        ),
     ]
 
 
@@ -67,12 +108,14 @@ LAG_CANDIDATES_S = (0.05, 0.1, 0.2, 0.4)
 def lq_window_rows(name: str, case: str) -> list:
     """From one LQ run of the window: the whole-window fuel bound against it, and the plant's
     closed-loop actuator lag (the NMPC's tau_a) fitted to its commands."""
+    from mjdrive.control.fuel_model_plant import PlantFuelModel, fit_plant_fuel
     from mjdrive.scenarios.comparison import variant
     from mjdrive.scenarios.config import resolve_scenario
     from mjdrive.scenarios.metrics import compute_metrics
     from mjdrive.scenarios.runner import ScenarioRun
     from mjdrive.scenarios.studies.actuator_lag import lag_fit_residuals
     from mjdrive.scenarios.studies.fuel_bound import trace_fuel_bound
+    from mjdrive.scenarios.studies.fuel_fit import trace_fuel_check
     from mjdrive.scenarios.studies.reproduce import ResultRow
 
     run = ScenarioRun(variant(resolve_scenario(name), "stack.longitudinal", "acc-lq", "lq"))
@@ -80,6 +123,9 @@ def lq_window_rows(name: str, case: str) -> list:
     acc = run.longitudinal.acc  # the run's own ACC: its config and nominal fuel model
     bound = trace_fuel_bound(result.trace, fuel_model=acc.fuel_model, config=acc.config)
     lag = lag_fit_residuals(result.trace, taus_s=LAG_CANDIDATES_S)
+    plant_model = PlantFuelModel.from_params(acc.params, acc.nmpc.engine_map)
+    check = trace_fuel_check(result.trace, plant_model=plant_model, thesis_model=acc.fuel_model)
+    grid = fit_plant_fuel(acc.nmpc.engine_map)
     plant_fuel_g = compute_metrics(
         result.trace,
         result.scenario,
@@ -98,6 +144,18 @@ def lq_window_rows(name: str, case: str) -> list:
             f"before the LQ; the LQ run's plant fuel {plant_fuel_g:.2f} g; {bound.solver_status})",
             target="reported",
             met=None,
+        ),
+        ResultRow(
+            case=case,
+            quantity="fuel model vs the plant's fuel along the LQ run (truth v, a, gear): "
+            "plant-consistent model (issue 19); the five-term eq. 5.4 fit",
+            thesis="-",
+            ours=f"{check.plant_model_error_pct:+.2f} % ({check.plant_model_g:.2f} vs "
+            f"{check.plant_g:.2f} g); eq. 5.4 fit {check.thesis_model_error_pct:+.2f} % "
+            f"({check.thesis_model_g:.2f} g); on the map grid: mean |error| "
+            f"{grid.mean_abs_error_pct:.2f} %, bias {grid.total_error_pct:+.2f} %",
+            target=f"within {FUEL_FIT_TARGET_PCT:g} %",
+            met=bool(abs(check.plant_model_error_pct) <= FUEL_FIT_TARGET_PCT),
         ),
         ResultRow(
             case=case,
