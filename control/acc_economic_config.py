@@ -29,7 +29,7 @@ class EconomicConfig:
     terminal_fuel_credit: bool = True  # speed lacking at N costs df/da per m/s (eq. 5.8)
     safety_slack_weight: float = 1e4  # exact penalty on the hard safety floor (eq. 5.43)
     lead_accel_decay_s: float = 1.5  # beyond the prediction's end a_f decays to 0 with this
-    gear_cost_threshold_g: float = 0.02  # sec. 5.3.3 hysteresis, in grams over the horizon
+    gear_cost_threshold_g: float = 0.1  # sec. 5.3.3 hysteresis, in grams over the horizon
     sqp_iterations: int = 1  # real-time iteration: one QP per step
     # Levenberg-Marquardt damping of the iteration, g per (m/s^2)^2 of change from the
     # linearisation point: the fuel map is concave in places (BSFC falls with load), and an
