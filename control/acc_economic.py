@@ -143,6 +143,13 @@ class EconomicNmpc:
             cols.append(np.stack([v[1:], a[1:], d[1:], vr[1:]]))
         return np.stack(cols, axis=-1)
 
+    def _states(self, state: FollowState, inputs, lead) -> tuple[np.ndarray, ...]:
+        """(v, a, j, d, v_rel) at k = 0..N from the condensed model (as `simulate_plan`)."""
+        x = self._free(state, lead) + self._g @ np.asarray(inputs, dtype=float)
+        x0 = (state.speed_mps, state.accel_mps2, state.gap_m, state.rel_speed_mps)
+        v, a, d, vr = (np.concatenate([[x0[i]], x[i]]) for i in range(4))
+        return v, a, np.concatenate([[0.0], np.diff(a) / self.config.sample_time_s]), d, vr
+
     def _free(self, state: FollowState, lead: np.ndarray) -> np.ndarray:
         x0 = np.array([state.speed_mps, state.accel_mps2, state.gap_m, state.rel_speed_mps])
         return self._free_x @ x0 + self._free_f @ lead  # (4, N)
@@ -265,7 +272,7 @@ class EconomicNmpc:
         """The nonlinear cost J of a plan (what the gear candidates compare); kappa as
         `_kappa`."""
         cfg, ts = self.config, self.config.sample_time_s
-        v, a, j, d, vr = (x[1:] for x in simulate_plan(cfg, state, inputs, lead))
+        v, a, j, d, vr = (x[1:] for x in self._states(state, inputs, lead))
         rate = _rows(self._rate_n, v, a, *self._gear_terms(gear, v))[0].ravel()
         e = d - self.gap.desired_gap_m(v)
         s_lo = np.maximum(-cfg.corridor_below_s * v - e, 0.0)
@@ -291,7 +298,7 @@ class EconomicNmpc:
         return self._plan(state, inputs, lead, float("nan"), "rollout", True, 0.0, 0)
 
     def _plan(self, state, inputs, lead, cost, status, success, elapsed, iterations) -> NmpcPlan:
-        v, a, j, d, vr = simulate_plan(self.config, state, inputs, lead)
+        v, a, j, d, vr = self._states(state, inputs, lead)
         return NmpcPlan(
             time_s=self.config.sample_time_s * np.arange(self.config.horizon + 1),
             inputs_mps2=inputs, speed_mps=v, accel_mps2=a, jerk_mps3=j, gap_m=d,

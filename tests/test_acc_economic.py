@@ -146,3 +146,17 @@ def test_economic_weights_are_acc_config_keys():
         _acc_config({"economic": {"weigth": 1.0}}, set_speed_mps=20)
     with pytest.raises(ValueError, match="qp_solver"):
         EconomicConfig(qp_solver="ipopt")
+
+
+def test_condensed_states_match_the_model_rollout(vehicle):
+    from mjdrive.control.acc_nmpc import FollowState, simulate_plan
+
+    _, acc = _economic(vehicle)
+    econ = acc.economic
+    n = econ.config.horizon
+    rng = np.random.default_rng(3)
+    state = FollowState(21.0, 0.3, 38.0, -0.7)
+    inputs, lead = rng.uniform(-2, 1, n), rng.uniform(-1, 1, n)
+    for ours, ref in zip(econ._states(state, inputs, lead),
+                         simulate_plan(econ.config, state, inputs, lead), strict=True):  # fmt: skip
+        np.testing.assert_allclose(ours, ref, atol=1e-9)
