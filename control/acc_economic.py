@@ -85,8 +85,6 @@ class EconomicNmpc:
         tau, frac = gap.time_gap_s, gap.min_gap_fraction
         ge = gd - tau * gv
         self._gj, self._ge = gj, ge
-        self._diff0 = np.zeros(n)
-        self._diff0[0] = -1.0 / ts  # j_1 = (a_1 - a_0) / Ts
         gm = gd - frac * tau * gv
         glo = ge + config.corridor_below_s * gv
         ghi = ge - config.corridor_above_s * gv
@@ -102,7 +100,6 @@ class EconomicNmpc:
         ]
         self._qp = RtiQp(a=np.vstack(rows), n_dense=n, solver=config.qp_solver,
                          eps=config.qp_eps, max_iter=config.qp_max_iter)  # fmt: skip
-        self._gm, self._glo, self._ghi = gm, glo, ghi
         cfg = config
         lq = lq or LqConfig()  # the terminal cost-to-go is the LQ baseline's, same weights
         p_lq = lq_gains(
