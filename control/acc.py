@@ -77,7 +77,7 @@ def prediction_steps(
     if prediction is None:
         return default
     rel, _ = _relative_prediction(prediction, now_s, sample_time_s)
-    return max(int(np.sum(sample_time_s * np.arange(1000) <= rel[-1] + 1e-9)), 1)
+    return max(int(np.floor(rel[-1] / sample_time_s + 1e-9)) + 1, 1)  # k Ts <= its end
 
 
 @dataclass(frozen=True, slots=True)

@@ -160,3 +160,14 @@ def test_condensed_states_match_the_model_rollout(vehicle):
     for ours, ref in zip(econ._states(state, inputs, lead),
                          simulate_plan(econ.config, state, inputs, lead), strict=True):  # fmt: skip
         np.testing.assert_allclose(ours, ref, atol=1e-9)
+
+
+def test_prediction_steps_counts_the_covered_grid():
+    from mjdrive.control.acc import prediction_steps
+
+    class Prediction:  # the ch. 4 form: absolute times, 2 s at 0.2 s
+        time_s = 100.0 + 0.2 * np.arange(11)
+        acceleration_mps2 = np.zeros(11)
+
+    assert prediction_steps(Prediction, now_s=100.0, sample_time_s=0.2, default=10) == 11
+    assert prediction_steps(None, now_s=100.0, sample_time_s=0.2, default=10) == 10
