@@ -62,6 +62,8 @@ FAMILIES: dict[str, Family] = {
         Family("lq", "LQ (eq. 5.24)", "tab:blue", default="lq:g0.05,v0.1"),
         Family("nmpc", "thesis NMPC, ch. 4 prediction", "tab:orange", THESIS_FUEL_SAVING_PCT),
         Family("nmpc-v2v", "thesis NMPC, V2V plan", "tab:green", TARGET_FUEL_SAVING_PCT),
+        Family("econ", "economic NMPC, ch. 4 prediction", "tab:red", THESIS_FUEL_SAVING_PCT),
+        Family("econ-v2v", "economic NMPC, V2V plan", "tab:purple", TARGET_FUEL_SAVING_PCT),
     )
 }
 
