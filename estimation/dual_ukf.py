@@ -84,6 +84,7 @@ class DualUkf:
         self._lat_start_s = 0.0
         self.reinitialisations = 0
         self._gated_since: dict[str, float] = {}  # measurement -> start of its rejection run
+        self._lat_system_cache: tuple[rm.LateralInputs, rm.LinearSystem] | None = None
 
     # --- public ---
 
@@ -115,9 +116,8 @@ class DualUkf:
 
     # --- one filter step ---
 
-    def _run(self, averaged: np.ndarray, t: float) -> RoadStateEstimate:
+    def _run(self, avg: list[float], t: float) -> RoadStateEstimate:
         cfg = self.config
-        avg = averaged.tolist()  # Python floats: cheaper than numpy scalars below
         skipped: list[str] = []
         for k, name in _HELD_INPUTS.items():
             if math.isfinite(avg[k]):
@@ -346,11 +346,22 @@ class DualUkf:
     def _long_hx(self, x, *, inputs):
         return rm.longitudinal_measurement(x, inputs=inputs, c=self.constants)
 
+    def _lat_system(self, inputs: rm.LateralInputs) -> rm.LinearSystem:
+        """The lateral linear system of these inputs, built once per step (the prediction and
+        the update share the step's inputs object)."""
+        cached = self._lat_system_cache
+        if cached is None or cached[0] is not inputs:
+            cached = (inputs, rm.lateral_linear_system(inputs=inputs, c=self.constants))
+            self._lat_system_cache = cached
+        return cached[1]
+
     def _lat_fx(self, x, *, dt, inputs):
-        return rm.lateral_process(x, dt=dt, inputs=inputs, c=self.constants)
+        system = self._lat_system(inputs)
+        return rm.lateral_process(x, dt=dt, inputs=inputs, c=self.constants, system=system)
 
     def _lat_hx(self, x, *, inputs):
-        return rm.lateral_measurement(x, inputs=inputs, c=self.constants)
+        system = self._lat_system(inputs)
+        return rm.lateral_measurement(x, inputs=inputs, c=self.constants, system=system)
 
     def _lumped_fx(self, x, *, dt, inputs):
         return rm.lumped_process(x, dt=dt, inputs=inputs, c=self.constants)

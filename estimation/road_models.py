@@ -210,22 +210,28 @@ def tyre_lateral_specific_force(vy, yaw_rate, *, inputs: LateralInputs, c: Model
     return (f_front + f_rear) / c.mass_kg, f_front, f_rear
 
 
-def bicycle_matrix(*, inputs: LateralInputs, c: ModelConstants) -> tuple[np.ndarray, np.ndarray]:
-    """M, b with [(F_y^f + F_y^r)/m, (l_f F_y^f - l_r F_y^r)/I_zz] = [vy, r] @ M + b: the linear
-    tyre model (eq. 2.20-2.21) and the yaw equation (eq. 2.27, bank terms cancel, CN 4)."""
+def _bicycle_entries(*, inputs: LateralInputs, c: ModelConstants) -> tuple[float, ...]:
+    """m00, m01, m10, m11, b0, b1 of `bicycle_matrix` as Python floats."""
     v = max(inputs.vx_mps, c.min_speed_mps)
     cf, cr, lf, lr = c.c_front_axle_nprad, c.c_rear_axle_nprad, c.l_f_m, c.l_r_m
     m, izz = c.mass_kg, c.yaw_inertia_kgm2
     # F_f = cf delta - cf vy / v - cf lf r / v ;  F_r = -cr vy / v + cr lr r / v
-    M = np.array(
-        [
-            [-(cf + cr) / (m * v), (cr * lr - cf * lf) / (izz * v)],
-            [(cr * lr - cf * lf) / (m * v), -(cf * lf * lf + cr * lr * lr) / (izz * v)],
-        ]
-    )
     delta = inputs.road_wheel_angle_rad
-    b = np.array([cf * delta / m, lf * cf * delta / izz])
-    return M, b
+    return (
+        -(cf + cr) / (m * v),
+        (cr * lr - cf * lf) / (izz * v),
+        (cr * lr - cf * lf) / (m * v),
+        -(cf * lf * lf + cr * lr * lr) / (izz * v),
+        cf * delta / m,
+        lf * cf * delta / izz,
+    )
+
+
+def bicycle_matrix(*, inputs: LateralInputs, c: ModelConstants) -> tuple[np.ndarray, np.ndarray]:
+    """M, b with [(F_y^f + F_y^r)/m, (l_f F_y^f - l_r F_y^r)/I_zz] = [vy, r] @ M + b: the linear
+    tyre model (eq. 2.20-2.21) and the yaw equation (eq. 2.27, bank terms cancel, CN 4)."""
+    m00, m01, m10, m11, b0, b1 = _bicycle_entries(inputs=inputs, c=c)
+    return np.array([[m00, m01], [m10, m11]]), np.array([b0, b1])
 
 
 def lateral_linear_system(
@@ -233,22 +239,21 @@ def lateral_linear_system(
 ) -> tuple[np.ndarray, np.ndarray]:
     """W (6 x 7), w (7,): x @ W + w gives the parts of the lateral derivatives that are linear in
     the state (columns 0-5) and the tyre specific force (F_y^f + F_y^r)/m (column 6)."""
-    M, b = bicycle_matrix(inputs=inputs, c=c)
+    m00, m01, m10, m11, b0, b1 = _bicycle_entries(inputs=inputs, c=c)
     i_eq = c.roll_inertia_eq_kgm2
-    m00, m01, m10, m11 = M[0, 0], M[0, 1], M[1, 0], M[1, 1]
     # columns: dvy/dt (tyre - r vx, gravity added after), dr/dt, d bank, d bank_rate, d roll,
-    # d roll_rate (linear part), tyre specific force
-    W = np.array(
-        [
-            [m00, m01, 0.0, 0.0, 0.0, 0.0, m00],
-            [m10 - inputs.vx_mps, m11, 0.0, 0.0, 0.0, 0.0, m10],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, -c.roll_stiffness_nmprad / i_eq, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0, -c.roll_damping_nmsprad / i_eq, 0.0],
-        ]
-    )
-    w = np.array([b[0], b[1], 0.0, 0.0, 0.0, 0.0, b[0]])
+    # d roll_rate (linear part), tyre specific force; filled entry by entry (runs every step)
+    W = np.zeros((6, 7))
+    W[0, 0] = W[0, 6] = m00
+    W[0, 1] = m01
+    W[1, 0] = m10 - inputs.vx_mps
+    W[1, 1] = m11
+    W[1, 6] = m10
+    W[3, 2] = 1.0
+    W[4, 5] = -c.roll_stiffness_nmprad / i_eq
+    W[5, 4] = 1.0
+    W[5, 5] = -c.roll_damping_nmsprad / i_eq
+    w = np.array([b0, b1, 0.0, 0.0, 0.0, 0.0, b0])
     return W, w
 
 
@@ -268,14 +273,19 @@ def lateral_derivatives_from(
 ):
     """`lateral_derivatives` with the linear system already built (once per step)."""
     g_cos = c.gravity_mps2 * math.cos(inputs.grade_rad)
-    full = x @ W + w
+    full = x.dot(W)
+    full += w
     xdot = full[:, :6]
-    gravity = g_cos * np.sin(x[:, 2])
+    bank, roll = x[:, 2], x[:, 4]
+    gravity = np.sin(bank)
+    gravity *= g_cos
     xdot[:, 0] -= gravity
     ay_kin = full[:, 6] - gravity
-    roll = x[:, 4]
-    k = c.sprung_mass_kg * c.roll_arm_m / c.roll_inertia_eq_kgm2
-    xdot[:, 5] += k * (g_cos * np.sin(roll + x[:, 2]) + ay_kin * np.cos(roll))
+    roll_term = np.sin(roll + bank)
+    roll_term *= g_cos
+    roll_term += ay_kin * np.cos(roll)
+    roll_term *= c.sprung_mass_kg * c.roll_arm_m / c.roll_inertia_eq_kgm2
+    xdot[:, 5] += roll_term
     return xdot, ay_kin, xdot[:, 5]
 
 
@@ -291,15 +301,24 @@ def lateral_substeps(*, dt: float, vx_mps: float, c: ModelConstants) -> int:
     return max(1, math.ceil(dt * max(lam_vy + lam_r, 2.0 * omega) / 0.6))
 
 
+LinearSystem = tuple[np.ndarray, np.ndarray]
+
+
 def lateral_process(
-    x: np.ndarray, *, dt: float, inputs: LateralInputs, c: ModelConstants
+    x: np.ndarray,
+    *,
+    dt: float,
+    inputs: LateralInputs,
+    c: ModelConstants,
+    system: LinearSystem | None = None,
 ) -> np.ndarray:
     """eq. 2.32 for [vy, r, bank, bank_rate, roll, roll_rate], integrated with Heun's method
     (RK2) instead of the thesis's forward Euler, whose tyre-mode error at 0.02 s is about 15 %
-    of the change per step at highway speed."""
+    of the change per step at highway speed. `system`: `lateral_linear_system(inputs, c)` if
+    the caller already built it for these inputs."""
     n_sub = lateral_substeps(dt=dt, vx_mps=inputs.vx_mps, c=c)
     h = dt / n_sub
-    W, w = lateral_linear_system(inputs=inputs, c=c)
+    W, w = system if system is not None else lateral_linear_system(inputs=inputs, c=c)
     out = x
     for _ in range(n_sub):
         k1 = lateral_derivatives_from(out, W=W, w=w, inputs=inputs, c=c)[0]
@@ -308,20 +327,28 @@ def lateral_process(
     return out
 
 
-def lateral_measurement(x: np.ndarray, *, inputs: LateralInputs, c: ModelConstants) -> np.ndarray:
+def lateral_measurement(
+    x: np.ndarray,
+    *,
+    inputs: LateralInputs,
+    c: ModelConstants,
+    system: LinearSystem | None = None,
+) -> np.ndarray:
     """[accelerometer ay (specific force), yaw gyro], corrected eq. 2.28-2.29: `imu_lateral` and
-    `yaw_gyro` of the model's a_y and roll acceleration, sharing the trigonometry."""
-    W, w = lateral_linear_system(inputs=inputs, c=c)
+    `yaw_gyro` of the model's a_y and roll acceleration, sharing the trigonometry (`system` as
+    in `lateral_process`)."""
+    W, w = system if system is not None else lateral_linear_system(inputs=inputs, c=c)
     g_cos = c.gravity_mps2 * math.cos(inputs.grade_rad)
-    full = x @ W + w
+    full = x.dot(W[:, 5:])  # only the roll acceleration's linear part and the tyre force
+    full += w[5:]
     bank, roll = x[:, 2], x[:, 4]
     sin_bank = np.sin(bank)
     sin_total = np.sin(roll + bank)
     cos_roll = np.cos(roll)
     sin_roll = np.sin(roll)
-    ay_kin = full[:, 6] - g_cos * sin_bank
+    ay_kin = full[:, 1] - g_cos * sin_bank
     k = c.sprung_mass_kg * c.roll_arm_m / c.roll_inertia_eq_kgm2
-    roll_acc = full[:, 5] + k * (g_cos * sin_total + ay_kin * cos_roll)
+    roll_acc = full[:, 0] + k * (g_cos * sin_total + ay_kin * cos_roll)
     z = np.empty((x.shape[0], 2))
     z[:, 0] = ay_kin * cos_roll - c.roll_arm_m * roll_acc + g_cos * sin_total
     q_road = (x[:, 1] * sin_bank - inputs.grade_rate_radps) / np.cos(bank)

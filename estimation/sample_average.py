@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from math import isfinite, nan
+
 import numpy as np
 
 from mjdrive.vehicle.bus import SensorSample
@@ -11,38 +13,50 @@ FX, FY, YAW, W0, STEER, TORQUE, WE, WT, BRAKE = 0, 1, 2, 3, 7, 8, 9, 10, 11
 N_CHANNELS = 12
 
 
+def channels(s: SensorSample) -> list[float]:
+    """The channels the estimator uses, as Python floats (wheel speeds at W0..W0+3)."""
+    fx, fy = s.specific_force_mps2[0:2]
+    fl, fr, rl, rr = s.wheel_speed_mps
+    return [
+        float(fx),
+        float(fy),
+        float(s.yaw_rate_radps),
+        float(fl),
+        float(fr),
+        float(rl),
+        float(rr),
+        float(s.steering_wheel_angle_rad),
+        float(s.engine_torque_nm),
+        float(s.engine_speed_radps),
+        float(s.turbine_speed_radps),
+        float(s.brake_pressure_bar),
+    ]
+
+
 def pack(s: SensorSample) -> np.ndarray:
-    """The channels the estimator uses, as one vector (wheel speeds at W0..W0+3)."""
-    v = np.empty(N_CHANNELS)
-    v[0:2] = s.specific_force_mps2[0:2]
-    v[2] = s.yaw_rate_radps
-    v[3:7] = s.wheel_speed_mps
-    v[7:12] = (
-        s.steering_wheel_angle_rad,
-        s.engine_torque_nm,
-        s.engine_speed_radps,
-        s.turbine_speed_radps,
-        s.brake_pressure_bar,
-    )
-    return v
+    """`channels` as one vector."""
+    return np.array(channels(s))
 
 
 class SampleAverager:
-    """Per-channel mean of the finite values since the last `take`; NaN where none was."""
+    """Per-channel mean of the finite values since the last `take`; NaN where none was.
+
+    Plain Python floats: twelve channels cost less this way than as numpy calls."""
 
     def __init__(self) -> None:
-        self._sum = np.zeros(N_CHANNELS)
-        self._count = np.zeros(N_CHANNELS)
+        self._sum = [0.0] * N_CHANNELS
+        self._count = [0] * N_CHANNELS
 
     def add(self, sample: SensorSample) -> None:
-        packed = pack(sample)
-        finite = np.isfinite(packed)
-        self._sum[finite] += packed[finite]
-        self._count += finite
+        total, count = self._sum, self._count
+        for i, v in enumerate(channels(sample)):
+            if isfinite(v):
+                total[i] += v
+                count[i] += 1
 
-    def take(self) -> np.ndarray:
-        avg = self._sum / np.maximum(self._count, 1.0)
-        avg[self._count == 0.0] = np.nan
-        self._sum[:] = 0.0
-        self._count[:] = 0.0
+    def take(self) -> list[float]:
+        """The means (NaN for a channel without a finite value), and a fresh start."""
+        avg = [t / n if n else nan for t, n in zip(self._sum, self._count, strict=True)]
+        self._sum = [0.0] * N_CHANNELS
+        self._count = [0] * N_CHANNELS
         return avg

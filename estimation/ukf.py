@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, unscented_transform
+from filterpy.kalman import MerweScaledSigmaPoints
 from scipy.linalg.lapack import dpotrf
 
 LOG = logging.getLogger(__name__)
@@ -103,15 +103,31 @@ class VectorisedUkf:
             self.covariance_repairs += 1
             LOG.warning("UKF covariance not positive definite; repaired (eigenvalue floor)")
             U = np.linalg.cholesky(self._spread * self.P).T
-        return np.concatenate((self.x[None, :], self.x + U, self.x - U))
+        x, n = self.x, self.x.size
+        sigmas = np.empty((2 * n + 1, n))
+        sigmas[0] = x
+        np.add(x, U, out=sigmas[1 : n + 1])
+        np.subtract(x, U, out=sigmas[n + 1 :])
+        return sigmas
+
+    def _transform(self, sigmas: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Unscented transform of propagated sigma points (filterpy's `unscented_transform`
+        with the diagonal weight matrix applied as a column): mean, deviations, covariance."""
+        mean = self.Wm.dot(sigmas)
+        dev = sigmas - mean
+        cov = dev.T.dot(self._wc_column * dev)
+        cov += noise
+        return mean, dev, cov
 
     def predict(self, *, dt: float, inputs: Any = None, noise_scale: float = 1.0) -> None:
         """Propagate the sigma points through fx and add Q times `noise_scale` (eq. 2.32; the
         caller scales Q by dt over the nominal step), then redraw the sigma points."""
         sigmas = self.fx(self._sigma_points(), dt=dt, inputs=inputs)
         Q = self.Q if noise_scale == 1.0 else self.Q * noise_scale
-        self.x, P = unscented_transform(sigmas, self.Wm, self.Wc, Q)
-        self.P = 0.5 * (P + P.T)
+        self.x, _, P = self._transform(sigmas, Q)
+        P += P.T
+        P *= 0.5
+        self.P = P
         # redraw from the prior so the cross covariance P_xz includes Q (as filterpy does)
         self._sigmas = self._sigma_points()
 
@@ -125,53 +141,48 @@ class VectorisedUkf:
         """Correct with the finite components of z; None or all-NaN skips the update. With
         `gate_sigma`, a component whose innovation exceeds `gate_sigma` times its predicted
         1-sigma (sqrt of S_ii) is rejected as an outlier (innovation gating) and named in
-        `gated`; the others are used."""
-        if gate_sigma is not None and z is not None:
-            gated = self._gated(np.asarray(z, dtype=float), inputs, gate_sigma)
-            if gated:
-                z = np.where(gated, np.nan, np.asarray(z, dtype=float))
-                result = self.update(z, inputs=inputs)
-                names = tuple(n for n, g in zip(self.measurement_names, gated, strict=True) if g)
-                return UpdateResult(
-                    result.innovation, result.innovation_std, result.skipped, result.nis,
-                    result.dof, names,
-                )  # fmt: skip
-        m = len(self.measurement_names)
+        `gated`; the others are used. One pass: hx runs once on all sigma points, and the gate
+        and the update share its transform (the used components' block of the full one)."""
+        names = self.measurement_names
+        m = len(names)
         if z is None:
-            nan = np.full(m, np.nan)
-            return UpdateResult(nan, nan, self.measurement_names, math.nan, 0)
+            return _no_update(m, names)
         z = np.asarray(z, dtype=float)
         if z.shape != (m,):
-            raise ValueError(f"measurement must have shape ({m},) {self.measurement_names}")
+            raise ValueError(f"measurement must have shape ({m},) {names}")
         ok = np.isfinite(z)
-        dof = int(ok.sum())
-        skipped = ()
-        if dof < m:
-            skipped = tuple(
-                n for n, good in zip(self.measurement_names, ok, strict=True) if not good
-            )
-            if dof == 0:
-                nan = np.full(m, np.nan)
-                return UpdateResult(nan, nan, skipped, math.nan, 0)
+        ok_list = ok.tolist()  # Python bools: cheaper to test than numpy reductions
+        if not any(ok_list):
+            return _no_update(m, names)
         sigmas = self._sigmas if self._sigmas is not None else self._sigma_points()
-        Z = self.hx(sigmas, inputs=inputs)
+        zp, dev, S = self._transform(self.hx(sigmas, inputs=inputs), self.R)
+        gated_names: tuple[str, ...] = ()
+        if gate_sigma is not None:
+            gated = self._gate(z, ok, zp, S, gate_sigma).tolist()
+            if any(gated):
+                gated_names = tuple(n for n, g in zip(names, gated, strict=True) if g)
+                ok_list = [good and not g for good, g in zip(ok_list, gated, strict=True)]
+                if not any(ok_list):
+                    return _no_update(m, names, gated_names)
+                ok = np.array(ok_list)
+        dof = sum(ok_list)
+        skipped: tuple[str, ...] = ()
         if dof < m:
-            Z, z, R = Z[:, ok], z[ok], self.R[np.ix_(ok, ok)]
-        else:
-            R = self.R
-        zp, S = unscented_transform(Z, self.Wm, self.Wc, R)
-        Pxz = (sigmas - self.x).T @ (self._wc_column * (Z - zp))
+            skipped = tuple(n for n, good in zip(names, ok_list, strict=True) if not good)
+            z, zp, dev, S = z[ok], zp[ok], dev[:, ok], S[np.ix_(ok, ok)]
+        Pxz = (sigmas - self.x).T.dot(self._wc_column * dev)
         S_inv = _inverse(S)
         if S_inv is None:
             LOG.warning("UKF innovation covariance singular; update skipped")
-            nan = np.full(m, np.nan)
-            return UpdateResult(nan, nan, self.measurement_names, math.nan, 0)
+            return _no_update(m, names, gated_names)
         nu = z - zp
-        K = Pxz @ S_inv
-        nis = float(nu @ S_inv @ nu)
-        self.x = self.x + K @ nu
-        P = self.P - K @ Pxz.T
-        self.P = 0.5 * (P + P.T)
+        K = Pxz.dot(S_inv)
+        nis = float(nu.dot(S_inv).dot(nu))
+        self.x = self.x + K.dot(nu)
+        P = self.P - K.dot(Pxz.T)
+        P += P.T
+        P *= 0.5
+        self.P = P
         self._sigmas = None
         if len(self._nis) == self._nis.maxlen:
             old_nis, old_dof = self._nis[0]
@@ -184,20 +195,17 @@ class VectorisedUkf:
         if dof < m:
             innovation, innovation_std = np.full(m, np.nan), np.full(m, np.nan)
             innovation[ok], innovation_std[ok] = nu, nu_std
-            return UpdateResult(innovation, innovation_std, skipped, nis, dof)
-        return UpdateResult(nu, nu_std, skipped, nis, dof)
+            return UpdateResult(innovation, innovation_std, skipped, nis, dof, gated_names)
+        return UpdateResult(nu, nu_std, skipped, nis, dof, gated_names)
 
-    def _gated(self, z: np.ndarray, inputs: Any, gate_sigma: float) -> list[bool]:
-        """Which finite components of z lie beyond the gate (per-component innovation test)."""
-        ok = np.isfinite(z)
-        if z.shape != (len(self.measurement_names),) or not ok.any():
-            return []
-        sigmas = self._sigmas if self._sigmas is not None else self._sigma_points()
-        Z = self.hx(sigmas, inputs=inputs)
-        zp, S = unscented_transform(Z, self.Wm, self.Wc, self.R)
+    @staticmethod
+    def _gate(
+        z: np.ndarray, ok: np.ndarray, zp: np.ndarray, S: np.ndarray, gate_sigma: float
+    ) -> np.ndarray:
+        """Which finite components of z lie beyond the gate (per-component innovation test
+        against the full predicted measurement zp and its covariance S)."""
         bound = gate_sigma * np.sqrt(np.maximum(S.diagonal(), 0.0))
-        gated = ok & (np.abs(np.where(ok, z, zp) - zp) > bound)
-        return gated.tolist() if gated.any() else []
+        return ok & (np.abs(np.where(ok, z, zp) - zp) > bound)
 
     @property
     def mean_nis_per_dof(self) -> float:
@@ -219,6 +227,12 @@ class VectorisedUkf:
         self._sigmas = None
         self._nis.clear()
         self._nis_sum, self._dof_sum = 0.0, 0
+
+
+def _no_update(m: int, names: tuple[str, ...], gated: tuple[str, ...] = ()) -> UpdateResult:
+    """The result of an update that used nothing: NaN innovations, every component skipped."""
+    nan = np.full(m, np.nan)
+    return UpdateResult(nan, nan.copy(), names, math.nan, 0, gated)
 
 
 def _checked_matrix(name: str, matrix: np.ndarray, n: int) -> np.ndarray:
