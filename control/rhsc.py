@@ -22,6 +22,7 @@ import scipy.sparse as sp
 
 from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
 from mjdrive.control.lateral_models import LateralParams
+from mjdrive.control.osqp_inplace import InPlaceOsqp
 from mjdrive.control.rhsc_config import RhscConfig
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
@@ -142,7 +143,8 @@ class RhscQp:
         n_x = len(STATE_NAMES)
         self._r_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("r")  # r_1..r_N in X
         self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
-        self._solver: osqp.OSQP | None = None
+        self._solver: InPlaceOsqp | None = None
+        self._templates_for: tuple[float, float] | None = None  # (max_angle, max_rate)
         self._set_speed(max(1.0, config.min_speed_mps))
 
     def _set_speed(self, speed_mps: float) -> None:
@@ -175,12 +177,12 @@ class RhscQp:
         a[3 * n_u : 4 * n_u, n_u:] = eye
         a[4 * n_u : 5 * n_u, n_u:] = eye
         a[5 * n_u, :n_u] = gs[-1]
+        self._build_maps(phi, gam, psi)
         px, ax = hess[self._p_rows, self._p_cols], a[self._a_rows, self._a_cols]
         if self._solver is None:
             self._p_csc.data[:], self._a_csc.data[:] = px, ax
             n_c = a.shape[0]
-            self._solver = osqp.OSQP()
-            self._solver.setup(
+            self._solver = InPlaceOsqp(
                 P=self._p_csc,
                 q=np.zeros(self.n_z),
                 A=self._a_csc,
@@ -194,7 +196,41 @@ class RhscQp:
                 max_iter=cfg.osqp_max_iter,  # no OSQP time_limit: it is wall time (below)
             )
         else:
-            self._solver.update(Px=px, Ax=ax)
+            self._solver.update_matrices(Px=px, Ax=ax)
+
+    def _set_templates(self) -> None:
+        """q, l and u with their speed- and state-independent entries (copied per solve), in
+        OSQP's infinity; the rate limits around a zero previous command. Rebuilt when
+        `max_angle` or `max_rate` is changed."""
+        assert self._solver is not None
+        cfg, n_u, inf = self.cfg, self.cfg.horizon_steps, self._solver.infinity
+        self._templates_for = (self.max_angle, self.max_rate)
+        step = np.full(n_u, self.max_rate * cfg.prediction_step_s)
+        step[0] = self.max_rate * cfg.control_period_s
+        angle, big, zero = np.full(n_u, self.max_angle), np.full(n_u, inf), np.zeros(n_u)
+        self._q0 = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
+        self._lo0 = np.concatenate([-angle, -step, -big, zero, zero, [-inf]])
+        self._hi0 = np.concatenate([angle, step, zero, big, big, [inf]])
+        self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
+
+    def _build_maps(self, phi: np.ndarray, gam: np.ndarray, psi: np.ndarray) -> None:
+        """The per-solve data as linear maps of v = [x0, exogenous (row-major), yaw-rate
+        reference, previous command] (precomputed per speed, one product per solve): rows
+        q_u (the plan's linear cost), e_y free response (the offset limits), s_{N-1} free
+        response (the terminal constraint); and X = [Phi Psi Gamma] [x0, W, U]."""
+        cfg, n_u = self.cfg, self.cfg.horizon_steps
+        free = np.hstack([phi, psi])  # h = free @ [x0, W]: the free response
+        q_of_h = 2.0 * (self._gs.T @ self._ms)
+        q_of_h[:, self._r_rows] += 2.0 * (cfg.w1 + cfg.w2) * self._gr.T
+        n_v = free.shape[1] + n_u + 1
+        maps = np.zeros((2 * n_u + 1, n_v))
+        maps[:n_u, : free.shape[1]] = q_of_h @ free
+        maps[:n_u, free.shape[1] : -1] = -2.0 * cfg.w1 * self._gr.T
+        maps[:n_u, -1] = -2.0 * cfg.w_du * self._diff.T[:, 0]
+        maps[n_u : 2 * n_u, : free.shape[1]] = free[self._ey_rows]
+        maps[2 * n_u, : free.shape[1]] = self._ms[-1] @ free
+        self._maps = maps
+        self._states_map = np.hstack([free, gam])
 
     def problem(
         self,
@@ -226,68 +262,51 @@ class RhscQp:
         """Solve one horizon; `ok` is False on a failed, non-finite or late solve."""
         t0, c0 = time.perf_counter(), time.thread_time()
         cfg, n_u = self.cfg, self.cfg.horizon_steps
-        h = self._phi @ prob.x0 + self._psi @ prob.exogenous.ravel()
-        hs, hr, hey = self._ms @ h, h[self._r_rows], h[self._ey_rows]
-        d0 = np.zeros(n_u)
-        d0[0] = prob.previous_command_rad
-        q = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact (L1) plus quadratic penalty
-        q[:n_u] = 2.0 * (
-            self._gs.T @ hs
-            + cfg.w1 * self._gr.T @ (hr - prob.yaw_rate_ref)
-            + cfg.w2 * self._gr.T @ hr
-            - cfg.w_du * self._diff.T @ d0
-        )
-        step = np.full(n_u, self.max_rate * cfg.prediction_step_s)
-        step[0] = self.max_rate * cfg.control_period_s
-        inf = np.inf
-        lo = np.concatenate(
-            [
-                np.full(n_u, -self.max_angle),
-                d0 - step,
-                np.full(n_u, -inf),
-                -cfg.max_offset_m - hey,
-                np.zeros(n_u),
-                [-inf],
-            ]
-        )
-        hi = np.concatenate(
-            [
-                np.full(n_u, self.max_angle),
-                d0 + step,
-                cfg.max_offset_m - hey,
-                np.full(n_u, inf),
-                np.full(n_u, inf),
-                [inf],
-            ]
-        )
-        if cfg.terminal_sliding:
-            lo[-1] = hi[-1] = -hs[-1]
         assert self._solver is not None
-        self._solver.update(q=q, l=lo, u=hi)
-        shifted = np.concatenate([self._prev_z[1:n_u], self._prev_z[n_u - 1 : n_u], np.zeros(n_u)])
-        self._solver.warm_start(x=shifted)
-        res = self._solver.solve(raise_error=False)
+        if self._templates_for != (self.max_angle, self.max_rate):
+            self._set_templates()
+        prev = prob.previous_command_rad
+        v = np.concatenate((prob.x0, prob.exogenous.ravel(), prob.yaw_rate_ref, (prev,)))
+        data = self._maps.dot(v)  # q_u, free e_y, free s_{N-1} (`_build_maps`)
+        q = self._q0.copy()
+        q[:n_u] = data[:n_u]
+        hey = data[n_u : 2 * n_u]
+        lo, hi = self._lo0.copy(), self._hi0.copy()
+        lo[n_u] += prev  # the rate limit around the previous command (d0 - step)
+        hi[n_u] += prev
+        np.subtract(-cfg.max_offset_m, hey, out=lo[3 * n_u : 4 * n_u])
+        np.subtract(cfg.max_offset_m, hey, out=hi[2 * n_u : 3 * n_u])
+        if cfg.terminal_sliding:
+            lo[-1] = hi[-1] = -data[-1]
+        self._solver.update_vectors(q=q, l=lo, u=hi)
+        shifted = self._shifted
+        shifted[: n_u - 1] = self._prev_z[1:n_u]
+        shifted[n_u - 1] = self._prev_z[n_u - 1]
+        self._solver.warm_start(shifted)
+        x, status_val, status, iterations = self._solver.solve()
         # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
         # same run however loaded the machine is
         late = time.thread_time() - c0 > cfg.time_budget_s
-        plan = np.asarray(res.x[:n_u], dtype=float)
-        ok = res.info.status_val in _OK and bool(np.all(np.isfinite(plan)))
-        status = "late" if late else res.info.status
+        plan = x[:n_u].copy()
+        ok = status_val in _OK and bool(np.isfinite(plan).all())
+        status = "late" if late else status
         ok = ok and not late
         if ok:
-            self._prev_z = np.asarray(res.x, dtype=float).copy()
-            states = (self._phi @ prob.x0 + self._gam @ plan).reshape(n_u + 1, -1)
-            states += (self._psi @ prob.exogenous.ravel()).reshape(n_u + 1, -1)
+            self._prev_z = x.copy()
+            states = self._states_map.dot(np.concatenate((v[: -n_u - 1], plan)))
+            states = states.reshape(n_u + 1, -1)
+            sliding = self._ms.dot(states.ravel())
         else:
             plan = np.full(n_u, np.nan)
             states = np.full((n_u + 1, prob.x0.size), np.nan)
+            sliding = np.full(n_u, np.nan)
         return RhscSolution(
             steer_plan_rad=plan,
             states=states,
-            sliding=sliding_values(prob, states, cfg.rho),
+            sliding=sliding,
             status=status,
             ok=ok,
-            iterations=int(res.info.iter),
+            iterations=iterations,
             solve_time_s=time.perf_counter() - t0,
             cpu_time_s=time.thread_time() - c0,
         )
