@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +114,27 @@ def predict_constant_acceleration(
     return LeadPrediction(method=method, time_s=t, speed_mps=v, accel_mps2=accel, gap_m=gap)
 
 
+def interp_scalar(x: float, xp: list[float], fp: list[float]) -> float:
+    """`np.interp(x, xp, fp)` for one float on increasing `xp`, in plain Python (numpy's own
+    formula and end rules, so the result is the same to the last bit)."""
+    if x != x:
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[-1]:
+        return fp[-1]
+    j = bisect_right(xp, x) - 1  # xp[j] <= x < xp[j + 1]
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    out = slope * (x - xp[j]) + fp[j]
+    if out != out:  # numpy's fallback for a non-finite slope
+        out = slope * (x - xp[j + 1]) + fp[j + 1]
+        if out != out and fp[j] == fp[j + 1]:
+            out = fp[j]
+    return out
+
+
 def predict_car_following(
     estimate: LeadEstimate, *, params: CarFollowingParams, config: PredictionConfig
 ) -> LeadPrediction:
@@ -123,7 +145,7 @@ def predict_car_following(
         params = dataclasses.replace(params, time_headway_s=estimate.time_headway_s)
     h = config.dt_s / config.substeps
     m = config.steps * config.substeps
-    pending = np.asarray(estimate.pending_commands_mps2, dtype=float)
+    pending = np.asarray(estimate.pending_commands_mps2, dtype=float).tolist()
     pending_span_s = (len(pending) - 1) * config.command_period_s
     delay_sub = max(int(round(config.reaction_delay_s / h)), 1)
     decay = math.exp(-h / config.response_lag_s)
@@ -133,7 +155,7 @@ def predict_car_following(
     a_ff = estimate.lead_accel_mps2
     stim: list[tuple[float, float, float]] = []  # (v_f, gap, v_ff) at each substep start
 
-    pending_t = config.command_period_s * np.arange(len(pending))
+    pending_t = [config.command_period_s * k for k in range(len(pending))]
     commands: list[float] = []
 
     def command(i: int) -> float:
@@ -141,7 +163,7 @@ def predict_car_following(
         while len(commands) <= i:
             j = len(commands)
             if j * h <= pending_span_s + 1e-9:
-                commands.append(float(np.interp(j * h, pending_t, pending)))
+                commands.append(interp_scalar(j * h, pending_t, pending))
             else:
                 sv, sd, svff = stim[min(max(j - delay_sub, 0), len(stim) - 1)]
                 commands.append(

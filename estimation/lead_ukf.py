@@ -31,7 +31,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration
+from scipy.linalg.lapack import dpotrf
+
+from mjdrive.estimation.car_following import (
+    CarFollowingParams,
+    desired_acceleration,
+    desired_acceleration_scalar,
+)
 from mjdrive.vehicle.bus import RadarSample
 
 N_STATES = 9
@@ -181,11 +187,14 @@ class LeadUkf:
             T[self.nc + STIM * j + np.arange(STIM), STIM_IDX] = 1.0
         return T @ P9 @ T.T + 1e-9 * np.eye(self.n)
 
-    def _stim(self, X: np.ndarray, lag: int) -> list[np.ndarray]:
-        """Stimulus columns (v_f, d, v_rel, a_ff) of steps k-lag in the augmented state."""
+    def _stim(self, X: np.ndarray | list[float], lag: int) -> list:
+        """Stimulus columns (v_f, d, v_rel, a_ff) of steps k-lag in the augmented state (rows
+        of sigma points, or one state as a list of floats)."""
+        base = self.nc + STIM * (lag - 1)
+        if isinstance(X, list):
+            return [X[i] for i in STIM_IDX] if lag == 0 else X[base : base + STIM]
         if lag == 0:
             return [X[..., i] for i in STIM_IDX]
-        base = self.nc + STIM * (lag - 1)
         return [X[..., base + i] for i in range(STIM)]
 
     # -- model ---------------------------------------------------------------------------------
@@ -194,6 +203,15 @@ class LeadUkf:
         if tau is not None:
             d = d + (self.params.time_headway_s - tau) * v
         return desired_acceleration(
+            self.params, speed_mps=v, gap_m=d, relative_speed_mps=vr, lead_accel_mps2=aff,
+            af_dis=afd, af_vel=afv,
+        )  # fmt: skip
+
+    def _a_des_scalar(self, v, d, vr, aff, afd, afv, tau=None) -> float:
+        """`_a_des` for Python floats (`desired_acceleration_scalar`)."""
+        if tau is not None:
+            d = d + (self.params.time_headway_s - tau) * v
+        return desired_acceleration_scalar(
             self.params, speed_mps=v, gap_m=d, relative_speed_mps=vr, lead_accel_mps2=aff,
             af_dis=afd, af_vel=afv,
         )  # fmt: skip
@@ -245,25 +263,35 @@ class LeadUkf:
 
     # -- filter --------------------------------------------------------------------------------
     def _predict(self, *, with_ff: bool) -> None:
-        S = np.linalg.cholesky(self.P) * self._spread
-        X = np.vstack([self.x, self.x + S.T, self.x - S.T])
+        L, info = dpotrf(self.P, lower=1, clean=1)  # LAPACK directly: numpy's wrapper costs more
+        if info != 0:
+            raise np.linalg.LinAlgError(f"lead UKF covariance not positive definite (info {info})")
+        S = L.T * self._spread  # rows: the sigma offsets
+        n, x = self.n, self.x
+        X = np.empty((2 * n + 1, n))
+        X[0] = x
+        np.add(x, S, out=X[1 : n + 1])
+        np.subtract(x, S, out=X[n + 1 :])
         Y = self.propagate(X, with_ff=with_ff)
-        self.x = self.Wm @ Y
+        self.x = self.Wm.dot(Y)
         dY = Y - self.x
-        self.P = (dY.T * self.Wc) @ dY + self.Q
+        self.P = (dY.T * self.Wc).dot(dY) + self.Q
 
-    def _update(self, z: np.ndarray, idx: np.ndarray, *, frozen: slice | None = None) -> None:
-        """Kalman update on the measured states `idx` (linear measurement). States in `frozen`
+    def _update(self, z: np.ndarray, k: int, *, frozen: slice | None = None) -> None:
+        """Kalman update on the measured states 0..k-1 (linear measurement). States in `frozen`
         get no gain (a Schmidt "consider" update, Joseph form keeps P consistent)."""
-        Pz = self.P[np.ix_(idx, idx)] + self.R[np.ix_(idx, idx)]
-        K = np.linalg.solve(Pz, self.P[idx, :]).T
+        R = self.R[:k, :k]
+        Pz = self.P[:k, :k] + R
+        K = np.linalg.solve(Pz, self.P[:k]).T
         if frozen is not None:
             K[frozen] = 0.0
-        self.x = self.x + K @ (z - self.x[idx])
+        self.x = self.x + K.dot(z - self.x[:k])
         IKH = np.eye(self.n)
-        IKH[:, idx] -= K
-        self.P = IKH @ self.P @ IKH.T + K @ self.R[np.ix_(idx, idx)] @ K.T
-        self.P = 0.5 * (self.P + self.P.T)
+        IKH[:, :k] -= K
+        P = IKH.dot(self.P).dot(IKH.T) + K.dot(R).dot(K.T)
+        P += P.T
+        P *= 0.5
+        self.P = P
 
     def _init(self, z: np.ndarray, with_ff: bool) -> None:
         x = np.zeros(self.n)
@@ -330,8 +358,8 @@ class LeadUkf:
                 with_ff = self._ff_active  # keep the old ff states (or none) until then
             self._predict(with_ff=with_ff)
             if z is not None:
-                idx = np.arange(5) if ff is not None else np.arange(2)
-                self._update(z[idx], idx, frozen=None if with_ff else slice(2, self.n))
+                k = 5 if ff is not None else 2
+                self._update(z[:k], k, frozen=None if with_ff else slice(2, self.n))
         self._ff_active = with_ff
         lo, hi = cfg.af_bounds
         self.x[7:9] = np.clip(self.x[7:9], lo, hi)
@@ -341,10 +369,11 @@ class LeadUkf:
             tau = float(self.x[N_STATES])
         self.x[0] = max(self.x[0], 0.0)
         x = self.x
-        x[5] = float(self._a_des(x[0], x[2], x[3], x[4], x[7], x[8], tau)) if with_ff else x[1]
+        xs = x.tolist()  # Python floats: eq. 4.21 on scalars without numpy's per-call cost
+        x[5] = self._a_des_scalar(xs[0], xs[2], xs[3], xs[4], xs[7], xs[8], tau) if with_ff else xs[1]
         pending = np.array(
             [
-                float(self._a_des(*self._stim(x, lag), x[7], x[8], tau))
+                self._a_des_scalar(*self._stim(xs, lag), xs[7], xs[8], tau)
                 for lag in range(cfg.delay_steps, -1, -1)
             ]
         )
