@@ -176,13 +176,15 @@ def predict_car_following(
 
     speeds, accels, gaps = [v], [a], [d]
     lo, hi = config.accel_min_mps2, config.accel_max_mps2
+    tau_x, jump = config.response_lag_s, config.jerk_max_mps3 * h
+    u1 = math.nan
     for i in range(m):
         stim.append((v, d, v_ff))
-        u0 = min(max(command(i), lo), hi)
+        # the command at the end of substep i starts substep i + 1
+        u0 = min(max(command(i), lo), hi) if i == 0 else u1
         u1 = min(max(command(i + 1), lo), hi)
         r = (u1 - u0) / h  # exact lag response to the command ramp (first-order hold)
-        lagged = u1 - r * config.response_lag_s + (a - u0 + r * config.response_lag_s) * decay
-        jump = config.jerk_max_mps3 * h
+        lagged = u1 - r * tau_x + (a - u0 + r * tau_x) * decay
         a_new = min(max(lagged, a - jump), a + jump)
         v_new = max(v + 0.5 * h * (a + a_new), 0.0)
         if v_new <= 0.0:

@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation.car_following import (
@@ -242,9 +241,13 @@ class LeadUkf:
             vr1 = np.maximum(v + vr + Ts * aff, 0.0) - v1
             u1 = self._a_des(v1, d + 0.5 * Ts * (vr + vr1), vr1, aff + Ts * j, afd, afv, tau)
             v_n, a_n = self._lag_step(v, a, u0, np.clip(u1, lo, hi))
-        else:
-            u0 = np.clip(self._a_des(*self._stim(X, nd), afd, afv, tau), lo, hi)
-            u1 = np.clip(self._a_des(*self._stim(X, nd - 1), afd, afv, tau), lo, hi)
+        else:  # eq. 4.21 on the stimuli of k-n_d and k-n_d+1 in one call (elementwise)
+            pairs = zip(self._stim(X, nd), self._stim(X, nd - 1), strict=True)
+            stim = [np.concatenate(pair) for pair in pairs]
+            two = (afd, afd), (afv, afv), (tau, tau)
+            af_tau = [None if pair[0] is None else np.concatenate(pair) for pair in two]
+            u = np.clip(self._a_des(*stim, *af_tau), lo, hi)
+            u0, u1 = u[: len(v)], u[len(v) :]
             v_n, a_n = self._lag_step(v, a, u0, u1)
         a_n = np.where(v_n <= 0.0, np.maximum(a_n, 0.0), a_n)
         Xn = X.copy()
@@ -370,7 +373,10 @@ class LeadUkf:
         self.x[0] = max(self.x[0], 0.0)
         x = self.x
         xs = x.tolist()  # Python floats: eq. 4.21 on scalars without numpy's per-call cost
-        x[5] = self._a_des_scalar(xs[0], xs[2], xs[3], xs[4], xs[7], xs[8], tau) if with_ff else xs[1]
+        if with_ff:
+            x[5] = self._a_des_scalar(xs[0], xs[2], xs[3], xs[4], xs[7], xs[8], tau)
+        else:
+            x[5] = xs[1]
         pending = np.array(
             [
                 self._a_des_scalar(*self._stim(xs, lag), xs[7], xs[8], tau)
