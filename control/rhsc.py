@@ -247,10 +247,12 @@ class RhscQp:
         if abs(v - self._speed) > self.cfg.speed_tolerance_mps:
             self._set_speed(v)
         assert self._model is not None
+        exogenous = np.empty((self.cfg.horizon_steps, 2))
+        exogenous[:, 0], exogenous[:, 1] = curvature_1pm, bank_accel_mps2
         return RhscProblem(
             x0=np.asarray(x0, dtype=float),
             model=self._model,
-            exogenous=np.column_stack([curvature_1pm, bank_accel_mps2]),
+            exogenous=exogenous,
             yaw_rate_ref=self._speed * np.asarray(curvature_end_1pm, dtype=float),
             previous_command_rad=float(previous_command_rad),
             eta1_m=self.cfg.eta1_s * self._speed,

@@ -188,12 +188,12 @@ def longitudinal_measurement(
     with_bias = x.shape[1] == 5
     z = np.empty((x.shape[0], 3 if with_bias else 2))
     z[:, 0] = x[:, 0]
-    z[:, 1] = imu_longitudinal(
-        x[:, 1], inputs.yaw_rate_times_vy, 1.0, x[:, 2], c.pitch_gradient_radpmps2, c.gravity_mps2
-    )
+    vx_rate, grade, g = x[:, 1], x[:, 2], c.gravity_mps2
+    # `imu_longitudinal` inlined, its road-plane specific force shared with the force model
+    road = vx_rate - inputs.yaw_rate_times_vy + g * np.sin(grade)
+    z[:, 1] = road * (1.0 + g * np.cos(grade) * c.pitch_gradient_radpmps2)
     if with_bias:
-        road = x[:, 1] - inputs.yaw_rate_times_vy + c.gravity_mps2 * np.sin(x[:, 2])
-        z[:, 2] = road + inputs.rotating_mass_ratio * x[:, 1]
+        z[:, 2] = road + inputs.rotating_mass_ratio * vx_rate
         z[:, 1] += x[:, 4]
     return z
 

@@ -88,3 +88,19 @@ def test_interp_scalar_is_numpy_interp_bit_for_bit():
         for x in [*rng.uniform(-0.1, 0.7, 5).tolist(), 0.0, 0.2, 0.4, 0.6, 0.6 + 1e-10, 0.05 * 4]:
             assert interp_scalar(x, xp, fp) == float(np.interp(x, xp, fp))
     assert math.isnan(interp_scalar(math.nan, xp, [1.0, 2.0, 3.0, 4.0]))
+
+
+def test_longitudinal_measurement_is_the_imu_model(constants):
+    """The inlined accelerometer row equals `imu_longitudinal`; the force-model row shares its
+    road-plane specific force."""
+    x = np.random.default_rng(6).normal([20.0, 0, 0, 0, 0], [3.0, 0.5, 0.05, 0.01, 0.1], (11, 5))
+    inputs = rm.LongitudinalInputs(yaw_rate_times_vy=0.03, rotating_mass_ratio=0.04)
+    z = rm.longitudinal_measurement(x, inputs=inputs, c=constants)
+    imu = rm.imu_longitudinal(
+        x[:, 1], 0.03, 1.0, x[:, 2], constants.pitch_gradient_radpmps2, constants.gravity_mps2
+    )
+    np.testing.assert_array_equal(z[:, 1], imu + x[:, 4])
+    road = x[:, 1] - 0.03 + constants.gravity_mps2 * np.sin(x[:, 2])
+    np.testing.assert_array_equal(z[:, 2], road + 0.04 * x[:, 1])
+    z4 = rm.longitudinal_measurement(x[:, :4], inputs=inputs, c=constants)
+    np.testing.assert_array_equal(z4, np.c_[x[:, 0], imu])
