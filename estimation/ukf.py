@@ -1,11 +1,14 @@
 """An additive-noise UKF whose models take all sigma points at once (thesis §2.5, Table 2.1).
 
-Built on filterpy's `MerweScaledSigmaPoints` (the scaling of Table 2.1) and `unscented_transform`;
-filterpy's `UnscentedKalmanFilter` calls the models once per sigma point, which is too slow for the
-0.25 ms budget of a dual step. Robustness: a missing or NaN measurement component is skipped and
-named; the covariance is symmetrised every step and repaired (eigenvalue floor) if it stops being
-positive definite; divergence is the windowed mean of the normalised innovation squared (NIS)
-per measurement degree of freedom exceeding a threshold, which the caller answers with `reset`.
+Built on filterpy's `MerweScaledSigmaPoints` (the scaling and weights of Table 2.1), with
+filterpy's `unscented_transform` written out (the weights applied as a column, not a diagonal
+matrix); filterpy's `UnscentedKalmanFilter` calls the models once per sigma point, which is too
+slow for the budget of a dual step. An update runs `hx` once: the innovation gate and the
+update share its transform (docs/dual-ukf.md §10). Robustness: a missing or NaN measurement
+component is skipped and named; the covariance is symmetrised every step and repaired
+(eigenvalue floor) if it stops being positive definite; divergence is the windowed mean of the
+normalised innovation squared (NIS) per measurement degree of freedom exceeding a threshold,
+which the caller answers with `reset`.
 """
 
 from __future__ import annotations
