@@ -1,8 +1,9 @@
 """An additive-noise UKF whose models take all sigma points at once (thesis §2.5, Table 2.1).
 
-Built on filterpy's `MerweScaledSigmaPoints` (the scaling and weights of Table 2.1), with
-filterpy's `unscented_transform` written out (the weights applied as a column, not a diagonal
-matrix); filterpy's `UnscentedKalmanFilter` calls the models once per sigma point, which is too
+Filterpy's `MerweScaledSigmaPoints` (the scaling and weights of Table 2.1; the weights are
+recomputed by `merwe_weights`, tested equal, because importing `filterpy.kalman` costs every run
+1.3 s of scipy.stats), with filterpy's `unscented_transform` written out (the weights applied
+as a column, not a diagonal matrix); filterpy's `UnscentedKalmanFilter` calls the models once per sigma point, which is too
 slow for the budget of a dual step. An update runs `hx` once: the innovation gate and the
 update share its transform (docs/dual-ukf.md §10). Robustness: a missing or NaN measurement
 component is skipped and named; the covariance is symmetrised every step and repaired
@@ -21,13 +22,27 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints
 from scipy.linalg.lapack import dpotrf
 
 LOG = logging.getLogger(__name__)
 
 ProcessFn = Callable[..., np.ndarray]  # fx(x (N, n), *, dt, inputs) -> (N, n)
 MeasurementFn = Callable[..., np.ndarray]  # hx(x (N, n), *, inputs) -> (N, m)
+
+
+def merwe_weights(n: int, *, alpha: float, beta: float, kappa: float):
+    """Mean and covariance weights of Merwe's scaled sigma points (Table 2.1, eq. 2.25):
+    lambda = alpha^2 (n + kappa) - n; Wm_0 = lambda / (n + lambda), Wc_0 = Wm_0 + 1 - alpha^2 +
+    beta, every other weight 1 / (2 (n + lambda)). filterpy's `MerweScaledSigmaPoints` computes
+    the same numbers (tests/test_ukf.py checks them equal), but importing `filterpy.kalman`
+    imports scipy.stats, 1.3 s of every run's start-up, for five lines of arithmetic."""
+    lambda_ = alpha**2 * (n + kappa) - n
+    weight = 0.5 / (n + lambda_)
+    wm = np.full(2 * n + 1, weight)
+    wc = np.full(2 * n + 1, weight)
+    wc[0] = lambda_ / (n + lambda_) + (1 - alpha**2 + beta)
+    wm[0] = lambda_ / (n + lambda_)
+    return wm, wc
 
 
 def _cholesky_upper(matrix: np.ndarray) -> np.ndarray:
@@ -79,10 +94,7 @@ class VectorisedUkf:
             raise ValueError("nis_window must be >= 1 and nis_threshold_per_dof > 1")
         self.fx, self.hx = fx, hx
         self.measurement_names = tuple(measurement_names)
-        self.points = MerweScaledSigmaPoints(
-            n, alpha=alpha, beta=beta, kappa=kappa, sqrt_method=_cholesky_upper
-        )
-        self.Wm, self.Wc = self.points.Wm, self.points.Wc
+        self.Wm, self.Wc = merwe_weights(n, alpha=alpha, beta=beta, kappa=kappa)
         self._spread = n + alpha**2 * (n + kappa) - n  # n + lambda of Table 2.1
         self._wc_column = self.Wc[:, None]
         self.nis_threshold_per_dof = nis_threshold_per_dof

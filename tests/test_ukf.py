@@ -190,3 +190,32 @@ def test_closed_form_inverse_of_the_innovation_covariance(m):
     S = a @ a.T + 0.1 * np.eye(m)
     np.testing.assert_allclose(_inverse(S), np.linalg.inv(S), rtol=1e-10, atol=1e-12)
     assert _inverse(np.zeros((m, m))) is None
+
+
+@pytest.mark.parametrize(
+    ("n", "alpha", "beta", "kappa"), [(2, 1.0, 2.0, 0.0), (5, 0.1, 2.0, 0.0), (7, 0.5, 2.0, 3.0)]
+)
+def test_merwe_weights_equal_filterpys(n, alpha, beta, kappa):
+    """The weights the UKF computes itself are filterpy's, to the last bit."""
+    from mjdrive.estimation.ukf import merwe_weights
+
+    points = MerweScaledSigmaPoints(n, alpha=alpha, beta=beta, kappa=kappa)
+    wm, wc = merwe_weights(n, alpha=alpha, beta=beta, kappa=kappa)
+    np.testing.assert_array_equal(wm, points.Wm)
+    np.testing.assert_array_equal(wc, points.Wc)
+
+
+def test_a_run_does_not_import_filterpy():
+    """filterpy is the tests' reference only: importing it costs a run 1.3 s of scipy.stats."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from mjdrive.scenarios.config import resolve_scenario; "
+        "from mjdrive.scenarios.runner import ScenarioRun; "
+        "ScenarioRun(resolve_scenario('lk-road', ['duration_s=0.1'])); "
+        "print(sorted(m for m in ('filterpy', 'scipy.stats', 'scipy.signal', 'matplotlib') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
