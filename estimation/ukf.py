@@ -3,8 +3,8 @@
 Filterpy's `MerweScaledSigmaPoints` (the scaling and weights of Table 2.1; the weights are
 recomputed by `merwe_weights`, tested equal, because importing `filterpy.kalman` costs every run
 1.3 s of scipy.stats), with filterpy's `unscented_transform` written out (the weights applied
-as a column, not a diagonal matrix); filterpy's `UnscentedKalmanFilter` calls the models once per sigma point, which is too
-slow for the budget of a dual step. An update runs `hx` once: the innovation gate and the
+as a column, not a diagonal matrix); filterpy's `UnscentedKalmanFilter` calls the models
+once per sigma point, which is too slow for the budget of a dual step. An update runs `hx` once: the innovation gate and the
 update share its transform (docs/dual-ukf.md §10). Robustness: a missing or NaN measurement
 component is skipped and named; the covariance is symmetrised every step and repaired
 (eigenvalue floor) if it stops being positive definite; divergence is the windowed mean of the
