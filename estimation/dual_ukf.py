@@ -20,6 +20,7 @@ from mjdrive.estimation.drive_force import DriveForceModel
 from mjdrive.estimation.dual_ukf_config import DualUkfConfig
 from mjdrive.estimation.estimate_builder import build_estimate
 from mjdrive.estimation.gyro_bias import YawRateBiasObserver
+from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.estimation.sample_average import (
     BRAKE,
@@ -84,6 +85,7 @@ class DualUkf:
         self._lat_start_s = 0.0
         self.reinitialisations = 0
         self._gated_since: dict[str, float] = {}  # measurement -> start of its rejection run
+        self._gates: dict[str, InnovationGate] = {}  # per filter: fault / fast-change gate
 
     # --- public ---
 
@@ -189,9 +191,8 @@ class DualUkf:
         )
         self._long.predict(dt=dt, inputs=long_in, noise_scale=scale)
         self._lat.predict(dt=dt, inputs=lat_in, noise_scale=scale)
-        gate = cfg.innovation_gate_sigma or None
-        up_long = self._long.update(z_long, inputs=long_in, gate_sigma=gate)
-        up_lat = self._lat.update(z_lat, inputs=lat_in, gate_sigma=gate)
+        up_long = self._long.update(z_long, inputs=long_in, gate=self._gates.get("long"))
+        up_lat = self._lat.update(z_lat, inputs=lat_in, gate=self._gates.get("lat"))
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -301,6 +302,7 @@ class DualUkf:
             )
         else:
             self._long.reset(x0=x0, P0=P0)
+        self._new_gate("long", len(names))
         self._long_start_s = t
 
     def _start_lat(self, z_lat: np.ndarray, t: float) -> None:
@@ -337,7 +339,19 @@ class DualUkf:
             )
         else:
             self._lat.reset(x0=x0, P0=P0)
+        self._new_gate("lat", len(rm.LAT_MEASUREMENTS))
         self._lat_start_s = t
+
+    def _new_gate(self, which: str, size: int) -> None:
+        """A fresh innovation gate for a (re)started filter (none when the gate is off)."""
+        sigma = self.config.innovation_gate_sigma
+        if sigma:
+            self._gates[which] = InnovationGate(size, gate_sigma=sigma)
+
+    @property
+    def covariance_inflations(self) -> int:
+        """Filter steps on which the gate took a fast real change and inflated P (per run)."""
+        return sum(g.inflations for g in self._gates.values())
 
     # model adapters (bound once; the UKF passes dt and inputs by keyword)
     def _long_fx(self, x, *, dt, inputs):

@@ -139,20 +139,43 @@ def imu_longitudinal(vx_rate, yaw_rate, vy, grade, pitch_gradient: float, g: flo
     return road * (1.0 + g * np.cos(grade) * pitch_gradient)
 
 
-def imu_lateral(ay_kin, roll, roll_acc, bank, grade, roll_arm: float, g: float = GRAVITY_MPS2):
-    """Specific force along body y: a_y cos(roll) - h_R roll_acc + g cos(grade) sin(bank + roll).
+def imu_lateral(
+    ay_kin, roll, roll_acc, bank, grade, roll_arm: float, g: float = GRAVITY_MPS2, az_kin=0.0
+):
+    """Specific force along body y: a_y cos(roll) + a_z sin(roll) - h_R roll_acc
+    + g cos(grade) sin(bank + roll).
 
     Replaces eq. 2.28 (no gravity term, wrong sign of r vx, h_R times a rate; digest CN 1-3).
-    `ay_kin` is the kinematic lateral acceleration dvy/dt + r vx of the road frame.
+    `ay_kin` is the kinematic lateral acceleration dvy/dt + r vx of the road frame, `az_kin` its
+    normal acceleration (`road_normal_accel`): the body y axis (0, cos roll, sin roll) in the
+    road frame picks up the normal specific force a_z + g cos(grade) cos(bank) times sin(roll).
+    The thesis drops a_z (small angles on a flat road); in a 60 deg banked turn it is 1.5 g.
     """
-    return ay_kin * np.cos(roll) - roll_arm * roll_acc + g * np.cos(grade) * np.sin(bank + roll)
+    return (
+        ay_kin * np.cos(roll)
+        + az_kin * np.sin(roll)
+        - roll_arm * roll_acc
+        + g * np.cos(grade) * np.sin(bank + roll)
+    )
+
+
+def road_pitch_rate(yaw_rate, bank, grade_rate):
+    """Pitch rate of the road frame q_f = (-grade_rate + r sin bank) / cos bank (eq. 2.8, thesis
+    theta_r = -grade): a car turning on a bank pitches in the road frame, r tan(bank)."""
+    return (yaw_rate * np.sin(bank) - grade_rate) / np.cos(bank)
+
+
+def road_normal_accel(vx, vy, yaw_rate, bank, bank_rate, grade_rate):
+    """Kinematic acceleration along the road normal, (omega x v)_z = p_f v_y - q_f v_x with the
+    road frame's roll rate p_f = bank rate and pitch rate q_f (`road_pitch_rate`): on a bank
+    phi at speed V on radius R it is V^2 sin(phi) / R (14.7 m/s^2 on the speedway's 60 deg)."""
+    return bank_rate * vy - road_pitch_rate(yaw_rate, bank, grade_rate) * vx
 
 
 def yaw_gyro(yaw_rate, roll, bank, grade_rate):
     """Body-axis yaw rate, eq. 2.13: r cos(roll) - q_f sin(roll), with the road pitch rate
     q_f = (-grade_rate + r sin bank) / cos bank from eq. 2.8 (thesis theta_r = -grade)."""
-    q_f = (-grade_rate + yaw_rate * np.sin(bank)) / np.cos(bank)
-    return yaw_rate * np.cos(roll) - q_f * np.sin(roll)
+    return yaw_rate * np.cos(roll) - road_pitch_rate(yaw_rate, bank, grade_rate) * np.sin(roll)
 
 
 # --- longitudinal filter (eq. 2.24-2.26, corrected) ---
@@ -257,7 +280,9 @@ def lateral_derivatives(x: np.ndarray, *, inputs: LateralInputs, c: ModelConstan
 
     dvy/dt = a_y - r vx, a_y = (F_y^f + F_y^r)/m - g cos(grade) sin(bank) (eq. 2.19, 2.22);
     dr/dt = (l_f F_y^f - l_r F_y^r) / I_zz (eq. 2.27; the bank terms cancel, CN 4);
-    bank at a constant rate; roll from eq. 2.23 with the kinematic a_y (bank acceleration zero).
+    bank at a constant rate; roll from eq. 2.23 driven by the specific force along body y of
+    `imu_lateral` (with the normal acceleration a_z sin(roll): the roll moment of the normal
+    load, 2 g on a 60 deg bank, where eq. 2.23's small-angle form has g; bank acceleration zero).
     """
     W, w = lateral_linear_system(inputs=inputs, c=c)
     return lateral_derivatives_from(x, W=W, w=w, inputs=inputs, c=c)
@@ -275,7 +300,12 @@ def lateral_derivatives_from(
     ay_kin = full[:, 6] - gravity
     roll = x[:, 4]
     k = c.sprung_mass_kg * c.roll_arm_m / c.roll_inertia_eq_kgm2
-    xdot[:, 5] += k * (g_cos * np.sin(roll + x[:, 2]) + ay_kin * np.cos(roll))
+    az_kin = road_normal_accel(
+        inputs.vx_mps, x[:, 0], x[:, 1], x[:, 2], x[:, 3], inputs.grade_rate_radps
+    )
+    xdot[:, 5] += k * (
+        g_cos * np.sin(roll + x[:, 2]) + ay_kin * np.cos(roll) + az_kin * np.sin(roll)
+    )
     return xdot, ay_kin, xdot[:, 5]
 
 
@@ -321,10 +351,12 @@ def lateral_measurement(x: np.ndarray, *, inputs: LateralInputs, c: ModelConstan
     sin_roll = np.sin(roll)
     ay_kin = full[:, 6] - g_cos * sin_bank
     k = c.sprung_mass_kg * c.roll_arm_m / c.roll_inertia_eq_kgm2
-    roll_acc = full[:, 5] + k * (g_cos * sin_total + ay_kin * cos_roll)
-    z = np.empty((x.shape[0], 2))
-    z[:, 0] = ay_kin * cos_roll - c.roll_arm_m * roll_acc + g_cos * sin_total
     q_road = (x[:, 1] * sin_bank - inputs.grade_rate_radps) / np.cos(bank)
+    az_kin = x[:, 3] * x[:, 0] - q_road * inputs.vx_mps  # road_normal_accel, shared trig
+    body_y = ay_kin * cos_roll + az_kin * sin_roll + g_cos * sin_total
+    roll_acc = full[:, 5] + k * body_y
+    z = np.empty((x.shape[0], 2))
+    z[:, 0] = body_y - c.roll_arm_m * roll_acc
     z[:, 1] = x[:, 1] * cos_roll - q_road * sin_roll
     return z
 

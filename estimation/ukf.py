@@ -21,6 +21,8 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, unscented_transform
 from scipy.linalg.lapack import dpotrf
 
+from mjdrive.estimation.innovation_gate import InnovationGate
+
 LOG = logging.getLogger(__name__)
 
 ProcessFn = Callable[..., np.ndarray]  # fx(x (N, n), *, dt, inputs) -> (N, n)
@@ -121,13 +123,15 @@ class VectorisedUkf:
         *,
         inputs: Any = None,
         gate_sigma: float | None = None,
+        gate: InnovationGate | None = None,
     ) -> UpdateResult:
         """Correct with the finite components of z; None or all-NaN skips the update. With
         `gate_sigma`, a component whose innovation exceeds `gate_sigma` times its predicted
         1-sigma (sqrt of S_ii) is rejected as an outlier (innovation gating) and named in
-        `gated`; the others are used."""
-        if gate_sigma is not None and z is not None:
-            gated = self._gated(np.asarray(z, dtype=float), inputs, gate_sigma)
+        `gated`; the others are used. With `gate` (its own sigma), only the components it
+        classes as faults are rejected; for a fast real change it inflates P first."""
+        if (gate_sigma is not None or gate is not None) and z is not None:
+            gated = self._gated(np.asarray(z, dtype=float), inputs, gate_sigma, gate)
             if gated:
                 z = np.where(gated, np.nan, np.asarray(z, dtype=float))
                 result = self.update(z, inputs=inputs)
@@ -187,14 +191,23 @@ class VectorisedUkf:
             return UpdateResult(innovation, innovation_std, skipped, nis, dof)
         return UpdateResult(nu, nu_std, skipped, nis, dof)
 
-    def _gated(self, z: np.ndarray, inputs: Any, gate_sigma: float) -> list[bool]:
-        """Which finite components of z lie beyond the gate (per-component innovation test)."""
+    def _gated(
+        self, z: np.ndarray, inputs: Any, gate_sigma: float | None, gate: InnovationGate | None
+    ) -> list[bool]:
+        """Which finite components of z lie beyond the gate (per-component innovation test);
+        with `gate`, those it classes as faults, after any covariance inflation it asks for."""
         ok = np.isfinite(z)
         if z.shape != (len(self.measurement_names),) or not ok.any():
             return []
         sigmas = self._sigmas if self._sigmas is not None else self._sigma_points()
         Z = self.hx(sigmas, inputs=inputs)
         zp, S = unscented_transform(Z, self.Wm, self.Wc, self.R)
+        if gate is not None:
+            rejected, inflation = gate.screen(np.where(ok, z - zp, np.nan), S.diagonal(), np.diag(self.R))
+            if inflation > 1.0:
+                self.P = self.P * inflation
+                self._sigmas = self._sigma_points()
+            return rejected.tolist() if rejected.any() else []
         bound = gate_sigma * np.sqrt(np.maximum(S.diagonal(), 0.0))
         gated = ok & (np.abs(np.where(ok, z, zp) - zp) > bound)
         return gated.tolist() if gated.any() else []

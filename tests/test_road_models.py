@@ -68,9 +68,10 @@ def _derivative(fn, t, eps=1e-4):
     return (fn(t + eps) - fn(t - eps)) / (2.0 * eps)
 
 
-def _imu_truth(t):
+def _imu_truth(t, road_to_inertial=_road_to_inertial, body_to_inertial=_body_to_inertial):
     """Specific force and angular velocity of a body IMU H above the roll axis, by finite
     differences of inertial positions and rotation matrices (no model equations)."""
+    _road_to_inertial, _body_to_inertial = road_to_inertial, body_to_inertial
 
     def velocity(s):
         return _road_to_inertial(s) @ np.array([_vx(s), _vy(s), 0.0])
@@ -105,6 +106,39 @@ def test_imu_models_match_rigid_body_kinematics(t):
     # the gravity and lever-arm terms are far larger than the tolerance: signs are tested
     assert abs(G * math.sin(_grade(t))) > 0.3
     assert abs(G * math.sin(_bank(t) + _roll(t))) > 0.05 or abs(H * roll_acc) > 0.05
+
+
+def _speedway_bank(t):
+    return -math.radians(60.0) + 0.05 * math.sin(0.8 * t)
+
+
+def _speedway_road(t):
+    """A 60 deg banked turn at 2.5 x the test speed's yaw rate (the speedway's turns)."""
+    return _rz(0.37 * t) @ _ry(-_grade(t)) @ _rx(_speedway_bank(t))
+
+
+@pytest.mark.parametrize("t", [0.3, 1.7, 4.2])
+def test_imu_lateral_on_a_60_degree_bank_needs_the_normal_acceleration(t):
+    """At 60 deg of bank the body y axis, rolled on the road, picks up the normal specific
+    force a_z + g cos(bank) (2 g in a neutral turn): `imu_lateral` with `road_normal_accel`
+    matches the rigid-body kinematics; without a_z it misses a_z sin(roll)."""
+    body = lambda s: _speedway_road(s) @ _rx(_roll(s))  # noqa: E731
+    force, gyro_z, _ = _imu_truth(t, _speedway_road, body)
+    omega = _speedway_road(t).T @ _derivative(_speedway_road, t)
+    yaw_rate = omega[1, 0]
+    ay_kin = _derivative(_vy, t) + yaw_rate * _vx(t)
+    roll_acc = (_roll(t + 1e-3) - 2 * _roll(t) + _roll(t - 1e-3)) / 1e-6
+    bank, grade = _speedway_bank(t), _grade(t)
+    az = rm.road_normal_accel(
+        _vx(t), _vy(t), yaw_rate, bank, _derivative(_speedway_bank, t), _derivative(_grade, t)
+    )
+    fy = rm.imu_lateral(ay_kin, _roll(t), roll_acc, bank, grade, H, G, az_kin=az)
+    small_angle = rm.imu_lateral(ay_kin, _roll(t), roll_acc, bank, grade, H, G)
+    gyro = rm.yaw_gyro(yaw_rate, _roll(t), bank, _derivative(_grade, t))
+    assert abs(az) > 5.0  # psi' sin(bank) V: 0.37 rad/s on 60 deg at 20 m/s, 0.65 g
+    assert fy == pytest.approx(force[1], abs=0.05)
+    assert abs(small_angle - force[1]) > 0.1 or abs(_roll(t)) < 0.005
+    assert gyro == pytest.approx(gyro_z, abs=5e-4)
 
 
 def test_signs_of_the_public_road_angles():
@@ -234,7 +268,8 @@ def test_lateral_measurement_is_the_imu_models_of_the_lateral_dynamics(constants
     )
     _, ay_kin, roll_acc = rm.lateral_derivatives(x, inputs=inputs, c=constants)
     z = rm.lateral_measurement(x, inputs=inputs, c=constants)
-    fy = rm.imu_lateral(ay_kin, x[:, 4], roll_acc, x[:, 2], 0.05, constants.roll_arm_m)
+    az = rm.road_normal_accel(inputs.vx_mps, x[:, 0], x[:, 1], x[:, 2], x[:, 3], 0.01)
+    fy = rm.imu_lateral(ay_kin, x[:, 4], roll_acc, x[:, 2], 0.05, constants.roll_arm_m, az_kin=az)
     gyro = rm.yaw_gyro(x[:, 1], x[:, 4], x[:, 2], 0.01)
     np.testing.assert_allclose(z[:, 0], fy, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(z[:, 1], gyro, rtol=1e-12, atol=1e-14)

@@ -1,0 +1,89 @@
+"""Innovation gate that tells a sensor fault from a fast real change (docs/faults.md).
+
+A plain k-sigma gate rejects every innovation beyond `gate_sigma` predicted sigmas. That is
+right for a fault, but a real change the process model does not expect this fast (the 60 deg
+bank ramps of a speedway's clothoids: bank rates of 0.7 rad/s, where the random-walk model
+of a public road's bank rate allows a few hundredths) also drives the innovation past the gate,
+and a filter that rejects it predicts open-loop, its covariance small, and never recovers.
+
+The two differ in how they arrive. Sensor faults of the kinds the stack meets (a bias step, a
+stuck or dead signal, a spike) arrive in one sample: the innovation jumps past the gate
+between two filter steps. A real change of a road and a car reaches the sensors through
+bounded accelerations: the innovation creeps past the gate, its step-to-step change staying
+small. So, per measurement component,
+
+- a *jump*: beyond the gate, and the change of the normalised innovation since the previous
+  step alone exceeds `gate_sigma` (|nu_k - nu_{k-1}| > gate sigma_k): rejected, and every
+  following step of the same rejection run too (the caller's `gate_accept_s` rule decides
+  when a persistent one is a new level);
+- a *drift*: beyond the gate, but arrived gradually: accepted, with the prior covariance
+  inflated first so that the innovation is consistent (a fading-memory / strong-tracking step,
+  Xia, Rao, Ying and Shen, "Adaptive fading Kalman filter with an application", Automatica 30
+  (1994); lambda = (nu^2 - R) / (S - R) makes nu one predicted sigma of S(lambda) = lambda
+  (S - R) + R, the innovation covariance of lambda P for a measurement linear in the state).
+
+For white noise the normalised step change has a standard deviation of sqrt(2): a false jump
+needs a 3.5-sigma sample on top of an innovation already beyond the gate. A slow drift of a
+sensor (a bias ramp) is, by this test, a real change: no single-channel test can tell them
+apart (docs/faults.md, limits).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class InnovationGate:
+    """Per-component jump / drift classification over consecutive filter steps."""
+
+    def __init__(
+        self,
+        size: int,
+        *,
+        gate_sigma: float,
+        max_inflation: float = 1e4,
+        target_sigma: float = 1.0,
+    ) -> None:
+        if not gate_sigma > 1.0:
+            raise ValueError(f"InnovationGate: gate_sigma must exceed 1, got {gate_sigma}")
+        if not max_inflation >= 1.0:
+            raise ValueError(f"InnovationGate: max_inflation must be >= 1, got {max_inflation}")
+        self.gate_sigma = float(gate_sigma)
+        self.max_inflation = float(max_inflation)
+        self.target_sigma = float(target_sigma)
+        self._previous = np.full(size, np.nan)  # last normalised innovation per component
+        self._faulted = np.zeros(size, dtype=bool)  # inside a rejection run that began by a jump
+        self.inflations = 0  # steps on which the covariance was inflated
+
+    def reset(self) -> None:
+        """Forget the history (after the filter is re-initialised)."""
+        self._previous[:] = np.nan
+        self._faulted[:] = False
+
+    def screen(
+        self, innovation: np.ndarray, s_diag: np.ndarray, r_diag: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """(rejected components, covariance inflation factor >= 1) for one step's innovation
+        (NaN where no measurement), its predicted variances S_ii and the noise variances R_ii."""
+        ok = np.isfinite(innovation)
+        std = np.sqrt(np.maximum(s_diag, 1e-300))
+        nu = np.where(ok, innovation / std, np.nan)
+        beyond = ok & (np.abs(np.nan_to_num(nu)) > self.gate_sigma)
+        step = np.abs(nu - self._previous)
+        jump = beyond & ~(step <= self.gate_sigma)  # a NaN history counts as a jump
+        self._faulted = beyond & (self._faulted | jump)
+        drift = beyond & ~self._faulted
+        self._previous = np.where(ok, nu, np.nan)
+        inflation = 1.0
+        if drift.any():
+            state_part = np.maximum(s_diag - r_diag, 1e-300)
+            target = np.square(innovation[drift]) / self.target_sigma**2
+            need = (target - r_diag[drift]) / state_part[drift]
+            inflation = float(min(max(1.0, float(need.max())), self.max_inflation))
+            if math.isfinite(inflation) and inflation > 1.0:
+                self.inflations += 1
+            else:
+                inflation = 1.0
+        return self._faulted.copy(), inflation
