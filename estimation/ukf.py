@@ -203,7 +203,8 @@ class VectorisedUkf:
         Z = self.hx(sigmas, inputs=inputs)
         zp, S = unscented_transform(Z, self.Wm, self.Wc, self.R)
         if gate is not None:
-            rejected, inflation = gate.screen(np.where(ok, z - zp, np.nan), S.diagonal(), np.diag(self.R))
+            innovation = np.where(ok, z - zp, np.nan)
+            rejected, inflation = gate.screen(innovation, S.diagonal(), np.diag(self.R))
             if inflation > 1.0:
                 self.P = self.P * inflation
                 self._sigmas = self._sigma_points()
