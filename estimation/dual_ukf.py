@@ -86,6 +86,7 @@ class DualUkf:
         self.reinitialisations = 0
         self._gated_since: dict[str, float] = {}  # measurement -> start of its rejection run
         self._gates: dict[str, InnovationGate] = {}  # per filter: fault / fast-change gate
+        self._inflations_before = 0  # inflations of the gates of earlier (re)starts
 
     # --- public ---
 
@@ -345,13 +346,15 @@ class DualUkf:
     def _new_gate(self, which: str, size: int) -> None:
         """A fresh innovation gate for a (re)started filter (none when the gate is off)."""
         sigma = self.config.innovation_gate_sigma
+        old = self._gates.get(which)
+        self._inflations_before += old.inflations if old is not None else 0
         if sigma:
             self._gates[which] = InnovationGate(size, gate_sigma=sigma)
 
     @property
     def covariance_inflations(self) -> int:
-        """Filter steps on which the gate took a fast real change and inflated P (per run)."""
-        return sum(g.inflations for g in self._gates.values())
+        """Filter steps on which the gate took a fast real change and inflated P (this run)."""
+        return self._inflations_before + sum(g.inflations for g in self._gates.values())
 
     # model adapters (bound once; the UKF passes dt and inputs by keyword)
     def _long_fx(self, x, *, dt, inputs):

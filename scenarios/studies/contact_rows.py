@@ -66,6 +66,8 @@ def _speedway_run(quick: bool) -> dict[str, float]:
         "airborne_steps": float(events[1]),
         "distance_m": float(station[-1] - station[0]),
         "failures": float(plant.contacts.failures),
+        "inflations": float(getattr(run.estimator, "covariance_inflations", math.nan)),
+        "reinitialisations": float(getattr(run.estimator, "reinitialisations", math.nan)),
     }
 
 
@@ -142,6 +144,15 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
             quantity=f"{run}: bank estimate error rms (dual UKF)",
             thesis="-",
             ours=f"{r['bank_err_rms_deg']:.2f} deg",
+            target="reported",
+            met=None,
+        ),
+        ResultRow(
+            case=CASE,
+            quantity=f"{run}: innovation gate, filter steps with the covariance inflated for a "
+            "fast real change (bank ramps) / filter restarts",
+            thesis="-",
+            ours=f"{r['inflations']:.0f} / {r['reinitialisations']:.0f}",
             target="reported",
             met=None,
         ),
