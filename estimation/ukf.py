@@ -1,15 +1,15 @@
 """An additive-noise UKF whose models take all sigma points at once (thesis §2.5, Table 2.1).
 
-Filterpy's `MerweScaledSigmaPoints` (the scaling and weights of Table 2.1; the weights are
+The sigma points and weights are filterpy's `MerweScaledSigmaPoints` (Table 2.1; the weights
 recomputed by `merwe_weights`, tested equal, because importing `filterpy.kalman` costs every run
 1.3 s of scipy.stats), with filterpy's `unscented_transform` written out (the weights applied
-as a column, not a diagonal matrix); filterpy's `UnscentedKalmanFilter` calls the models
-once per sigma point, which is too slow for the budget of a dual step. An update runs `hx` once: the innovation gate and the
-update share its transform (docs/dual-ukf.md §10). Robustness: a missing or NaN measurement
-component is skipped and named; the covariance is symmetrised every step and repaired
-(eigenvalue floor) if it stops being positive definite; divergence is the windowed mean of the
-normalised innovation squared (NIS) per measurement degree of freedom exceeding a threshold,
-which the caller answers with `reset`.
+as a column, not a diagonal matrix); filterpy's `UnscentedKalmanFilter` calls the models once
+per sigma point, which is too slow for the budget of a dual step. An update runs `hx` once: the
+innovation gate and the update share its transform (docs/dual-ukf.md §10). Robustness: a
+missing or NaN measurement component is skipped and named; the covariance is symmetrised every
+step and repaired (eigenvalue floor) if it stops being positive definite; divergence is the
+windowed mean of the normalised innovation squared (NIS) per measurement degree of freedom
+exceeding a threshold, which the caller answers with `reset`.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf
+
+from mjdrive.estimation.innovation_gate import InnovationGate
 
 LOG = logging.getLogger(__name__)
 
@@ -152,12 +154,15 @@ class VectorisedUkf:
         *,
         inputs: Any = None,
         gate_sigma: float | None = None,
+        gate: InnovationGate | None = None,
     ) -> UpdateResult:
         """Correct with the finite components of z; None or all-NaN skips the update. With
         `gate_sigma`, a component whose innovation exceeds `gate_sigma` times its predicted
         1-sigma (sqrt of S_ii) is rejected as an outlier (innovation gating) and named in
-        `gated`; the others are used. One pass: hx runs once on all sigma points, and the gate
-        and the update share its transform (the used components' block of the full one)."""
+        `gated`; the others are used. With `gate` (an `InnovationGate`, its own sigma), only
+        the components it classes as faults are rejected; for a fast real change it inflates P
+        first (and the transform is redone on the redrawn sigma points). One pass otherwise:
+        hx runs once on all sigma points, and the gate and the update share its transform."""
         names = self.measurement_names
         m = len(names)
         if z is None:
@@ -172,8 +177,17 @@ class VectorisedUkf:
         sigmas = self._sigmas if self._sigmas is not None else self._sigma_points()
         zp, dev, S = self._transform(self.hx(sigmas, inputs=inputs), self.R)
         gated_names: tuple[str, ...] = ()
-        if gate_sigma is not None:
-            gated = self._gate(z, ok, zp, S, gate_sigma).tolist()
+        if gate is not None or gate_sigma is not None:
+            if gate is not None:
+                innovation = np.where(ok, z - zp, np.nan)
+                rejected, inflation = gate.screen(innovation, S.diagonal(), np.diag(self.R))
+                if inflation > 1.0:  # a fast real change: P inflated, the transform redone
+                    self.P = self.P * inflation
+                    sigmas = self._sigmas = self._sigma_points()
+                    zp, dev, S = self._transform(self.hx(sigmas, inputs=inputs), self.R)
+                gated = (np.asarray(rejected, dtype=bool) & ok).tolist()
+            else:
+                gated = self._gate(z, ok, zp, S, gate_sigma).tolist()
             if any(gated):
                 gated_names = tuple(n for n, g in zip(names, gated, strict=True) if g)
                 ok_list = [good and not g for good, g in zip(ok_list, gated, strict=True)]
