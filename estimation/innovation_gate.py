@@ -53,37 +53,43 @@ class InnovationGate:
         self.gate_sigma = float(gate_sigma)
         self.max_inflation = float(max_inflation)
         self.target_sigma = float(target_sigma)
-        self._previous = np.full(size, np.nan)  # last normalised innovation per component
-        self._faulted = np.zeros(size, dtype=bool)  # inside a rejection run that began by a jump
+        self._size = size
+        self._previous = [math.nan] * size  # last normalised innovation per component
+        self._faulted = [False] * size  # inside a rejection run that began by a jump
         self.inflations = 0  # steps on which the covariance was inflated
 
     def reset(self) -> None:
         """Forget the history (after the filter is re-initialised)."""
-        self._previous[:] = np.nan
-        self._faulted[:] = False
+        self._previous = [math.nan] * self._size
+        self._faulted = [False] * self._size
 
     def screen(
         self, innovation: np.ndarray, s_diag: np.ndarray, r_diag: np.ndarray
     ) -> tuple[np.ndarray, float]:
         """(rejected components, covariance inflation factor >= 1) for one step's innovation
-        (NaN where no measurement), its predicted variances S_ii and the noise variances R_ii."""
-        ok = np.isfinite(innovation)
-        std = np.sqrt(np.maximum(s_diag, 1e-300))
-        nu = np.where(ok, innovation / std, np.nan)
-        beyond = ok & (np.abs(np.nan_to_num(nu)) > self.gate_sigma)
-        step = np.abs(nu - self._previous)
-        jump = beyond & ~(step <= self.gate_sigma)  # a NaN history counts as a jump
-        self._faulted = beyond & (self._faulted | jump)
-        drift = beyond & ~self._faulted
-        self._previous = np.where(ok, nu, np.nan)
+        (NaN where no measurement), its predicted variances S_ii and the noise variances R_ii.
+        Per component in Python floats: two or three components a filter, where numpy's
+        per-call cost was most of a dual-UKF step's gate."""
+        gate, target_var = self.gate_sigma, self.target_sigma**2
+        previous, faulted = self._previous, self._faulted
+        need_max, drifting = -math.inf, False
+        for i, (x, s, r) in enumerate(
+            zip(innovation.tolist(), s_diag.tolist(), r_diag.tolist(), strict=True)
+        ):
+            ok = math.isfinite(x)
+            nu = x / math.sqrt(max(s, 1e-300)) if ok else math.nan
+            beyond = ok and abs(nu) > gate
+            jump = beyond and not abs(nu - previous[i]) <= gate  # a NaN history: a jump
+            faulted[i] = beyond and (faulted[i] or jump)
+            previous[i] = nu
+            if beyond and not faulted[i]:  # a drift
+                drifting = True
+                need_max = max(need_max, (x * x / target_var - r) / max(s - r, 1e-300))
         inflation = 1.0
-        if drift.any():
-            state_part = np.maximum(s_diag - r_diag, 1e-300)
-            target = np.square(innovation[drift]) / self.target_sigma**2
-            need = (target - r_diag[drift]) / state_part[drift]
-            inflation = float(min(max(1.0, float(need.max())), self.max_inflation))
+        if drifting:
+            inflation = float(min(max(1.0, need_max), self.max_inflation))
             if math.isfinite(inflation) and inflation > 1.0:
                 self.inflations += 1
             else:
                 inflation = 1.0
-        return self._faulted.copy(), inflation
+        return np.array(faulted, dtype=bool), inflation
