@@ -124,7 +124,6 @@ def run_reproduction(*, output: Path, quick: bool = False, cases: list[str] | No
     if unknown:
         known = ", ".join(CASES)
         raise ScenarioError(f"reproduce --case: unknown case(s) {unknown}; known: {known}")
-    kept = _sections(output.read_text()) if output.exists() and cases else {}
     new: dict[str, str] = {}
     all_rows: list[ResultRow] = []
     for name in names:
@@ -133,6 +132,8 @@ def run_reproduction(*, output: Path, quick: bool = False, cases: list[str] | No
         stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
         command = f"mjdrive reproduce --case {name}{' --quick' if quick else ''}"
         new[name] = f"{_SECTION}`{name}`: `{command}`, {stamp}\n\n{format_results(rows)}"
+    # read now, not at the start: another `--case` run may have written its section meanwhile
+    kept = _sections(output.read_text()) if output.exists() and cases else {}
     body = "\n".join(new.get(n) or kept[n] for n in CASES if n in new or n in kept)
     output.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(output, lambda tmp: tmp.write_text(_INTRO + "\n" + body))
