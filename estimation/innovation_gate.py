@@ -16,11 +16,15 @@ small. So, per measurement component,
   step alone exceeds `gate_sigma` (|nu_k - nu_{k-1}| > gate sigma_k): rejected, and every
   following step of the same rejection run too (the caller's `gate_accept_s` rule decides
   when a persistent one is a new level);
-- a *drift*: beyond the gate, but arrived gradually: accepted, with the prior covariance
-  inflated first so that the innovation is consistent (a fading-memory / strong-tracking step,
-  Xia, Rao, Ying and Shen, "Adaptive fading Kalman filter with an application", Automatica 30
+- a *drift*: beyond the gate, but arrived gradually, and beyond it on the same side for
+  `drift_steps` consecutive steps (sensor noise larger than the filter assumes also creeps
+  past the gate now and then, but not for several steps on one side; without this rule, x4
+  noise inflated the covariance into divergence): accepted, with the prior covariance inflated
+  first so that the innovation is consistent (a fading-memory / strong-tracking step, Xia,
+  Rao, Ying and Shen, "Adaptive fading Kalman filter with an application", Automatica 30
   (1994); lambda = (nu^2 - R) / (S - R) makes nu one predicted sigma of S(lambda) = lambda
   (S - R) + R, the innovation covariance of lambda P for a measurement linear in the state).
+  Until then it is rejected, as a plain gate would.
 
 For white noise the normalised step change has a standard deviation of sqrt(2): a false jump
 needs a 3.5-sigma sample on top of an innovation already beyond the gate. A slow drift of a
@@ -45,6 +49,7 @@ class InnovationGate:
         gate_sigma: float,
         max_inflation: float = 1e4,
         target_sigma: float = 1.0,
+        drift_steps: int = 5,
     ) -> None:
         if not gate_sigma > 1.0:
             raise ValueError(f"InnovationGate: gate_sigma must exceed 1, got {gate_sigma}")
@@ -53,7 +58,11 @@ class InnovationGate:
         self.gate_sigma = float(gate_sigma)
         self.max_inflation = float(max_inflation)
         self.target_sigma = float(target_sigma)
+        if drift_steps < 1:
+            raise ValueError(f"InnovationGate: drift_steps must be >= 1, got {drift_steps}")
+        self.drift_steps = int(drift_steps)
         self._size = size
+        self._beyond_run = [0] * size  # consecutive steps beyond the gate on one side
         self._previous = [math.nan] * size  # last normalised innovation per component
         self._faulted = [False] * size  # inside a rejection run that began by a jump
         self.inflations = 0  # steps on which the covariance was inflated
@@ -62,6 +71,7 @@ class InnovationGate:
         """Forget the history (after the filter is re-initialised)."""
         self._previous = [math.nan] * self._size
         self._faulted = [False] * self._size
+        self._beyond_run = [0] * self._size
 
     def screen(
         self, innovation: np.ndarray, s_diag: np.ndarray, r_diag: np.ndarray
@@ -71,8 +81,9 @@ class InnovationGate:
         Per component in Python floats: two or three components a filter, where numpy's
         per-call cost was most of a dual-UKF step's gate."""
         gate, target_var = self.gate_sigma, self.target_sigma**2
-        previous, faulted = self._previous, self._faulted
+        previous, faulted, run = self._previous, self._faulted, self._beyond_run
         need_max, drifting = -math.inf, False
+        rejected = [False] * len(faulted)
         for i, (x, s, r) in enumerate(
             zip(innovation.tolist(), s_diag.tolist(), r_diag.tolist(), strict=True)
         ):
@@ -81,8 +92,12 @@ class InnovationGate:
             beyond = ok and abs(nu) > gate
             jump = beyond and not abs(nu - previous[i]) <= gate  # a NaN history: a jump
             faulted[i] = beyond and (faulted[i] or jump)
+            same_side = beyond and run[i] and (nu > 0.0) == (previous[i] > 0.0)
+            run[i] = run[i] + 1 if same_side else int(beyond)
             previous[i] = nu
-            if beyond and not faulted[i]:  # a drift
+            if faulted[i] or (beyond and run[i] < self.drift_steps):
+                rejected[i] = True  # a fault, or not yet a sustained one-sided drift (noise)
+            elif beyond:  # a drift
                 drifting = True
                 need_max = max(need_max, (x * x / target_var - r) / max(s - r, 1e-300))
         inflation = 1.0
@@ -92,4 +107,4 @@ class InnovationGate:
                 self.inflations += 1
             else:
                 inflation = 1.0
-        return np.array(faulted, dtype=bool), inflation
+        return np.array(rejected, dtype=bool), inflation

@@ -31,9 +31,10 @@ def test_a_drift_past_the_gate_is_accepted_with_the_covariance_inflated():
     inflations = []
     for value in np.arange(0.0, 0.8, 0.05):  # creeps past 5 sigma (0.5) by half a sigma a step
         rejected, inflation = gate.screen(np.array([value, 0.0]), S, R)
-        assert not rejected.any()
+        # beyond the gate (from 0.55): rejected until it has stayed there drift_steps (5) steps
+        assert rejected.tolist() == [0.5 < value < 0.74, False]
         inflations.append(inflation)
-    assert inflations[:10] == [1.0] * 10  # inside the gate: no inflation
+    assert inflations[:15] == [1.0] * 15  # inside the gate, then four rejected steps
     nu = 0.75  # the last innovation becomes one predicted sigma of S(lambda)
     assert inflations[-1] == pytest.approx((nu**2 - R[0]) / (S[0] - R[0]))
     assert gate.inflations == sum(i > 1.0 for i in inflations)
@@ -91,3 +92,14 @@ def test_the_ukf_follows_a_fast_ramp_and_rejects_a_step_fault():
     step = np.where(np.arange(n) >= 200, 1.0, 0.0)  # a bias step on a constant level
     faulted = _run(np.zeros(n), step + noise, InnovationGate(1, gate_sigma=5.0))
     assert faulted.max() < 0.02  # rejected: the level estimate never moves
+
+
+def test_noise_beyond_the_gate_on_alternating_sides_is_rejected_not_inflated():
+    """Noise larger than the filter assumes crosses the gate without staying on one side: a
+    plain rejection, never a covariance inflation (x4 noise once inflated into divergence)."""
+    gate = InnovationGate(1, gate_sigma=5.0)
+    gate.screen(np.array([0.45]), S[:1], R[:1])
+    for value in (0.55, 0.6, 0.58, 0.7, -0.2, 0.6, -0.1, 0.56):  # never 5 beyond on one side
+        rejected, inflation = gate.screen(np.array([value]), S[:1], R[:1])
+        assert rejected.tolist() == [abs(value) > 0.5] and inflation == 1.0
+    assert gate.inflations == 0
