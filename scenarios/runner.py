@@ -340,8 +340,8 @@ class ScenarioRun:
         report_every = max(1, ticks // 20)
         clock = time.perf_counter
         for tick in range(ticks):
-            self._tick(tick, state, result)
-            if sch.due("record", tick) or sch.due("camera", tick):
+            due = self._tick(tick, state, result)
+            if due["record"] or due["camera"]:
                 # the truth at this time was read for the row or the camera (cached): the end?
                 end = self.ending.reason(time_s=plant.time_s, station_m=plant.truth().station_m)
                 if end is not None:
@@ -357,13 +357,14 @@ class ScenarioRun:
             if progress is not None and tick % report_every == 0:
                 progress(plant.time_s, duration)
 
-    def _tick(self, tick: int, state: LoopState, result: RunResult) -> None:
-        """Run every component due at this tick, in the fixed order of the module docstring."""
+    def _tick(self, tick: int, state: LoopState, result: RunResult) -> dict[str, bool]:
+        """Run every component due at this tick, in the fixed order of the module docstring;
+        which were due."""
         sch, plant, timings, phase = self.schedule, self.plant, result.timings, result.phase_s
         clock = time.perf_counter
         t_sensors = clock()
         now = plant.time_s
-        due = {name: sch.due(name, tick) for name in sch.period_steps}
+        due = sch.due_at(tick)
         if due["sensor"]:
             state.sample = self.faults.sample(plant.sense())
             state.station_hint_m += _finite_mean(state.sample.wheel_speed_mps) * sch.period_s(
@@ -433,9 +434,11 @@ class ScenarioRun:
             t0 = clock()
             self._record(result.trace, tick, state, fresh_lateral=due["lateral"])
             phase["record"] += clock() - t0
+        return due
 
     def _record(self, trace: Trace, tick: int, state: LoopState, *, fresh_lateral: bool) -> None:
         truth = self.plant.truth()
+        details = {**state.lateral.details, **state.longitudinal.details}
         record_row(
             trace=trace,
             truth=truth,
@@ -443,12 +446,11 @@ class ScenarioRun:
             estimate=state.estimates.road,
             command=state.command,
             accel_cmd_mps2=state.longitudinal.acceleration_mps2,
-            lateral_details={**state.lateral.details, **state.longitudinal.details},
+            lateral_details=details,
             lane=self.lane,
             pose=self.plant.body_pose() if self._pose_due(tick) else None,
             steering_ratio=self.nominal.steering.ratio,
         )
-        details = {**state.lateral.details, **state.longitudinal.details}
         self.faults.record(trace, truth.time_s, estimate=state.estimates.road, details=details)
         if fresh_lateral:
             for name, vector in state.lateral.vectors.items():

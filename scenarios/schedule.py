@@ -52,3 +52,8 @@ class MultiRateSchedule:
     def due(self, name: str, tick: int) -> bool:
         """Is `name` due at this tick (tick 0 runs everything)?"""
         return (tick * self.tick_steps) % self.period_steps[name] == 0
+
+    def due_at(self, tick: int) -> dict[str, bool]:
+        """`due` of every component at this tick, in one pass (the runner asks every tick)."""
+        phase = tick * self.tick_steps
+        return {name: phase % steps == 0 for name, steps in self.period_steps.items()}
