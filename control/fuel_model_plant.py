@@ -29,11 +29,12 @@ symbols. The plant's fuel figures still come only from `models.engine_map`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import casadi as ca
 import numpy as np
 
+from mjdrive.control.fuel_model import Driveline
 from mjdrive.models.engine_map import IDLE_FUEL_RATE_GPS, RPM_PER_RADPS, EngineMap
 from mjdrive.models.params import VehicleParams
 
@@ -128,35 +129,24 @@ def fit_plant_fuel(
 
 
 @dataclass(frozen=True, slots=True)
-class PlantDriveline:
-    """The nominal driveline the model needs (SI), from `VehicleParams`."""
+class PlantDriveline(Driveline):
+    """The nominal driveline the model needs (SI), from `VehicleParams`: eq. 5.5-5.7's
+    `Driveline` plus the inertias, the converter and the idle speed."""
 
-    mass_kg: float
     wheel_inertia_kgm2: float  # one wheel
     engine_inertia_kgm2: float
-    wheel_radius_m: float
-    final_drive_ratio: float
-    gear_ratios: tuple[float, ...]
-    efficiency_per_gear: tuple[float, ...]
-    drag_factor_kgpm: float
-    rolling_resistance_n: float
     lockup_speed_mps: float
     converter_k_factor: float
     idle_speed_radps: float
 
     @classmethod
     def from_params(cls, params: VehicleParams) -> PlantDriveline:
-        a, pt = params.aero, params.powertrain
+        pt = params.powertrain
+        base = Driveline.from_params(params)
         return cls(
-            mass_kg=params.chassis.mass_kg,
+            **{f.name: getattr(base, f.name) for f in fields(Driveline)},
             wheel_inertia_kgm2=params.tire.wheel_inertia_kgm2,
             engine_inertia_kgm2=pt.engine_inertia_kgm2,
-            wheel_radius_m=params.tire.radius_m,
-            final_drive_ratio=pt.final_drive_ratio,
-            gear_ratios=pt.gear_ratios,
-            efficiency_per_gear=pt.efficiency_per_gear,
-            drag_factor_kgpm=0.5 * a.air_density_kgpm3 * a.frontal_area_m2 * a.drag_coefficient,
-            rolling_resistance_n=params.tire.rolling_resistance_n,
             lockup_speed_mps=pt.lockup_speed_mps,
             converter_k_factor=pt.converter_k_factor,
             idle_speed_radps=pt.idle_speed_rpm / RPM_PER_RADPS,

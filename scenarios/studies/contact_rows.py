@@ -29,7 +29,7 @@ OFFSET_BOUND_M = 1.0  # the 1.8 m wide car stays inside the 4 m lane
 def _speedway_run(quick: bool) -> dict[str, float]:
     """Run `xodr-speedway` in memory with the contact checks hooked after each plant step."""
     from mjdrive.scenarios.config import resolve_scenario
-    from mjdrive.scenarios.metrics import compute_metrics
+    from mjdrive.scenarios.outputs import run_metrics
     from mjdrive.scenarios.runner import ScenarioRun
     from mjdrive.vehicle.wheel_contact import contact_errors
 
@@ -50,13 +50,7 @@ def _speedway_run(quick: bool) -> dict[str, float]:
 
     plant.step = checked_step
     result = run.run()
-    metrics = compute_metrics(
-        result.trace,
-        scenario,
-        completed=result.completed,
-        wall_time_s=result.wall_time_s,
-        simulated_s=result.simulated_s,
-    )
+    metrics = run_metrics(result)
     station = result.trace.column("truth/station_m")
     return {
         **metrics,
