@@ -211,9 +211,11 @@ def test_same_table_with_one_and_two_workers(two_worker_campaign, tmp_path):
 def test_sweep_bench_reports_its_keys():
     from mjdrive.benchmarks.bench_sweep import bench_sweep
 
-    out = bench_sweep(runs=3, memory_runs=4, duration_s=1.0, sample_every=2)
+    out = bench_sweep(runs=3, memory_runs=4, duration_s=1.0, sample_every=2, rounds=2)
     for key in ("sweep_speedup_2_workers", "sweep_overhead_s_per_run", "sweep_worker_rss_mb_last"):
         assert math.isfinite(out[key])
+    assert out["sweep_speedup_2_workers_min"] <= out["sweep_speedup_2_workers_max"]
+    assert 0.0 < out["sweep_busy_share_2_workers"] <= 1.05  # summed run walls over 2 x wall
     assert out["sweep_runs_failed"] == 0.0 and out["sweep_memory_runs"] == 4.0
     assert out["sweep_worker_rss_mb_first"] > 50.0  # a worker holding MuJoCo and the stack
 
