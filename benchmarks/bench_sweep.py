@@ -12,7 +12,8 @@
   (target <= 0.5 s);
 - `sweep_worker_rss_mb_*`: each worker's resident memory over a 200-run sweep, sampled
   every 25 runs; `sweep_worker_rss_growth_mb` is the largest growth of a worker from the
-  first sample to the last (flat: close to 0).
+  first sample to the last (flat: close to 0), `sweep_worker_rss_growth_mb_warm` the same from
+  the second sample on (after the first runs have filled the per-worker caches).
 """
 
 from __future__ import annotations
@@ -123,5 +124,8 @@ def bench_sweep(
         "sweep_worker_rss_mb_first": float(np.mean(first)),
         "sweep_worker_rss_mb_last": float(np.mean(last)),
         "sweep_worker_rss_growth_mb": float(max(b - a for a, b in zip(first, last, strict=True))),
+        "sweep_worker_rss_growth_mb_warm": float(
+            max(v[-1] - v[min(1, len(v) - 1)] for v in rss.values())
+        ),
         "sweep_memory_runs": float(memory.summary["runs"]),
     }
