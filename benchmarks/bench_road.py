@@ -1,4 +1,4 @@
-"""Road benchmark: what a road costs the plant, for 1, 10 and 100 km, and the tiling it replaced.
+"""Road benchmark: what a road costs the plant, for 1, 5, 10 and 100 km, and the tiling it replaced.
 
 Run: `.venv/bin/python -m mjdrive.benchmarks.bench_road` (or `mjdrive bench road`). The roads
 are `public-road`'s 11 km alignment (curves R = 600-2000 m, clothoids, bank ramps, grades)
@@ -34,7 +34,7 @@ from mjdrive.world.road import Road
 from mjdrive.world.road_file import load_road
 from mjdrive.world.surface import add_road_surface
 
-LENGTHS_KM = (1, 10, 100)
+LENGTHS_KM = (1, 5, 10, 100)  # 5 km: issue 15 names `road_build_s_5km`
 
 
 def _repeat(profile: CubicProfile, period_m: float, rise: float, count: int) -> CubicProfile:
