@@ -19,8 +19,10 @@ Each rule returns extra `--set` overrides and the files they name (name -> text)
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -92,7 +94,7 @@ def _platoon_window(scenario: dict[str, Any], inputs: dict[str, Any]):
             f"K >= 2 (a platoon follower), got {column!r}"
         )
     path, speed = _trace_speed(scenario, "platoon-window", column)
-    table = np.genfromtxt(path, delimiter=",", names=True)
+    table = _csv_table(str(path), path.stat().st_mtime_ns)
     spacing = float(np.interp(start, table["Time"], table[f"IVS{car - 1}"]))
     vehicles[1]["gap_m"] = round(spacing, 3)
     return [f"initial.speed_kph={speed}", f"traffic.vehicles={_literal(vehicles)}"], {}
@@ -101,14 +103,29 @@ def _platoon_window(scenario: dict[str, Any], inputs: dict[str, Any]):
 def _trace_speed(scenario: dict[str, Any], rule: str, column: str | None):
     """(trace path, speed in km/h at traffic.start_s) of the lead trace's `column`."""
     from mjdrive.scenarios.traffic_spec import resolve_path
-    from mjdrive.world.traffic import load_speed_trace
 
     traffic = scenario["traffic"]
     path = resolve_path(str(traffic.get("lead_trace", "")))
     if not path.is_file():
         raise ScenarioError(f"sweep: derive '{rule}' needs traffic.lead_trace ({path})")
-    trace = load_speed_trace(path, speed_column=column, smoothing_s=traffic.get("smoothing_s", 1.0))
+    smoothing = float(traffic.get("smoothing_s", 1.0))
+    trace = _speed_trace(str(path), path.stat().st_mtime_ns, column, smoothing)
     return path, round(trace.speed_at(float(traffic.get("start_s", 0.0))) / KPH, 3)
+
+
+# A campaign derives every run from the same trace file: read it once per file version (the
+# modification time is in the key), not once per run (1235 runs took minutes before the first
+# task was sent). Callers only read what these return.
+@functools.lru_cache(maxsize=8)
+def _csv_table(path: str, mtime_ns: int) -> np.ndarray:
+    return np.genfromtxt(path, delimiter=",", names=True)
+
+
+@functools.lru_cache(maxsize=32)
+def _speed_trace(path: str, mtime_ns: int, column: str | None, smoothing_s: float):
+    from mjdrive.world.traffic import load_speed_trace
+
+    return load_speed_trace(Path(path), speed_column=column, smoothing_s=smoothing_s)
 
 
 def _lead_window(scenario: dict[str, Any], inputs: dict[str, Any]):
