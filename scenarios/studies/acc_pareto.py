@@ -102,7 +102,7 @@ class Campaign:
 
     windows: tuple[str, ...]  # window ids (`window_ids`)
     points: dict[str, list[Point]]
-    dropped_windows: tuple[str, ...] = ()  # a setting failed there: left out for all
+    dropped_windows: tuple[str, ...] = ()  # a setting failed there or has no row: left out for all
 
 
 def _floats(table, name: str) -> np.ndarray:

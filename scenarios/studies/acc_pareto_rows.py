@@ -58,7 +58,7 @@ def _front_rows(case: str, study: ParetoStudy) -> list[ResultRow]:
     rows.append(ResultRow(
         case, "reference gap error g* (the LQ default's pooled RMS gap error)", "-",
         f"{study.gap_m:.3f} m over {n} windows"
-        + (f"; windows left out (a setting failed): {list(dropped)}" if dropped else ""),
+        + (f"; left out (a setting failed or has no row): {list(dropped)}" if dropped else ""),
         "reported", None,
     ))  # fmt: skip
     return rows
