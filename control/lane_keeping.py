@@ -165,8 +165,11 @@ class LaneKeeper:
         self._delta_hat = float(np.clip(lagged, self._delta_hat - step, self._delta_hat + step))
         if math.isfinite(delta) and abs(delta - self._delta_hat) > cfg.steer_resync_rad:
             self._delta_hat = delta
+        disturbance = 0.0
         if cfg.steer_state_from_model or not math.isfinite(delta):
-            delta = self._delta_hat
+            if math.isfinite(delta):
+                disturbance = self._steer_disturbance(delta - self._delta_hat)
+            delta = self._delta_hat + disturbance
         n, tp = cfg.horizon_steps, cfg.prediction_step_s
         dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
         kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
@@ -223,6 +226,7 @@ class LaneKeeper:
                 curvature_end_1pm=kappa_end,
                 bank_accel_mps2=GRAVITY_MPS2 * np.sin(bank),
                 previous_command_rad=self._command,
+                steer_disturbance_rad=disturbance,
             )
             self.last_problem = prob
             sol = self.qp.solve(prob)
@@ -269,6 +273,19 @@ class LaneKeeper:
             fresh=True,
         )
         return self._last
+
+    def _steer_disturbance(self, mismatch_rad: float) -> float:
+        """The measured road-wheel angle's offset from the actuator model (eq. 3.32) beyond
+        `steer_deadband_rad` (soft threshold: the steering-angle sensor's bias and quantum stay
+        inside it), or 0 without `steer_disturbance`. Under load the wheel does not sit at the
+        actuator state: the steering servo yields to the moments on the wheel (on a bank ramp
+        the wheels' gyroscopic moment, spin momentum x roll rate, deflects it by up to 2 deg on
+        the 60 deg speedway; docs/lane-keeping.md §7)."""
+        cfg = self.config
+        if not cfg.steer_disturbance:
+            return 0.0
+        excess = abs(mismatch_rad) - cfg.steer_deadband_rad
+        return math.copysign(excess, mismatch_rad) if excess > 0.0 else 0.0
 
     def _shifted_plan(self, t: float) -> np.ndarray:
         """The previous plan advanced to time t (held at its last value), or hold the command."""

@@ -34,6 +34,9 @@ class RhscProblem:
 
     `exogenous` (N, 2) holds [kappa, g sin(bank)] over each prediction step, `yaw_rate_ref`
     (N,) is V kappa at the end of each step, `previous_command_rad` the last applied command.
+    `steer_disturbance_rad` d is a measured road-wheel angle offset from the actuator model
+    (the wheel sits at the actuator state + d), held over the horizon: with eq. 3.32 the wheel
+    then follows delta' = (u + d - delta) / tau_s, an input disturbance (offset-free MPC).
     """
 
     x0: np.ndarray
@@ -44,6 +47,7 @@ class RhscProblem:
     eta1_m: float
     eta2_per_s: float
     course_error: bool
+    steer_disturbance_rad: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,12 +87,13 @@ def prediction_matrices(model: ErrorModel, horizon: int) -> tuple[np.ndarray, ..
 
 
 def predict(problem: RhscProblem, plan: np.ndarray) -> np.ndarray:
-    """States x_0..x_N under a steering plan (plain recursion, the model of eq. 3.37)."""
-    m = problem.model
+    """States x_0..x_N under a steering plan (plain recursion, the model of eq. 3.37; the
+    steering disturbance adds to each command)."""
+    m, d = problem.model, problem.steer_disturbance_rad
     x = np.empty((len(plan) + 1, m.a.shape[0]))
     x[0] = problem.x0
     for i, u in enumerate(plan):
-        x[i + 1] = m.a @ x[i] + m.b[:, 0] * u + m.e @ problem.exogenous[i]
+        x[i + 1] = m.a @ x[i] + m.b[:, 0] * (u + d) + m.e @ problem.exogenous[i]
     return x
 
 
@@ -217,7 +222,9 @@ class RhscQp:
         """The per-solve data as linear maps of v = [x0, exogenous (row-major), yaw-rate
         reference, previous command] (precomputed per speed, one product per solve): rows
         q_u (the plan's linear cost), e_y free response (the offset limits), s_{N-1} free
-        response (the terminal constraint); and X = [Phi Psi Gamma] [x0, W, U]."""
+        response (the terminal constraint); and X = [Phi Psi Gamma] [x0, W, U]. A steering
+        disturbance d adds to every command: its column of each map (`_maps_d`, `_states_d`,
+        the maps applied to Gamma 1) is added only when d != 0."""
         cfg, n_u = self.cfg, self.cfg.horizon_steps
         free = np.hstack([phi, psi])  # h = free @ [x0, W]: the free response
         q_of_h = 2.0 * (self._gs.T @ self._ms)
@@ -231,6 +238,9 @@ class RhscQp:
         maps[2 * n_u, : free.shape[1]] = self._ms[-1] @ free
         self._maps = maps
         self._states_map = np.hstack([free, gam])
+        ones = gam.sum(axis=1)  # the states' response to d on every command (Gamma 1)
+        self._states_d = ones
+        self._maps_d = np.concatenate((q_of_h @ ones, ones[self._ey_rows], [self._ms[-1] @ ones]))
 
     def problem(
         self,
@@ -241,6 +251,7 @@ class RhscQp:
         curvature_end_1pm: np.ndarray,
         bank_accel_mps2: np.ndarray,
         previous_command_rad: float,
+        steer_disturbance_rad: float = 0.0,
     ) -> RhscProblem:
         """Assemble one horizon; rebuilds the model when the speed moved by > speed_tol."""
         v = max(float(speed_mps), self.cfg.min_speed_mps)
@@ -258,6 +269,7 @@ class RhscQp:
             eta1_m=self.cfg.eta1_s * self._speed,
             eta2_per_s=self.cfg.eta2_per_s,
             course_error=self.cfg.course_error,
+            steer_disturbance_rad=float(steer_disturbance_rad),
         )
 
     def solve(self, prob: RhscProblem) -> RhscSolution:
@@ -270,6 +282,9 @@ class RhscQp:
         prev = prob.previous_command_rad
         v = np.concatenate((prob.x0, prob.exogenous.ravel(), prob.yaw_rate_ref, (prev,)))
         data = self._maps.dot(v)  # q_u, free e_y, free s_{N-1} (`_build_maps`)
+        d = prob.steer_disturbance_rad
+        if d != 0.0:
+            data += d * self._maps_d
         q = self._q0.copy()
         q[:n_u] = data[:n_u]
         hey = data[n_u : 2 * n_u]
@@ -296,6 +311,8 @@ class RhscQp:
         if ok:
             self._prev_z = x.copy()
             states = self._states_map.dot(np.concatenate((v[: -n_u - 1], plan)))
+            if d != 0.0:
+                states += d * self._states_d
             states = states.reshape(n_u + 1, -1)
             sliding = self._ms.dot(states.ravel())
         else:

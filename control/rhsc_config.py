@@ -25,6 +25,12 @@ class RhscConfig:
     over-driven), so a 0.3 deg hand-wheel sensor bias would otherwise hold a ~5 cm offset.
     The model is re-synchronised to the measurement when they differ by more than
     `steer_resync_rad` (a driver override, or an actuator that does not follow the model).
+    With `steer_disturbance` the measured wheel angle's offset from that model beyond
+    `steer_deadband_rad` (5.5x the sensor's 0.3 deg hand-wheel bias, at the road wheel) is an
+    input disturbance held over the horizon: the prediction starts from the measured wheel and
+    every command is offset by it (the servo yielding to the wheel's moments under load). Off
+    by default: it improves the keeper on the 60 deg speedway with a known bank but, with the
+    dual UKF in the loop there, the run diverges (docs/lane-keeping.md §7).
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
     before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
     without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
@@ -52,6 +58,8 @@ class RhscConfig:
     xi_end: float = 0.0
     steer_state_from_model: bool = True
     steer_resync_rad: float = 0.02
+    steer_disturbance: bool = False  # off: with the dual UKF on the speedway it diverges (§7)
+    steer_deadband_rad: float = 0.002
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
     # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
@@ -102,6 +110,7 @@ class RhscConfig:
             "w2",
             "w_du",
             "steer_resync_rad",
+            "steer_deadband_rad",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")

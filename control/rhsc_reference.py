@@ -46,12 +46,14 @@ class RhscReference:
             "w": opti.parameter(2, n),
             "rref": opti.parameter(n),
             "uprev": opti.parameter(),
+            "d": opti.parameter(),  # steering disturbance, added to each command
             "c": opti.parameter(1, nx),
         }
         p = self._p
         opti.subject_to(x[:, 0] == p["x0"])
         for i in range(n):
-            opti.subject_to(x[:, i + 1] == p["a"] @ x[:, i] + p["b"] * u[i] + p["e"] @ p["w"][:, i])
+            step = p["a"] @ x[:, i] + p["b"] * (u[i] + p["d"]) + p["e"] @ p["w"][:, i]
+            opti.subject_to(x[:, i + 1] == step)
         err = p["c"] @ x  # e_0..e_N
         s = cfg.rho * err[0, :n] - err[0, 1:]
         r = x[3, 1:]
@@ -93,6 +95,7 @@ class RhscReference:
         opti.set_value(p["w"], prob.exogenous.T)
         opti.set_value(p["rref"], prob.yaw_rate_ref)
         opti.set_value(p["uprev"], prob.previous_command_rad)
+        opti.set_value(p["d"], prob.steer_disturbance_rad)
         c = error_weights(
             eta1_m=prob.eta1_m, eta2_per_s=prob.eta2_per_s, course_error=prob.course_error
         )
