@@ -26,13 +26,13 @@ chain (`control.acc_follower`) and the gear selection (`control.gear_selection`)
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
 
 from mjdrive.control.acc_config import GapPolicy, Limits, LqConfig
 from mjdrive.control.acc_economic_config import EconomicConfig
+from mjdrive.control.acc_fuel_eval import BatchedFuel
 from mjdrive.control.acc_lq import lq_gains
 from mjdrive.control.acc_nmpc import FollowState, NmpcPlan, WarmStart, simulate_plan
 from mjdrive.control.acc_rti import QpResult, RtiQp
@@ -72,9 +72,7 @@ class EconomicNmpc:
         self.config, self.gap, self.limits, self.fuel_model = config, gap, limits, fuel_model
         self.engine_map = engine_map
         n, ts = config.horizon, config.sample_time_s
-        self._fuel = fuel_model.casadi_rate()
-        self._fuel_n = self._fuel.map(n)
-        self._rate_n = fuel_model.casadi_rate(derivatives=False).map(n)
+        self._fuel = BatchedFuel(fuel_model)
         # condensed prediction: quantities at k = 1..N are free(x0, a_f) + G u
         self._free_x = self._response(np.eye(4), None)  # (4 states, 4 x0 components) per k
         self._free_f = self._response(None, np.eye(n))
@@ -98,8 +96,6 @@ class EconomicNmpc:
             np.hstack([glo, zc, zc, i_n, z_n]),  # corridor below
             np.hstack([ghi, zc, zc, z_n, -i_n]),  # corridor above
         ]
-        self._qp = RtiQp(a=np.vstack(rows), n_dense=n, solver=config.qp_solver,
-                         eps=config.qp_eps, max_iter=config.qp_max_iter)  # fmt: skip
         cfg = config
         lq = lq or LqConfig()  # the terminal cost-to-go is the LQ baseline's, same weights
         p_lq = lq_gains(
@@ -112,15 +108,24 @@ class EconomicNmpc:
         self._p_term = cfg.terminal_weight * np.asarray(p_lq)
         hess = 2.0 * ts * (cfg.weight_accel * ga.T @ ga + cfg.weight_jerk * gj.T @ gj)
         hess += 2.0 * ts * cfg.weight_gap_inner * ge.T @ ge
-        gt = np.vstack([ge[-1], gr[-1]])
+        self._gt = gt = np.vstack([ge[-1], gr[-1]])
         hess += 2.0 * gt.T @ self._p_term @ gt
-        self._hess_fixed = hess
+        self._hess_fixed = hess + 2.0 * cfg.weight_prox * np.eye(n)  # with the damping
         self._slack_diag = np.concatenate(
             [[2.0 * cfg.safety_slack_weight] * 2, np.full(2 * n, 2.0 * ts * cfg.weight_corridor)]
         )
         self._slack_lin = np.concatenate(
             [[cfg.safety_slack_weight] * 2, np.full(2 * n, ts * cfg.weight_corridor_linear)]
         )
+        self._lbx = np.concatenate([np.full(n, limits.accel_min_mps2), np.zeros(2 * n + 2)])
+        self._ubx = np.full(nz, np.inf)  # the inputs' row: the gear's full-load cap
+        # H is positive definite when the comfort or damping term covers the inputs and both
+        # slack weights are positive (ga is invertible: the lag's diagonal is 1 - alpha > 0)
+        posdef = cfg.weight_accel > 0.0 or cfg.weight_prox > 0.0
+        posdef = posdef and cfg.safety_slack_weight > 0.0 and cfg.weight_corridor > 0.0
+        self._qp = RtiQp(a=np.vstack(rows), n_dense=n, diag=self._slack_diag,
+                         solver=config.qp_solver, eps=config.qp_eps,
+                         max_iter=config.qp_max_iter, posdef=posdef)  # fmt: skip
 
     @property
     def qp_builds(self) -> int:
@@ -151,12 +156,6 @@ class EconomicNmpc:
         x0 = np.array([state.speed_mps, state.accel_mps2, state.gap_m, state.rel_speed_mps])
         return self._free_x @ x0 + self._free_f @ lead  # (4, N)
 
-    def _gear_terms(self, gear: int, speeds: np.ndarray):
-        ratio, eta, m_eff = self.fuel_model.driveline.gear_terms(gear)
-        locked = (speeds >= self.fuel_model.driveline.lockup_speed_mps).astype(float)
-        n = speeds.size
-        return np.full(n, ratio), np.full(n, eta), np.full(n, m_eff), locked
-
     def _accel_cap(self, speed: float, gear: int) -> float:
         """Full-load acceleration at the current speed in this gear (held over the horizon)."""
         d = self.fuel_model.driveline
@@ -178,6 +177,25 @@ class EconomicNmpc:
     ) -> NmpcPlan:
         """One real-time iteration (or `sqp_iterations`) for a gear held over the horizon."""
         del set_speed_mps  # the free-cruise branch of Fig. 5.1 enforces it (min selection)
+        plans = self.solve_candidates(
+            state=state, lead_accel_mps2=lead_accel_mps2, warm_starts={gear: warm_start}
+        )
+        return plans[gear]
+
+    def solve_candidates(
+        self,
+        *,
+        state: FollowState,
+        lead_accel_mps2: np.ndarray,
+        warm_starts: dict[int, WarmStart | None],
+    ) -> dict[int, NmpcPlan]:
+        """The QPs of several gears in one step (sec. 5.3.3's keep / up / down), each gear held
+        over the horizon and linearised about its own warm start. The gear changes only the
+        fuel model's parameters and the full-load cap, so the free response, the bounds and
+        the comfort / gap / terminal terms are built once; the fuel model's derivatives for
+        all gears are one evaluation, the plans' costs another; each gear's QP runs in its own
+        solver memory (its own hot start). A plan's time is its own QP work plus an equal
+        share of the common work, so the candidates' times add up to the step's."""
         cfg, n, lim = self.config, self.config.horizon, self.limits
         lead = np.asarray(lead_accel_mps2, dtype=float)
         if lead.shape != (n,) or not np.all(np.isfinite(lead)):
@@ -185,133 +203,203 @@ class EconomicNmpc:
         a0 = float(np.clip(state.accel_mps2, lim.accel_min_mps2, lim.accel_max_mps2))
         state = FollowState(state.speed_mps, a0, state.gap_m, state.rel_speed_mps)
         start, start_cpu = time.perf_counter(), time.thread_time()
-        u_ref = np.full(n, a0) if warm_start is None else warm_start.z[:n].copy()
-        warm = None
-        if warm_start is not None:
-            warm = QpResult(warm_start.z, warm_start.lam_g, warm_start.lam_x, "warm", 0, True)
-        status, ok, iters, res = "not solved", False, 0, None
+        gears = tuple(warm_starts)
+        own = {g: [0.0, 0.0] for g in gears}  # each gear's own (wall, CPU) seconds
+        status = dict.fromkeys(gears, "not solved")
+        ok, iters = dict.fromkeys(gears, False), dict.fromkeys(gears, 0)
+        res: dict[int, QpResult | None] = dict.fromkeys(gears)
+        u_ref, warm, kappa = {}, {}, dict.fromkeys(gears, 0.0)
+        for g, ws in warm_starts.items():
+            u_ref[g] = np.full(n, a0) if ws is None else ws.z[:n].copy()
+            warm[g] = None if ws is None else QpResult(ws.z, ws.lam_g, ws.lam_x, "warm", 0, True)
+        active = list(gears)
         try:
-            free = self._free(state, lead)
-            kappa = self._kappa(state.speed_mps, gear)
-            for _ in range(cfg.sqp_iterations):
-                h, g, lba, uba, lbx, ubx = self._qp_data(state, free, u_ref, gear, kappa)
-                res = self._qp.solve(h=h, g=g, lba=lba, uba=uba, lbx=lbx, ubx=ubx, warm=warm)
-                status, ok, iters = res.status, res.ok, iters + res.iterations
-                if not ok:
-                    break
-                u_ref, warm = res.x[:n].copy(), res
+            common = self._common_terms(state, lead)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
-            status, ok = f"error: {exc}", False
-        cpu = time.thread_time() - start_cpu
-        if cpu > cfg.max_solve_time_s:  # compute time, not wall time (EconomicConfig)
-            status, ok = f"late ({cpu * 1e3:.1f} ms CPU): {status}", False
-        inputs = u_ref if ok else np.full(n, a0)
-        if not np.all(np.isfinite(inputs)):
-            status, ok, inputs = f"non-finite: {status}", False, np.full(n, a0)
-        cost = self.plan_cost(state, inputs, lead, gear, kappa) if ok else float("inf")
-        elapsed = time.perf_counter() - start
-        plan = self._plan(state, inputs, lead, cost, status, ok, elapsed, iters)
-        shifted = None
-        if ok and res is not None:  # the next step's guess: inputs shifted by one step
-            z = res.x.copy()
-            z[:n] = np.append(z[1:n], z[n - 1])
-            shifted = WarmStart(z=z, lam_x=res.lam_x.copy(), lam_g=res.lam_a.copy())
-        return _with(plan, warm_start=shifted, solve_cpu_s=cpu)
+            status, active = dict.fromkeys(gears, f"error: {exc}"), []
+        for it in range(cfg.sqp_iterations):
+            if not active:
+                break
+            try:
+                lin = self._linearise(common, [(g, u_ref[g]) for g in active])
+            except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+                status.update(dict.fromkeys(active, f"error: {exc}"))
+                ok.update(dict.fromkeys(active, False))
+                break
+            for g in active:
+                t0, c0 = time.perf_counter(), time.thread_time()
+                try:
+                    if it == 0:
+                        kappa[g] = lin[g][2]
+                    qp = self._qp_terms(state, common, lin[g], u_ref[g], g, kappa[g])
+                    r = self._qp.solve(**qp, warm=warm[g], slot=g)
+                    status[g], ok[g], iters[g] = r.status, r.ok, iters[g] + r.iterations
+                    if r.ok:
+                        u_ref[g], warm[g], res[g] = r.x[:n].copy(), r, r
+                except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+                    status[g], ok[g] = f"error: {exc}", False
+                own[g][0] += time.perf_counter() - t0
+                own[g][1] += time.thread_time() - c0
+            active = [g for g in active if ok[g]]
+        cpu = _share(time.thread_time() - start_cpu, {g: o[1] for g, o in own.items()})
+        inputs = {}
+        for g in gears:
+            if cpu[g] > cfg.max_solve_time_s:  # compute time, not wall time (EconomicConfig)
+                status[g], ok[g] = f"late ({cpu[g] * 1e3:.1f} ms CPU): {status[g]}", False
+            inputs[g] = u_ref[g] if ok[g] else np.full(n, a0)
+            if not np.all(np.isfinite(inputs[g])):
+                status[g], ok[g], inputs[g] = f"non-finite: {status[g]}", False, np.full(n, a0)
+        states = {g: self._states(state, inputs[g], lead) for g in gears}
+        costs = self._plan_costs(state, states, lead, kappa, ok)
+        wall = _share(time.perf_counter() - start, {g: o[0] for g, o in own.items()})
+        cpu = _share(time.thread_time() - start_cpu, {g: o[1] for g, o in own.items()})
+        plans = {}
+        for g in gears:
+            shifted = None
+            if ok[g] and res[g] is not None:  # the next step's guess: inputs shifted by one step
+                z = res[g].x.copy()
+                z[:n] = np.append(z[1:n], z[n - 1])
+                shifted = WarmStart(z=z, lam_x=res[g].lam_x.copy(), lam_g=res[g].lam_a.copy())
+            plans[g] = self._plan(
+                inputs[g], lead, costs[g], status[g], ok[g], wall[g], iters[g],
+                states=states[g], warm_start=shifted, solve_cpu_s=cpu[g],
+            )  # fmt: skip
+        return plans
 
-    def _qp_data(self, state, free, u_ref, gear, kappa):
-        """Hessian, gradient and bounds of the QP about the plan u_ref."""
+    def _common_terms(self, state: FollowState, lead: np.ndarray) -> dict[str, np.ndarray]:
+        """What every gear's QP shares: the free response, the gradient of the comfort, inner
+        gap and terminal terms at u = 0, and the row bounds."""
         cfg, n, ts, lim = self.config, self.config.horizon, self.config.sample_time_s, self.limits
         gv, ga, _, _ = self._g
+        free = self._free(state, lead)
         fv, fa, fd, fr = free
-        v_ref, a_ref = fv + gv @ u_ref, fa + ga @ u_ref
-        _, grad, hess = _rows(self._fuel_n, v_ref, a_ref, *self._gear_terms(gear, v_ref))
-        h = _psd_2x2(hess[0], hess[1], hess[2])
-        wf = cfg.weight_fuel * ts
-        hf = wf * (gv.T @ (h[0][:, None] * gv) + gv.T @ (h[1][:, None] * ga)
-                   + ga.T @ (h[1][:, None] * gv) + ga.T @ (h[2][:, None] * ga))  # fmt: skip
-        qf = wf * (gv.T @ grad[0] + ga.T @ grad[1]) - hf @ u_ref
-        hf += 2.0 * cfg.weight_prox * np.eye(n)  # damping about the linearisation point
-        qf -= 2.0 * cfg.weight_prox * u_ref
         fj = self._gj_free(fa, state.accel_mps2)
         fe = fd - self.gap.desired_gap_m(fv)
-        gt = np.vstack([self._ge[-1], self._g[3][-1]])
         ft = np.array([fe[-1], fr[-1]])
-        q_u = qf + 2.0 * ts * (cfg.weight_accel * ga.T @ fa + cfg.weight_jerk * self._gj.T @ fj)
-        q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ fe + 2.0 * gt.T @ self._p_term @ ft
-        if cfg.terminal_fuel_credit:
-            q_u -= cfg.weight_fuel * kappa * gv[-1]
-        h = np.zeros((self._n_z, self._n_z))
-        h[:n, :n] = self._hess_fixed + hf
-        h[np.arange(n, self._n_z), np.arange(n, self._n_z)] = self._slack_diag
-        g = np.concatenate([q_u, self._slack_lin])
+        q_u = 2.0 * ts * (cfg.weight_accel * ga.T @ fa + cfg.weight_jerk * self._gj.T @ fj)
+        q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ fe
+        q_u += 2.0 * self._gt.T @ self._p_term @ ft
         inf = np.full(n, np.inf)
         fm = fd - self.gap.min_gap_m(fv)
         flo = fe + cfg.corridor_below_s * fv
         fhi = fe - cfg.corridor_above_s * fv
         lba = np.concatenate([lim.jerk_min_mps3 - fj, -inf, -fm, -flo, -inf])
         uba = np.concatenate([inf, lim.jerk_max_mps3 - fj, inf, inf, -fhi])
-        cap = self._accel_cap(state.speed_mps, gear)
-        lbx = np.concatenate([np.full(n, lim.accel_min_mps2), np.zeros(2 * n + 2)])
-        ubx = np.concatenate([np.full(n, cap), np.full(2 * n + 2, np.inf)])
-        return h, g, lba, uba, lbx, ubx
+        kappa_speed = max(state.speed_mps, 1.0)
+        return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed}
+
+    def _points(self, gear: int, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
+        """The fuel model's arguments (v, a, ratio, eta, m_eff, locked) in `gear`, (6, M)."""
+        ratio, eta, m_eff = self.fuel_model.driveline.gear_terms(gear)
+        locked = (speeds >= self.fuel_model.driveline.lockup_speed_mps).astype(float)
+        m = speeds.size
+        return np.stack([speeds, accels, np.full(m, ratio), np.full(m, eta), np.full(m, m_eff),
+                         locked])  # fmt: skip
+
+    def _linearise(self, common, candidates) -> dict[int, tuple]:
+        """Per gear, the fuel model's gradient (n, 2) and PSD-projected Hessian (3 arrays of
+        n) along its plan u_ref, and kappa = dm_f/da at (v_0, 0) in g/s per m/s^2, the
+        marginal fuel of regaining speed: one evaluation for all gears."""
+        n = self.config.horizon
+        gv, ga, _, _ = self._g
+        fv, fa = common["free"][0], common["free"][1]
+        cols = [  # the horizon's n points, then kappa's point (v_0, 0)
+            self._points(
+                g, np.append(fv + gv @ u, common["kappa_speed"]), np.append(fa + ga @ u, 0.0)
+            )  # fmt: skip
+            for g, u in candidates
+        ]
+        _, grad, hess = self._fuel.evaluate(np.hstack(cols), derivatives=True)
+        h = _psd_2x2(hess[:, 0], hess[:, 1], hess[:, 2])
+        out = {}
+        for i, (g, _) in enumerate(candidates):
+            rows, last = slice(i * (n + 1), (i + 1) * (n + 1) - 1), (i + 1) * (n + 1) - 1
+            kappa = max(float(grad[last, 1]), 0.0)
+            out[g] = (grad[rows], (h[0][rows], h[1][rows], h[2][rows]), kappa)
+        return out
+
+    def _qp_terms(self, state, common, lin, u_ref, gear, kappa) -> dict[str, np.ndarray]:
+        """Hessian block, gradient and bounds of one gear's QP about its plan u_ref."""
+        cfg, n, ts = self.config, self.config.horizon, self.config.sample_time_s
+        gv, ga, _, _ = self._g
+        grad, (h_vv, h_va, h_aa), _ = lin
+        wf = cfg.weight_fuel * ts
+        # B' W B with B = [G_v; G_a] and W the per-step 2x2 Hessians: two products
+        m_v = h_vv[:, None] * gv + h_va[:, None] * ga
+        m_a = h_va[:, None] * gv + h_aa[:, None] * ga
+        hf = wf * (gv.T @ m_v + ga.T @ m_a)
+        q_u = wf * (gv.T @ grad[:, 0] + ga.T @ grad[:, 1]) - hf @ u_ref
+        q_u += common["q_u"] - 2.0 * cfg.weight_prox * u_ref  # damping about u_ref
+        if cfg.terminal_fuel_credit:
+            q_u -= cfg.weight_fuel * kappa * gv[-1]
+        ubx = self._ubx.copy()
+        ubx[:n] = self._accel_cap(state.speed_mps, gear)
+        return {
+            "h_block": self._hess_fixed + hf,  # _hess_fixed holds the damping's 2 w_prox I
+            "g": np.concatenate([q_u, self._slack_lin]),
+            "lba": common["lba"],
+            "uba": common["uba"],
+            "lbx": self._lbx,
+            "ubx": ubx,
+        }
 
     def _gj_free(self, free_a: np.ndarray, a0: float) -> np.ndarray:
         ts = self.config.sample_time_s
         return (free_a - np.concatenate([[a0], free_a[:-1]])) / ts
 
-    def _kappa(self, speed_mps: float, gear: int) -> float:
-        """dm_f/da at (v_0, 0), g/s per m/s^2: the marginal fuel of regaining speed."""
-        speeds = np.array([max(speed_mps, 1.0)])
-        _, grad, _ = _rows(self._fuel, speeds, [0.0], *self._gear_terms(gear, speeds))
-        return max(float(grad[1, 0]), 0.0)
-
-    def plan_cost(self, state: FollowState, inputs, lead, gear: int, kappa: float) -> float:
-        """The nonlinear cost J of a plan (what the gear candidates compare); kappa as
-        `_kappa`."""
-        cfg, ts = self.config, self.config.sample_time_s
-        v, a, j, d, vr = (x[1:] for x in self._states(state, inputs, lead))
-        rate = _rows(self._rate_n, v, a, *self._gear_terms(gear, v))[0].ravel()
-        e = d - self.gap.desired_gap_m(v)
-        s_lo = np.maximum(-cfg.corridor_below_s * v - e, 0.0)
-        s_hi = np.maximum(e - cfg.corridor_above_s * v, 0.0)
-        s_safe = float(np.max(np.maximum(self.gap.min_gap_m(v) - d, 0.0)))
-        term = np.array([e[-1], vr[-1]])
-        cost = ts * np.sum(cfg.weight_fuel * rate + cfg.weight_accel * a**2
-                           + cfg.weight_jerk * j**2 + cfg.weight_gap_inner * e**2
-                           + cfg.weight_corridor * (s_lo**2 + s_hi**2)
-                           + cfg.weight_corridor_linear * (s_lo + s_hi))  # fmt: skip
-        cost += float(term @ self._p_term @ term)
-        cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
-        if cfg.terminal_fuel_credit:
-            v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
-            cost += cfg.weight_fuel * kappa * (v_lead_end - v[-1])
-        return float(cost)
+    def _plan_costs(self, state, states, lead, kappa, ok) -> dict[int, float]:
+        """The nonlinear cost J of each successful gear's plan (what the candidates compare;
+        infinite for a failed one); the fuel rates of all plans in one evaluation."""
+        cfg, n, ts = self.config, self.config.horizon, self.config.sample_time_s
+        gears = [g for g in states if ok[g]]
+        costs = dict.fromkeys(states, float("inf"))
+        if not gears:
+            return costs
+        pts = [self._points(g, states[g][0][1:], states[g][1][1:]) for g in gears]
+        rates = self._fuel.evaluate(np.hstack(pts), derivatives=False)[0]
+        for i, g in enumerate(gears):
+            v, a, j, d, vr = (x[1:] for x in states[g])
+            rate = rates[i * n : (i + 1) * n]
+            e = d - self.gap.desired_gap_m(v)
+            s_lo = np.maximum(-cfg.corridor_below_s * v - e, 0.0)
+            s_hi = np.maximum(e - cfg.corridor_above_s * v, 0.0)
+            s_safe = float(np.max(np.maximum(self.gap.min_gap_m(v) - d, 0.0)))
+            term = np.array([e[-1], vr[-1]])
+            cost = ts * np.sum(cfg.weight_fuel * rate + cfg.weight_accel * a**2
+                               + cfg.weight_jerk * j**2 + cfg.weight_gap_inner * e**2
+                               + cfg.weight_corridor * (s_lo**2 + s_hi**2)
+                               + cfg.weight_corridor_linear * (s_lo + s_hi))  # fmt: skip
+            cost += float(term @ self._p_term @ term)
+            cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
+            if cfg.terminal_fuel_credit:
+                v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
+                cost += cfg.weight_fuel * kappa[g] * (v_lead_end - v[-1])
+            costs[g] = float(cost)
+        return costs
 
     def rollout(
         self, *, state: FollowState, inputs: np.ndarray, lead_accel_mps2: np.ndarray
     ) -> NmpcPlan:
         """A plan for given inputs (the fallback chain vets the shifted previous plan)."""
         inputs, lead = np.asarray(inputs, float), np.asarray(lead_accel_mps2, float)
-        return self._plan(state, inputs, lead, float("nan"), "rollout", True, 0.0, 0)
+        states = self._states(state, inputs, lead)
+        return self._plan(inputs, lead, float("nan"), "rollout", True, 0.0, 0, states=states)
 
-    def _plan(self, state, inputs, lead, cost, status, success, elapsed, iterations) -> NmpcPlan:
-        v, a, j, d, vr = self._states(state, inputs, lead)
+    def _plan(self, inputs, lead, cost, status, success, elapsed, iterations, *, states,
+              **extra) -> NmpcPlan:  # fmt: skip
+        v, a, j, d, vr = states
         return NmpcPlan(
             time_s=self.config.sample_time_s * np.arange(self.config.horizon + 1),
             inputs_mps2=inputs, speed_mps=v, accel_mps2=a, jerk_mps3=j, gap_m=d,
             rel_speed_mps=vr, lead_accel_mps2=lead, cost=cost, status=status, success=success,
-            solve_time_s=elapsed, iterations=iterations,
+            solve_time_s=elapsed, iterations=iterations, **extra,
         )  # fmt: skip
 
 
-def _with(plan: NmpcPlan, **changes) -> NmpcPlan:
-    return dataclasses.replace(plan, **changes)
-
-
-def _rows(fn, *args):
-    """Evaluate a mapped CasADi function on 1-D arrays (one column per point)."""
-    out = fn(*(np.reshape(np.asarray(a, dtype=float), (1, -1)) for a in args))
-    return [np.asarray(o) for o in (out if isinstance(out, tuple | list) else [out])]
+def _share(total: float, own: dict[int, float]) -> dict[int, float]:
+    """Each candidate's own time plus an equal share of the rest of `total`."""
+    common = max(total - sum(own.values()), 0.0) / max(len(own), 1)
+    return {g: t + common for g, t in own.items()}
 
 
 def _psd_2x2(hvv: np.ndarray, hva: np.ndarray, haa: np.ndarray) -> tuple[np.ndarray, ...]:

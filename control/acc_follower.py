@@ -71,11 +71,45 @@ class NmpcFollower:
             gear=gear,
             warm_start=self._warm.get(gear),
         )
+        self._keep_warm(gear, plan)
+        return plan
+
+    def solve_gears(
+        self,
+        *,
+        state: FollowState,
+        lead_accel_mps2: np.ndarray,
+        set_speed_mps: float,
+        gears: tuple[int, ...],
+    ) -> dict[int, NmpcPlan]:
+        """Warm-started solves for several gears, each held over the horizon: in one call if
+        the NMPC solves candidates together (`EconomicNmpc.solve_candidates`), else one by
+        one. Each gear keeps its own warm start."""
+        batch = getattr(self.nmpc, "solve_candidates", None)
+        if batch is None:
+            return {
+                g: self.solve_gear(
+                    state=state,
+                    lead_accel_mps2=lead_accel_mps2,
+                    set_speed_mps=set_speed_mps,
+                    gear=g,
+                )  # fmt: skip
+                for g in gears
+            }
+        plans = batch(
+            state=state,
+            lead_accel_mps2=lead_accel_mps2,
+            warm_starts={g: self._warm.get(g) for g in gears},
+        )
+        for g, plan in plans.items():
+            self._keep_warm(g, plan)
+        return plans
+
+    def _keep_warm(self, gear: int, plan: NmpcPlan) -> None:
         if plan.warm_start is not None:
             self._warm[gear] = plan.warm_start
         else:
             self._warm.pop(gear, None)
-        return plan
 
     def decide(
         self, *, state: FollowState, lead_accel_mps2: np.ndarray, solve: NmpcPlan | None

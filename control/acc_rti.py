@@ -3,16 +3,19 @@
 The economic NMPC (`control.acc_economic`) condenses its linear dynamics, so its QP has a
 constant constraint matrix A and a Hessian whose sparsity never changes: a dense block on the
 inputs (comfort plus the fuel model's curvature, which moves with the linearisation point) and
-a diagonal on the slacks:
+a constant diagonal on the slacks:
 
     min 1/2 z' H z + g' z   s.t.   lba <= A z <= uba,   lbx <= z <= ubx
 
-The solver is created once with those sparsities (`casadi.conic`); each iteration passes the
-new H, g and bounds and a primal/dual warm start. qpOASES (dense active set, default) hot-starts
-from its previous working set, which is what a real-time iteration wants: consecutive QPs differ
-little, and an active-set method then needs few or no working-set changes (Ferreau et al.,
-qpOASES, 2014). OSQP (ADMM) is the alternative. No solver time limit: those are wall or process
-clocks; the caller judges lateness on the thread's CPU time.
+The solver is created once with those sparsities (`casadi.conic`) and A passed once. Each
+iteration writes the new dense block, g and bounds into preallocated arrays that a
+`casadi.FunctionBuffer` reads in place (no numpy-to-DM conversion per call: that conversion
+cost more than qpOASES's own hot start). Each `slot` (the economic NMPC uses one per gear) is a
+buffer with its own solver memory, so each gear's QP hot-starts from its own previous working
+set (qpOASES, dense active set, default; Ferreau et al., qpOASES, 2014): consecutive QPs of one
+gear differ little, and an active-set method then needs few or no working-set changes. OSQP
+(ADMM) is the alternative; it uses the primal/dual warm start given. No solver time limit: those
+are wall or process clocks; the caller judges lateness on the thread's CPU time.
 """
 
 from __future__ import annotations
@@ -38,9 +41,12 @@ class QpResult:
     ok: bool
 
 
-def _options(solver: str, *, eps: float, max_iter: int) -> dict:
+def _options(solver: str, *, eps: float, max_iter: int, posdef: bool) -> dict:
     if solver == "qpoases":
-        return {"printLevel": "none", "error_on_fail": False, "nWSR": max_iter, "sparse": False}
+        opts = {"printLevel": "none", "error_on_fail": False, "nWSR": max_iter, "sparse": False}
+        if posdef:  # qpOASES then skips its semi-definiteness handling (regularisation)
+            opts["hessian_type"] = "posdef"
+        return opts
     if solver == "osqp":
         return {
             "error_on_fail": False,
@@ -57,50 +63,97 @@ def _options(solver: str, *, eps: float, max_iter: int) -> dict:
     raise ValueError(f"EconomicConfig.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
 
 
-class RtiQp:
-    """A parametric QP with fixed sparsity (dense leading `n_dense` block of H, diagonal
-    elsewhere; A dense as given), solved by `solver`; set up once."""
+class _Slot:
+    """One solver memory and the arrays its FunctionBuffer reads and writes in place."""
 
-    def __init__(self, *, a: np.ndarray, n_dense: int, solver: str, eps: float, max_iter: int):
+    def __init__(self, solver: ca.Function, a_nz: np.ndarray, n_h: int, n_z: int, n_rows: int):
+        self.buffer, self.trigger = solver.buffer()
+        self.h = np.zeros(n_h)
+        self.a = a_nz  # shared, constant
+        self.g, self.lbx, self.ubx = np.zeros(n_z), np.zeros(n_z), np.zeros(n_z)
+        self.lba, self.uba = np.zeros(n_rows), np.zeros(n_rows)
+        self.x0, self.lam_x0, self.lam_a0 = np.zeros(n_z), np.zeros(n_z), np.zeros(n_rows)
+        self.x, self.cost = np.zeros(n_z), np.zeros(1)
+        self.lam_a, self.lam_x = np.zeros(n_rows), np.zeros(n_z)
+        args = (self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx,
+                self.x0, self.lam_x0, self.lam_a0)  # fmt: skip
+        for i, arr in enumerate(args):  # conic inputs h, g, a, lba, uba, lbx, ubx, x0, ...
+            self.buffer.set_arg(i, memoryview(arr))
+        for i, arr in enumerate((self.x, self.cost, self.lam_a, self.lam_x)):
+            self.buffer.set_res(i, memoryview(arr))
+
+
+class RtiQp:
+    """A parametric QP with fixed sparsity (dense leading `n_dense` block of H, the constant
+    diagonal `diag` elsewhere; A dense as given), solved by `solver`; set up once."""
+
+    def __init__(
+        self,
+        *,
+        a: np.ndarray,
+        n_dense: int,
+        diag: np.ndarray,
+        solver: str,
+        eps: float,
+        max_iter: int,
+        posdef: bool = False,
+    ):
         n_z = a.shape[1]
+        if diag.shape != (n_z - n_dense,):
+            raise ValueError(f"RtiQp diag must have {n_z - n_dense} entries, got {diag.shape}")
         pattern = np.eye(n_z)
         pattern[:n_dense, :n_dense] = 1.0
-        self._h_sparsity = ca.sparsify(ca.DM(pattern)).sparsity()
-        self._h_mask = pattern.astype(bool)  # symmetric: row-major = CasADi's column-major
-        self._a = ca.sparsify(ca.DM(a))
+        h_sparsity = ca.sparsify(ca.DM(pattern)).sparsity()
+        a_dm = ca.sparsify(ca.DM(a))
         self._solver = ca.conic(
             "acc_rti",
             solver,
-            {"h": self._h_sparsity, "a": self._a.sparsity()},
-            _options(solver, eps=eps, max_iter=max_iter),
+            {"h": h_sparsity, "a": a_dm.sparsity()},
+            _options(solver, eps=eps, max_iter=max_iter, posdef=posdef),
         )
-        self.n_z, self.n_rows = n_z, a.shape[0]
+        # column-major nonzeros: the dense block's n_dense^2 first, then the diagonal's
+        self._a_nz = np.asarray(a_dm.nonzeros(), dtype=float)
+        self._diag = np.asarray(diag, dtype=float)
+        self._n_block = n_dense * n_dense
+        self.n_z, self.n_rows, self.n_dense = n_z, a.shape[0], n_dense
+        self._slots: dict[int, _Slot] = {}
         self.builds = 1  # the solver is created here and only here
+
+    def _slot(self, key: int) -> _Slot:
+        slot = self._slots.get(key)
+        if slot is None:  # a new solver memory (cold start), not a new solver
+            slot = _Slot(self._solver, self._a_nz, self._n_block + self._diag.size,
+                         self.n_z, self.n_rows)  # fmt: skip
+            slot.h[self._n_block :] = self._diag
+            self._slots[key] = slot
+        return slot
 
     def solve(
         self,
         *,
-        h: np.ndarray,
+        h_block: np.ndarray,
         g: np.ndarray,
         lba: np.ndarray,
         uba: np.ndarray,
         lbx: np.ndarray,
         ubx: np.ndarray,
         warm: QpResult | None,
+        slot: int = 0,
     ) -> QpResult:
-        """One QP; `h` dense symmetric (only its pattern is read)."""
-        args = {"h": ca.DM(self._h_sparsity, h[self._h_mask]), "g": g, "a": self._a,
-                "lba": lba, "uba": uba, "lbx": lbx, "ubx": ubx}  # fmt: skip
-        if warm is not None:
-            args.update(x0=warm.x, lam_a0=warm.lam_a, lam_x0=warm.lam_x)
-        sol = self._solver(**args)
-        stats = self._solver.stats()
-        x = np.asarray(sol["x"], dtype=float).ravel()
+        """One QP in solver memory `slot`; `h_block` the symmetric dense block of H."""
+        s = self._slot(slot)
+        s.h[: self._n_block] = h_block.ravel()  # symmetric: row-major = column-major
+        s.g[:], s.lba[:], s.uba[:], s.lbx[:], s.ubx[:] = g, lba, uba, lbx, ubx
+        if warm is not None:  # OSQP's warm start; qpOASES hot-starts from its working set
+            s.x0[:], s.lam_x0[:], s.lam_a0[:] = warm.x, warm.lam_x, warm.lam_a
+        s.trigger()
+        stats = s.buffer.stats()
+        x = s.x.copy()
         ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(x)))
         return QpResult(
             x=x,
-            lam_a=np.asarray(sol["lam_a"], dtype=float).ravel(),
-            lam_x=np.asarray(sol["lam_x"], dtype=float).ravel(),
+            lam_a=s.lam_a.copy(),
+            lam_x=s.lam_x.copy(),
             status=str(stats.get("return_status", "")),
             iterations=int(stats.get("iter_count", -1)),
             ok=ok,

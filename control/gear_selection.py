@@ -65,13 +65,14 @@ def select_gear(
 ) -> GearChoice:
     """Solve the keep / up / down problems and pick the gear (section 5.3.3)."""
     driveline = follower.nmpc.fuel_model.driveline
-    plans: dict[int, NmpcPlan] = {}
-    for cand in feasible_gears(
-        speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
-    ):
-        plans[cand] = follower.solve_gear(
-            state=state, lead_accel_mps2=lead_accel_mps2, set_speed_mps=set_speed_mps, gear=cand
-        )
+    plans = follower.solve_gears(
+        state=state,
+        lead_accel_mps2=lead_accel_mps2,
+        set_speed_mps=set_speed_mps,
+        gears=feasible_gears(
+            speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
+        ),
+    )
     keep = plans[gear]
 
     def delta(cand: int) -> float:
