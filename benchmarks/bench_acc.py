@@ -7,7 +7,10 @@ wall-clock time of every NMPC solve (the contract keys `nmpc_solve_ms_*`) and, f
 gear-selection mode, of a whole step (up to three solves: `nmpc_gear_step_*`), plus the
 thread's CPU time, which leaves out preemption on a loaded machine, and the fallbacks. The
 economic NMPC of issue 19 (`acc-economic`) adds `economic_gear_step_*` (its whole step, up to
-three QPs) and `economic_solve_*` (the applied candidate's single QP).
+three QPs) and `economic_solve_*` (the applied candidate's single QP). The economic NMPC solves
+a step's candidates in one call (`EconomicNmpc.solve_candidates`): a candidate's time is its
+own QP work plus an equal share of the work common to all (the free response, one fuel-model
+evaluation for every gear, the plans' costs), so the step's key is the whole call.
 """
 
 from __future__ import annotations

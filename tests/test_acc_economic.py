@@ -171,3 +171,32 @@ def test_prediction_steps_counts_the_covered_grid():
 
     assert prediction_steps(Prediction, now_s=100.0, sample_time_s=0.2, default=10) == 11
     assert prediction_steps(None, now_s=100.0, sample_time_s=0.2, default=10) == 10
+
+
+def test_candidates_solved_together_match_one_by_one(vehicle):
+    """Batched gear candidates (one fuel evaluation, shared terms, a solver memory per gear)
+    give the plans of separate solves, step after step with their warm starts."""
+    from mjdrive.control.acc_nmpc import FollowState
+
+    _, together = _economic(vehicle)
+    _, alone = _economic(vehicle)
+    n = together.economic.config.horizon
+    lead = np.concatenate([np.full(10, -1.0), np.zeros(n - 10)])
+    warm_t, warm_a = dict.fromkeys((3, 4, 5)), dict.fromkeys((3, 4, 5))
+    for k in range(3):
+        state = FollowState(20.0 - 0.2 * k, -0.3, 38.0 - 0.5 * k, -1.0)
+        plans = together.economic.solve_candidates(
+            state=state, lead_accel_mps2=lead, warm_starts=warm_t
+        )
+        assert set(plans) == {3, 4, 5}
+        for g, plan in plans.items():
+            single = alone.economic.solve(
+                state=state, lead_accel_mps2=lead, set_speed_mps=25.0, gear=g,
+                warm_start=warm_a[g],
+            )  # fmt: skip
+            assert plan.success and single.success
+            np.testing.assert_allclose(plan.inputs_mps2, single.inputs_mps2, atol=1e-9)
+            assert plan.cost == pytest.approx(single.cost, rel=1e-9)
+            assert plan.solve_cpu_s > 0.0
+            warm_t[g], warm_a[g] = plan.warm_start, single.warm_start
+    assert together.economic.qp_builds == 1  # one solver, one memory per gear
