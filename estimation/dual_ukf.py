@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from mjdrive.estimation import road_models as rm
+from mjdrive.estimation import ukf_native
 from mjdrive.estimation.drive_force import DriveForceModel
 from mjdrive.estimation.dual_ukf_config import DualUkfConfig
 from mjdrive.estimation.estimate_builder import build_estimate
@@ -37,6 +38,7 @@ from mjdrive.estimation.sample_average import (
 from mjdrive.estimation.ukf import UpdateResult, VectorisedUkf
 from mjdrive.models.params import VehicleParams
 from mjdrive.vehicle.bus import SensorSample
+from mjdrive.vehicle.native_build import announce_fallback
 
 LOG = logging.getLogger(__name__)
 
@@ -88,6 +90,10 @@ class DualUkf:
         self._lat_system_cache: tuple[rm.LateralInputs, rm.LinearSystem] | None = None
         self._gates: dict[str, InnovationGate] = {}  # per filter: fault / fast-change gate
         self._inflations_before = 0  # inflations of the gates of earlier (re)starts
+        # which filter step runs: "compiled" (ukf_native) or "python" (announced, recorded)
+        self.compute_path = "compiled" if ukf_native.load_kernel() is not None else "python"
+        if self.compute_path == "python":
+            announce_fallback("the dual UKF", ukf_native.STEM, "its step is about 3x slower")
 
     # --- public ---
 
@@ -190,10 +196,13 @@ class DualUkf:
             grade_rad=float(grade) if cfg.couple_grade else 0.0,
             grade_rate_radps=float(grade_rate) if cfg.couple_grade else 0.0,
         )
-        self._long.predict(dt=dt, inputs=long_in, noise_scale=scale)
-        self._lat.predict(dt=dt, inputs=lat_in, noise_scale=scale)
-        up_long = self._long.update(z_long, inputs=long_in, gate=self._gates.get("long"))
-        up_lat = self._lat.update(z_lat, inputs=lat_in, gate=self._gates.get("lat"))
+        gates = self._gates
+        up_long = self._long.step(
+            dt=dt, inputs=long_in, z=z_long, noise_scale=scale, gate=gates.get("long")
+        )
+        up_lat = self._lat.step(
+            dt=dt, inputs=lat_in, z=z_lat, noise_scale=scale, gate=gates.get("lat")
+        )
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -287,7 +296,8 @@ class DualUkf:
             names = rm.LONG_MEASUREMENTS
         P0 = np.diag(np.square(p0))
         if self._long is None:
-            self._long = VectorisedUkf(
+            self._long = self._new_filter(
+                "long",
                 fx=self._long_fx,
                 hx=self._long_hx,
                 x0=x0,
@@ -324,7 +334,8 @@ class DualUkf:
             fx, hx, q = self._lat_fx, self._lat_hx, cfg.q_lat_std
         P0 = np.diag(np.square(cfg.p0_lat_std[:n]))
         if self._lat is None:
-            self._lat = VectorisedUkf(
+            self._lat = self._new_filter(
+                "lumped" if cfg.lumped_bank_roll else "lat",
                 fx=fx,
                 hx=hx,
                 x0=x0,
@@ -342,6 +353,13 @@ class DualUkf:
             self._lat.reset(x0=x0, P0=P0)
         self._new_gate("lat", len(rm.LAT_MEASUREMENTS))
         self._lat_start_s = t
+
+    def _new_filter(self, model: str, **kwargs) -> VectorisedUkf:
+        """The compiled filter of `model` (`ukf_native`), or the Python one without it."""
+        lib = ukf_native.load_kernel() if self.compute_path == "compiled" else None
+        if lib is None:
+            return VectorisedUkf(**kwargs)
+        return ukf_native.NativeUkf(model=model, constants=self.constants, lib=lib, **kwargs)
 
     def _new_gate(self, which: str, size: int) -> None:
         """A fresh innovation gate for a (re)started filter (none when the gate is off)."""

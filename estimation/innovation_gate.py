@@ -73,6 +73,21 @@ class InnovationGate:
         self._faulted = [False] * self._size
         self._beyond_run = [0] * self._size
 
+    def history(self) -> list[float]:
+        """The per-component history as one list: normalised innovations, fault flags (0/1),
+        one-sided run lengths (what a compiled step reads, `ukf_native`)."""
+        return self._previous + self._faulted + self._beyond_run
+
+    def set_history(self, values: list[float]) -> None:
+        """Restore the history from `history()`'s layout (flags and counts as floats: `screen`
+        reads them as truth values and numbers)."""
+        m = self._size
+        self._previous, self._faulted, self._beyond_run = (
+            values[:m],
+            values[m : 2 * m],
+            values[2 * m :],
+        )
+
     def screen(
         self, innovation: np.ndarray, s_diag: np.ndarray, r_diag: np.ndarray
     ) -> tuple[np.ndarray, float]:

@@ -213,6 +213,30 @@ class VectorisedUkf:
         P *= 0.5
         self.P = P
         self._sigmas = None
+        self._record_nis(nis, dof)
+        nu_std = np.sqrt(S.diagonal())
+        if dof < m:
+            innovation, innovation_std = np.full(m, np.nan), np.full(m, np.nan)
+            innovation[ok], innovation_std[ok] = nu, nu_std
+            return UpdateResult(innovation, innovation_std, skipped, nis, dof, gated_names)
+        return UpdateResult(nu, nu_std, skipped, nis, dof, gated_names)
+
+    def step(
+        self,
+        *,
+        dt: float,
+        inputs: Any,
+        z: np.ndarray | None,
+        noise_scale: float = 1.0,
+        gate: InnovationGate | None = None,
+    ) -> UpdateResult:
+        """One filter step: `predict`, then `update` with the same inputs (the Python
+        reference of `ukf_native.NativeUkf.step`)."""
+        self.predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
+        return self.update(z, inputs=inputs, gate=gate)
+
+    def _record_nis(self, nis: float, dof: int) -> None:
+        """Add one update's NIS to the divergence window."""
         if len(self._nis) == self._nis.maxlen:
             old_nis, old_dof = self._nis[0]
             self._nis_sum -= old_nis
@@ -220,12 +244,6 @@ class VectorisedUkf:
         self._nis.append((nis, dof))
         self._nis_sum += nis
         self._dof_sum += dof
-        nu_std = np.sqrt(S.diagonal())
-        if dof < m:
-            innovation, innovation_std = np.full(m, np.nan), np.full(m, np.nan)
-            innovation[ok], innovation_std[ok] = nu, nu_std
-            return UpdateResult(innovation, innovation_std, skipped, nis, dof, gated_names)
-        return UpdateResult(nu, nu_std, skipped, nis, dof, gated_names)
 
     @staticmethod
     def _gate(
@@ -244,10 +262,13 @@ class VectorisedUkf:
     @property
     def diverged(self) -> bool:
         """A full window whose mean NIS per dof exceeds the threshold, or a non-finite state."""
-        if not (math.isfinite(float(self.x.sum())) and math.isfinite(float(self.P.sum()))):
+        if not self._state_finite():
             return True
         full = len(self._nis) == self._nis.maxlen
         return full and self.mean_nis_per_dof > self.nis_threshold_per_dof
+
+    def _state_finite(self) -> bool:
+        return math.isfinite(float(self.x.sum())) and math.isfinite(float(self.P.sum()))
 
     def reset(self, *, x0: Sequence[float] | np.ndarray, P0: np.ndarray) -> None:
         """Re-initialise the state and covariance and clear the NIS window."""
