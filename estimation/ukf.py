@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation.innovation_gate import InnovationGate
+from mjdrive.estimation.ukf_linalg import _checked_matrix, _inverse, _repair
 
 LOG = logging.getLogger(__name__)
 
@@ -45,11 +46,6 @@ def merwe_weights(n: int, *, alpha: float, beta: float, kappa: float):
     wc[0] = lambda_ / (n + lambda_) + (1 - alpha**2 + beta)
     wm[0] = lambda_ / (n + lambda_)
     return wm, wc
-
-
-def _cholesky_upper(matrix: np.ndarray) -> np.ndarray:
-    """Upper factor U with U^T U = matrix (filterpy takes sigma offsets from U's rows)."""
-    return np.linalg.cholesky(matrix).T
 
 
 @dataclass(frozen=True, slots=True)
@@ -283,53 +279,3 @@ def _no_update(m: int, names: tuple[str, ...], gated: tuple[str, ...] = ()) -> U
     """The result of an update that used nothing: NaN innovations, every component skipped."""
     nan = np.full(m, np.nan)
     return UpdateResult(nan, nan.copy(), names, math.nan, 0, gated)
-
-
-def _checked_matrix(name: str, matrix: np.ndarray, n: int) -> np.ndarray:
-    """A copy of a symmetric positive-definite n x n matrix, or a clear error."""
-    a = np.array(matrix, dtype=float)
-    if a.shape != (n, n) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite {n}x{n} matrix, got shape {a.shape}")
-    if not np.allclose(a, a.T):
-        raise ValueError(f"{name} must be symmetric")
-    try:
-        np.linalg.cholesky(a)
-    except np.linalg.LinAlgError as exc:
-        raise ValueError(f"{name} must be positive definite") from exc
-    return a
-
-
-def _repair(P: np.ndarray) -> np.ndarray:
-    """Nearest symmetric matrix with eigenvalues floored at 1e-9 times the largest."""
-    sym = 0.5 * (P + P.T)
-    sym = np.where(np.isfinite(sym), sym, 0.0)
-    w, v = np.linalg.eigh(sym)
-    floor = max(1e-12, 1e-9 * float(np.max(np.abs(w))))
-    return (v * np.maximum(w, floor)) @ v.T
-
-
-def _inverse(S: np.ndarray) -> np.ndarray | None:
-    """Inverse of a small SPD innovation covariance (closed form up to 3 x 3), None if singular."""
-    m = S.shape[0]
-    if m == 1:
-        return 1.0 / S if S[0, 0] > 0.0 else None
-    if m == 2:
-        (a, b), (c, d) = S.tolist()
-        det = a * d - b * c
-        return np.array([[d, -b], [-c, a]]) / det if det > 0.0 else None
-    if m == 3:
-        (a, b, c), (d, e, f), (g, h, k) = S.tolist()
-        co = [e * k - f * h, c * h - b * k, b * f - c * e]
-        det = a * co[0] + d * co[1] + g * co[2]
-        if not det > 0.0:
-            return None
-        adj = [
-            co,
-            [f * g - d * k, a * k - c * g, c * d - a * f],
-            [d * h - e * g, b * g - a * h, a * e - b * d],
-        ]
-        return np.array(adj) / det
-    try:
-        return np.linalg.inv(S)
-    except np.linalg.LinAlgError:
-        return None

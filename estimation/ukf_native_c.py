@@ -6,11 +6,12 @@ same formulas: Merwe sigma points from the upper Cholesky factor of (n + lambda)
 Wc applied as a column, Q times the noise scale, symmetrisation, the redraw from the prior,
 the measurement model, the gate's per-component jump / drift decisions with its covariance
 inflation and the redone transform (`innovation_gate.InnovationGate.screen`), the finite and
-ungated components' block of the transform, the closed-form inverse up to 3 x 3 (`ukf._inverse`)
-and the Kalman correction. Nothing is committed (state, covariance, gate history) unless the
-step completes: a Cholesky factor that fails (a covariance that needs `ukf._repair`) returns 1
-and the caller runs the Python step from the unchanged state. A singular innovation covariance
-returns 2 with the prediction committed and no correction, as `update` skips it.
+ungated components' block of the transform, the closed-form inverse up to 3 x 3
+(`ukf_linalg._inverse`) and the Kalman correction. Nothing is committed (state, covariance,
+gate history) unless the step completes: a Cholesky factor that fails (a covariance that needs
+`ukf_linalg._repair`) returns 1 and the caller runs the Python step from the unchanged state.
+A singular innovation covariance returns 2 with the prediction committed and no correction, as
+`update` skips it.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ static double screen(UkfArgs *a, const double *innov, const double *S, double *p
     return inflation;
 }
 
-/* ukf._inverse for 1 x 1 .. 3 x 3 (row major); 0 if invertible. */
+/* ukf_linalg._inverse for 1 x 1 .. 3 x 3 (row major); 0 if invertible. */
 static int inverse(const double *S, int m, double *out) {
     if (m == 1) {
         if (!(S[0] > 0.0)) return 1;

@@ -220,6 +220,7 @@ def test_a_covariance_to_repair_takes_the_python_step(lib) -> None:
     _compare(*results)
 
 
+@pytest.mark.slow
 def test_dual_ukf_compiled_and_python_agree_over_a_faulty_drive() -> None:
     """The whole estimator over 20 s of the bench drive with gaps, spikes and a gyro step."""
     require_compiled(ukf_native.load_kernel() is not None, ukf_native.STEM)
