@@ -93,7 +93,7 @@ class DualUkf:
         # which filter step runs: "compiled" (ukf_native) or "python" (announced, recorded)
         self.compute_path = "compiled" if ukf_native.load_kernel() is not None else "python"
         if self.compute_path == "python":
-            announce_fallback("the dual UKF", ukf_native.STEM, "its step is about 3x slower")
+            announce_fallback("the dual UKF", ukf_native.STEM)
 
     # --- public ---
 

@@ -8,10 +8,10 @@ called with one pointer to a struct of preallocated buffers. The state, covarian
 history stay where the Python filter keeps them (`x`, `P`, `InnovationGate.history`): they are
 copied into the buffers before the call and out after it, so the Python step
 (`VectorisedUkf.predict` + `update`) is the reference, the fallback with `MJDRIVE_NO_NATIVE=1`
-or without a compiler (announced once on stderr; `DualUkf.compute_path` says which ran and
-the run's `metrics.json` records it), and the step taken when a covariance needs the
-eigenvalue repair (`ukf_linalg._repair`), from the same state. tests/test_ukf_native.py holds
-the two together on random steps, gaps, gate rejections and inflations.
+or without a compiler (announced once on stderr; `DualUkf.compute_path` says which ran,
+`estimator_compiled` in the run's `metrics.json`), and the step taken when a covariance needs
+the eigenvalue repair (`ukf_linalg._repair`), from the same state. tests/test_ukf_native.py
+holds the two together on random steps, gaps, gate rejections and inflations.
 """
 
 from __future__ import annotations

@@ -8,9 +8,8 @@ each file is written to a temporary name unique to the run and renamed, so a rea
 half a file and two runs never mix their files (`scenarios.run_folder`); files an earlier run
 left that this run does not write are removed. An interrupted or failed run still writes a
 valid recording and a partial `metrics.json` (with `run_completed` = 0). `metrics.json` also
-says why the run ended (`end_reason`, `scenarios.run_end`), which plant code ran
-(`plant_path`, `vehicle.plant.Plant.compute_path`) and which estimator step
-(`estimator_path`, `estimation.dual_ukf.DualUkf.compute_path`; empty without one).
+says why the run ended (`end_reason`, `scenarios.run_end`) and which plant code ran
+(`plant_path`, `vehicle.plant.Plant.compute_path`).
 """
 
 from __future__ import annotations
@@ -83,9 +82,10 @@ def run_metrics(result: RunResult) -> dict[str, float]:
 def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
     scenario = result.scenario
     metrics = run_metrics(result)
+    if result.estimator_path:  # 1.0: the compiled dual-UKF step ran, 0.0: the Python step
+        metrics["estimator_compiled"] = float(result.estimator_path == "compiled")
     metrics["end_reason"] = result.end_reason
     metrics["plant_path"] = result.plant_path
-    metrics["estimator_path"] = result.estimator_path
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]

@@ -67,13 +67,13 @@ class RunResult:
     wall_time_s: float = 0.0
     simulated_s: float = 0.0
     error: str = ""
+    estimator_path: str = ""  # the estimator's compute_path (DualUkf: "compiled" or "python")
     road: Any = None
     lane: LaneGeometry | None = None
     timings: dict[str, list[float]] = field(default_factory=dict)  # per call, s
     phase_s: dict[str, float] = field(default_factory=dict)  # wall time per loop phase, summed
     end_reason: str = "duration"  # scenarios.run_end.REASONS
     plant_path: str = ""  # Plant.compute_path: which plant code ran
-    estimator_path: str = ""  # the estimator's compute_path (DualUkf: "compiled" or "python")
 
 
 def ego_lane(road, lane: int, station_m: float = 0.0) -> LaneGeometry:
@@ -314,9 +314,9 @@ class ScenarioRun:
         """Drive the loop; on an exception or Ctrl-C the partial trace is still returned (the
         caller writes it) and the exception is re-raised after `result.completed` is set."""
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
+        result.estimator_path = str(getattr(self.estimator, "compute_path", ""))
         result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
         result.plant_path = self.plant.compute_path
-        result.estimator_path = getattr(self.estimator, "compute_path", "")
         self.last_result = result
         started = time.perf_counter()
         try:

@@ -35,11 +35,10 @@ def test_run_writes_every_output(banked_run) -> None:
     metrics = json.loads((folder / "metrics.json").read_text())
     for key in ("offset_mean_m", "offset_std_m", "offset_max_abs_m", "heading_err_std_deg"):
         assert math.isfinite(metrics[key]), key
-    names = {"end_reason", "plant_path", "estimator_path"}  # the documented non-numeric entries
+    names = {"end_reason", "plant_path"}  # the two documented non-numeric entries
     assert all(isinstance(v, float) for k, v in metrics.items() if k not in names)
     assert metrics["end_reason"] == "duration"
     assert metrics["plant_path"] in ("compiled", "compiled-tire", "python")
-    assert metrics["estimator_path"] in ("compiled", "python")
     assert metrics["run_completed"] == 1.0
     assert metrics["simulated_s"] == pytest.approx(6.0, abs=0.02)
     assert "banked-curve" in outputs.summary and "outputs:" in outputs.summary

@@ -32,7 +32,7 @@ def test_table_5_1_cut_out_switches_target_without_gap_violation(tmp_path):
     # the +17 m error after the cut-out is closed by accelerating towards the set speed
     assert m["speed_mean_kph"] > 80.0
     for key, value in m.items():
-        if key.startswith(("end_reason", "plant_path", "estimator_path")):  # the text entries
+        if key.startswith(("end_reason", "plant_path")):  # the documented text entries
             assert isinstance(value, str), key
             continue
         assert math.isfinite(value) or key.startswith("offset_ss"), key

@@ -267,5 +267,5 @@ def test_metrics_record_which_estimator_step_ran(tmp_path, monkeypatch, capsys) 
     monkeypatch.setenv("MJDRIVE_NO_NATIVE", "1")
     argv = ["run", "est-flat", "--duration", "0.5", "--no-rerun", "--out", str(tmp_path)]
     assert main(argv) == 0
-    assert json.loads((tmp_path / "metrics.json").read_text())["estimator_path"] == "python"
-    assert "the dual UKF runs the python path (MJDRIVE_NO_NATIVE=1)" in capsys.readouterr().err
+    assert json.loads((tmp_path / "metrics.json").read_text())["estimator_compiled"] == 0.0
+    assert "the dual UKF runs its Python path (MJDRIVE_NO_NATIVE=1)" in capsys.readouterr().err

@@ -69,10 +69,9 @@ def announce_python_path(path: str, stem: str = "plant_kernel") -> None:
         _say_once(f"the plant runs the {path} path ({reason}); runs are about 3x slower")
 
 
-def announce_fallback(what: str, stem: str, cost: str) -> None:
-    """Say once per process, on stderr, that `what` runs its Python path without the compiled
-    library `stem` (and why, and what it costs)."""
-    _say_once(f"{what} runs the python path ({failure_reason(stem) or 'unknown reason'}); {cost}")
+def announce_fallback(component: str, stem: str) -> None:
+    """Say once per process, on stderr, that `component` runs its Python path, and why."""
+    _say_once(f"{component} runs its Python path ({failure_reason(stem) or 'unknown reason'})")
 
 
 def _own(folder: Path) -> bool:
