@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation.innovation_gate import InnovationGate
+from mjdrive.estimation.ukf_linalg import _checked_matrix, _inverse, _repair
 
 LOG = logging.getLogger(__name__)
 
@@ -45,11 +46,6 @@ def merwe_weights(n: int, *, alpha: float, beta: float, kappa: float):
     wc[0] = lambda_ / (n + lambda_) + (1 - alpha**2 + beta)
     wm[0] = lambda_ / (n + lambda_)
     return wm, wc
-
-
-def _cholesky_upper(matrix: np.ndarray) -> np.ndarray:
-    """Upper factor U with U^T U = matrix (filterpy takes sigma offsets from U's rows)."""
-    return np.linalg.cholesky(matrix).T
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,6 +209,30 @@ class VectorisedUkf:
         P *= 0.5
         self.P = P
         self._sigmas = None
+        self._record_nis(nis, dof)
+        nu_std = np.sqrt(S.diagonal())
+        if dof < m:
+            innovation, innovation_std = np.full(m, np.nan), np.full(m, np.nan)
+            innovation[ok], innovation_std[ok] = nu, nu_std
+            return UpdateResult(innovation, innovation_std, skipped, nis, dof, gated_names)
+        return UpdateResult(nu, nu_std, skipped, nis, dof, gated_names)
+
+    def step(
+        self,
+        *,
+        dt: float,
+        inputs: Any,
+        z: np.ndarray | None,
+        noise_scale: float = 1.0,
+        gate: InnovationGate | None = None,
+    ) -> UpdateResult:
+        """One filter step: `predict`, then `update` with the same inputs (the Python
+        reference of `ukf_native.NativeUkf.step`)."""
+        self.predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
+        return self.update(z, inputs=inputs, gate=gate)
+
+    def _record_nis(self, nis: float, dof: int) -> None:
+        """Add one update's NIS to the divergence window."""
         if len(self._nis) == self._nis.maxlen:
             old_nis, old_dof = self._nis[0]
             self._nis_sum -= old_nis
@@ -220,12 +240,6 @@ class VectorisedUkf:
         self._nis.append((nis, dof))
         self._nis_sum += nis
         self._dof_sum += dof
-        nu_std = np.sqrt(S.diagonal())
-        if dof < m:
-            innovation, innovation_std = np.full(m, np.nan), np.full(m, np.nan)
-            innovation[ok], innovation_std[ok] = nu, nu_std
-            return UpdateResult(innovation, innovation_std, skipped, nis, dof, gated_names)
-        return UpdateResult(nu, nu_std, skipped, nis, dof, gated_names)
 
     @staticmethod
     def _gate(
@@ -244,10 +258,13 @@ class VectorisedUkf:
     @property
     def diverged(self) -> bool:
         """A full window whose mean NIS per dof exceeds the threshold, or a non-finite state."""
-        if not (math.isfinite(float(self.x.sum())) and math.isfinite(float(self.P.sum()))):
+        if not self._state_finite():
             return True
         full = len(self._nis) == self._nis.maxlen
         return full and self.mean_nis_per_dof > self.nis_threshold_per_dof
+
+    def _state_finite(self) -> bool:
+        return math.isfinite(float(self.x.sum())) and math.isfinite(float(self.P.sum()))
 
     def reset(self, *, x0: Sequence[float] | np.ndarray, P0: np.ndarray) -> None:
         """Re-initialise the state and covariance and clear the NIS window."""
@@ -262,53 +279,3 @@ def _no_update(m: int, names: tuple[str, ...], gated: tuple[str, ...] = ()) -> U
     """The result of an update that used nothing: NaN innovations, every component skipped."""
     nan = np.full(m, np.nan)
     return UpdateResult(nan, nan.copy(), names, math.nan, 0, gated)
-
-
-def _checked_matrix(name: str, matrix: np.ndarray, n: int) -> np.ndarray:
-    """A copy of a symmetric positive-definite n x n matrix, or a clear error."""
-    a = np.array(matrix, dtype=float)
-    if a.shape != (n, n) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite {n}x{n} matrix, got shape {a.shape}")
-    if not np.allclose(a, a.T):
-        raise ValueError(f"{name} must be symmetric")
-    try:
-        np.linalg.cholesky(a)
-    except np.linalg.LinAlgError as exc:
-        raise ValueError(f"{name} must be positive definite") from exc
-    return a
-
-
-def _repair(P: np.ndarray) -> np.ndarray:
-    """Nearest symmetric matrix with eigenvalues floored at 1e-9 times the largest."""
-    sym = 0.5 * (P + P.T)
-    sym = np.where(np.isfinite(sym), sym, 0.0)
-    w, v = np.linalg.eigh(sym)
-    floor = max(1e-12, 1e-9 * float(np.max(np.abs(w))))
-    return (v * np.maximum(w, floor)) @ v.T
-
-
-def _inverse(S: np.ndarray) -> np.ndarray | None:
-    """Inverse of a small SPD innovation covariance (closed form up to 3 x 3), None if singular."""
-    m = S.shape[0]
-    if m == 1:
-        return 1.0 / S if S[0, 0] > 0.0 else None
-    if m == 2:
-        (a, b), (c, d) = S.tolist()
-        det = a * d - b * c
-        return np.array([[d, -b], [-c, a]]) / det if det > 0.0 else None
-    if m == 3:
-        (a, b, c), (d, e, f), (g, h, k) = S.tolist()
-        co = [e * k - f * h, c * h - b * k, b * f - c * e]
-        det = a * co[0] + d * co[1] + g * co[2]
-        if not det > 0.0:
-            return None
-        adj = [
-            co,
-            [f * g - d * k, a * k - c * g, c * d - a * f],
-            [d * h - e * g, b * g - a * h, a * e - b * d],
-        ]
-        return np.array(adj) / det
-    try:
-        return np.linalg.inv(S)
-    except np.linalg.LinAlgError:
-        return None

@@ -82,6 +82,8 @@ def run_metrics(result: RunResult) -> dict[str, float]:
 def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
     scenario = result.scenario
     metrics = run_metrics(result)
+    if result.estimator_path:  # 1.0: the compiled dual-UKF step ran, 0.0: the Python step
+        metrics["estimator_compiled"] = float(result.estimator_path == "compiled")
     metrics["end_reason"] = result.end_reason
     metrics["plant_path"] = result.plant_path
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))

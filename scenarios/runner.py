@@ -67,6 +67,7 @@ class RunResult:
     wall_time_s: float = 0.0
     simulated_s: float = 0.0
     error: str = ""
+    estimator_path: str = ""  # the estimator's compute_path (DualUkf: "compiled" or "python")
     road: Any = None
     lane: LaneGeometry | None = None
     timings: dict[str, list[float]] = field(default_factory=dict)  # per call, s
@@ -313,6 +314,7 @@ class ScenarioRun:
         """Drive the loop; on an exception or Ctrl-C the partial trace is still returned (the
         caller writes it) and the exception is re-raised after `result.completed` is set."""
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
+        result.estimator_path = str(getattr(self.estimator, "compute_path", ""))
         result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
         result.plant_path = self.plant.compute_path
         self.last_result = result
