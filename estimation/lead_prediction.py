@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mjdrive.estimation import lead_native
 from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration_scalar
 from mjdrive.estimation.lead_ukf import LeadEstimate
 
@@ -135,10 +136,55 @@ def interp_scalar(x: float, xp: list[float], fp: list[float]) -> float:
     return out
 
 
+def _compiled(
+    estimate: LeadEstimate, params: CarFollowingParams, config: PredictionConfig, *, every: bool
+) -> np.ndarray | None:
+    """The compiled predictions (`estimation.lead_native`: rows time, speed, accel, gap of car
+    following, then, with `every`, of constant acceleration and constant speed), or None."""
+    kernel = lead_native.prediction_kernel()
+    pending = estimate.pending_commands_mps2
+    if kernel is None or len(pending) > lead_native.MAX_PENDING:
+        return None
+    if math.isfinite(estimate.time_headway_s):  # the UKF's estimated tau_h (an extension)
+        params = dataclasses.replace(params, time_headway_s=estimate.time_headway_s)
+    h = config.dt_s / config.substeps
+    v, a, d, v_rel, a_ff = estimate.state[:5].tolist()
+    afd, afv = estimate.state[7:9].tolist()
+    scalars = (
+        h, config.command_period_s, math.exp(-h / config.response_lag_s),
+        config.accel_min_mps2, config.accel_max_mps2, config.response_lag_s,
+        config.jerk_max_mps3 * h, v, a, d, max(v + v_rel, 0.0), a_ff, afd, afv,
+        estimate.time_s, config.dt_s, v_rel, float(estimate.has_front_of_front),
+    )  # fmt: skip
+    delay_sub = max(int(round(config.reaction_delay_s / h)), 1)
+    steps = config.steps
+    ints = (steps * config.substeps, config.substeps, delay_sub, len(pending), steps + 1)
+    return kernel.run(params, scalars, ints, pending, every=every)
+
+
+def _prediction(method: str, rows: np.ndarray) -> LeadPrediction:
+    return LeadPrediction(
+        method=method, time_s=rows[0], speed_mps=rows[1], accel_mps2=rows[2], gap_m=rows[3]
+    )
+
+
 def predict_car_following(
     estimate: LeadEstimate, *, params: CarFollowingParams, config: PredictionConfig
 ) -> LeadPrediction:
-    """Steps A-D of sec. 4.4 (eq. 4.49), propagated at `dt_s / substeps`."""
+    """Steps A-D of sec. 4.4 (eq. 4.49), propagated at `dt_s / substeps`: the substep loop
+    compiled (`estimation.lead_native`) when available, else `predict_car_following_reference`."""
+    if not estimate.has_front_of_front:
+        return predict_constant_acceleration(estimate, config=config, method="car_following")
+    out = _compiled(estimate, params, config, every=False)
+    if out is None:
+        return predict_car_following_reference(estimate, params=params, config=config)
+    return _prediction("car_following", out)
+
+
+def predict_car_following_reference(
+    estimate: LeadEstimate, *, params: CarFollowingParams, config: PredictionConfig
+) -> LeadPrediction:
+    """`predict_car_following` in plain Python (the reference the compiled loop follows)."""
     if not estimate.has_front_of_front:
         return predict_constant_acceleration(estimate, config=config, method="car_following")
     if math.isfinite(estimate.time_headway_s):  # the UKF's estimated tau_h (an extension)
@@ -208,7 +254,12 @@ def predict_car_following(
 def predict_all(
     estimate: LeadEstimate, *, params: CarFollowingParams, config: PredictionConfig
 ) -> dict[str, LeadPrediction]:
-    """The car-following prediction and both baselines, keyed by method name."""
+    """The car-following prediction and both baselines, keyed by method name (in one compiled
+    call when available; the same numbers as the three functions)."""
+    out = _compiled(estimate, params, config, every=True)
+    if out is not None:
+        names = ("car_following", "constant_acceleration", "constant_speed")
+        return {name: _prediction(name, out[4 * q : 4 * q + 4]) for q, name in enumerate(names)}
     return {
         "car_following": predict_car_following(estimate, params=params, config=config),
         "constant_acceleration": predict_constant_acceleration(estimate, config=config),

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg.lapack import dpotrf
 
+from mjdrive.estimation import lead_native
 from mjdrive.estimation.car_following import (
     CarFollowingParams,
     desired_acceleration,
@@ -165,6 +166,13 @@ class LeadUkf:
         self.Wc = self.Wm.copy()
         self.Wm[0] = lam / (n + lam)
         self.Wc[0] = self.Wm[0] + 1.0 - cfg.sigma_alpha**2 + cfg.sigma_beta
+        self._eye = np.eye(n)
+        lib = lead_native.library()  # the compiled process model, else propagate_reference
+        self._propagator = (
+            None
+            if lib is None
+            else lead_native.Propagator(lib, params=self.params, config=cfg, n=n, nc=nc)
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -226,9 +234,16 @@ class LeadUkf:
         return np.maximum(v_n, 0.0), a_n
 
     def propagate(self, X: np.ndarray, *, with_ff: bool) -> np.ndarray:
-        """Process model on rows of X (augmented sigma points), one step of `dt_s`. The command
-        ramps linearly over the step between the delayed stimuli of steps k-n_d and k-n_d+1
-        (first-order hold; with n_d = 0 the end value comes from a ZOH predictor pass)."""
+        """Process model on rows of X (augmented sigma points), one step of `dt_s`: compiled
+        (`estimation.lead_native`) when available, else `propagate_reference`."""
+        if self._propagator is not None:
+            return self._propagator(X, with_ff=with_ff)
+        return self.propagate_reference(X, with_ff=with_ff)
+
+    def propagate_reference(self, X: np.ndarray, *, with_ff: bool) -> np.ndarray:
+        """The process model in numpy. The command ramps linearly over the step between the
+        delayed stimuli of steps k-n_d and k-n_d+1 (first-order hold; with n_d = 0 the end
+        value comes from a ZOH predictor pass)."""
         cfg, Ts, nd = self.config, self.config.dt_s, self.config.delay_steps
         v, a, d, vr, aff, _, j, afd, afv = X[:, :N_STATES].T
         tau = X[:, N_STATES] if cfg.estimate_time_headway else None
@@ -285,11 +300,11 @@ class LeadUkf:
         get no gain (a Schmidt "consider" update, Joseph form keeps P consistent)."""
         R = self.R[:k, :k]
         Pz = self.P[:k, :k] + R
-        K = np.linalg.solve(Pz, self.P[:k]).T
+        K = np.linalg.solve(Pz, self.P[:k]).T  # (scipy's dgesv differs from it by ~1e-13)
         if frozen is not None:
             K[frozen] = 0.0
         self.x = self.x + K.dot(z - self.x[:k])
-        IKH = np.eye(self.n)
+        IKH = self._eye.copy()
         IKH[:, :k] -= K
         P = IKH.dot(self.P).dot(IKH.T) + K.dot(R).dot(K.T)
         P += P.T
@@ -320,6 +335,17 @@ class LeadUkf:
         self.x[6] = 0.0
         self.P[6, :] = self.P[:, 6] = 0.0
         self.P[6, 6] = self.P0[6, 6]
+
+    def _pending_reference(self, x: np.ndarray, *, tau: float | None) -> np.ndarray:
+        """x5 = eq. 4.21 on the posterior, and the pending commands (Python floats)."""
+        xs = x.tolist()  # Python floats: eq. 4.21 on scalars without numpy's per-call cost
+        x[5] = self._a_des_scalar(xs[0], xs[2], xs[3], xs[4], xs[7], xs[8], tau)
+        return np.array(
+            [
+                self._a_des_scalar(*self._stim(xs, lag), xs[7], xs[8], tau)
+                for lag in range(self.config.delay_steps, -1, -1)
+            ]
+        )
 
     def step(self, radar: RadarSample, *, ego_speed_mps: float) -> LeadEstimate | None:
         """Process one radar sample; returns the current estimate (None: no front vehicle)."""
@@ -364,29 +390,26 @@ class LeadUkf:
                 k = 5 if ff is not None else 2
                 self._update(z[:k], k, frozen=None if with_ff else slice(2, self.n))
         self._ff_active = with_ff
+        x = self.x
         lo, hi = cfg.af_bounds
-        self.x[7:9] = np.clip(self.x[7:9], lo, hi)
+        x[7], x[8] = min(max(x[7], lo), hi), min(max(x[8], lo), hi)  # np.clip on two floats
         tau = None
         if cfg.estimate_time_headway:
-            self.x[N_STATES] = np.clip(self.x[N_STATES], *cfg.time_headway_bounds)
-            tau = float(self.x[N_STATES])
-        self.x[0] = max(self.x[0], 0.0)
-        x = self.x
-        xs = x.tolist()  # Python floats: eq. 4.21 on scalars without numpy's per-call cost
-        if with_ff:
-            x[5] = self._a_des_scalar(xs[0], xs[2], xs[3], xs[4], xs[7], xs[8], tau)
+            lo, hi = cfg.time_headway_bounds
+            x[N_STATES] = tau = float(min(max(x[N_STATES], lo), hi))
+        x[0] = max(x[0], 0.0)
+        if not with_ff:  # a_f is a random walk: no command model
+            x[5] = x[1]
+            pending = np.full(cfg.delay_steps + 1, x[1])
+        elif self._propagator is not None:  # compiled eq. 4.21, the same numbers
+            pending = self._propagator.commands(x)
+            x[5] = pending[-1]  # the stimulus of step k: eq. 4.21 on the posterior
         else:
-            x[5] = xs[1]
-        pending = np.array(
-            [
-                self._a_des_scalar(*self._stim(xs, lag), xs[7], xs[8], tau)
-                for lag in range(cfg.delay_steps, -1, -1)
-            ]
-        )
+            pending = self._pending_reference(x, tau=tau)
         self.estimate = LeadEstimate(
             time_s=t, front_track_id=self._front_id, has_front_of_front=with_ff,
             state=x[:N_STATES].copy(), covariance=self.P[:N_STATES, :N_STATES].copy(),
-            pending_commands_mps2=pending if with_ff else np.full(len(pending), x[1]),
+            pending_commands_mps2=pending,
             reinitialised=reinit, time_headway_s=float("nan") if tau is None else tau,
         )  # fmt: skip
         return self.estimate

@@ -69,6 +69,11 @@ def announce_python_path(path: str, stem: str = "plant_kernel") -> None:
         _say_once(f"the plant runs the {path} path ({reason}); runs are about 3x slower")
 
 
+def announce_fallback(component: str, stem: str) -> None:
+    """Say once per process, on stderr, that `component` runs its Python path, and why."""
+    _say_once(f"{component} runs its Python path ({failure_reason(stem) or 'unknown reason'})")
+
+
 def _own(folder: Path) -> bool:
     """The folder is ours and not writable by others (libraries are loaded from it)."""
     st = folder.stat()
