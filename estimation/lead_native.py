@@ -8,7 +8,7 @@ line for line, in the same order of operations, built by `vehicle.native_build` 
 compiler, per-user cache, `-ffp-contract=off`), so it rounds like the reference paths, which
 stay in `estimation.lead_ukf` / `estimation.lead_prediction` and run when the library is
 unavailable (`MJDRIVE_NO_NATIVE=1`, no compiler, a failed build). That is announced once on
-stderr and recorded as `lead_path` in a run's `metrics.json` (`compute_path()`).
+stderr and recorded in a run's `metrics.json` (`lead_kernels_compiled`, from `compute_path()`).
 tests/test_lead_native.py checks both kernels against the reference paths on random inputs.
 """
 

@@ -9,7 +9,8 @@ half a file and two runs never mix their files (`scenarios.run_folder`); files a
 left that this run does not write are removed. An interrupted or failed run still writes a
 valid recording and a partial `metrics.json` (with `run_completed` = 0). `metrics.json` also
 says why the run ended (`end_reason`, `scenarios.run_end`) and which plant code ran
-(`plant_path`, `vehicle.plant.Plant.compute_path`).
+(`plant_path`, `vehicle.plant.Plant.compute_path`) and, with a lead predictor, which lead
+kernels (`lead_kernels_compiled`, 1.0 or 0.0: `estimation.lead_native.compute_path`).
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
     metrics = run_metrics(result)
     metrics["end_reason"] = result.end_reason
     metrics["plant_path"] = result.plant_path
+    if result.lead_path:  # 1.0: the compiled lead kernels ran, 0.0: the Python paths
+        metrics["lead_kernels_compiled"] = float(result.lead_path == "compiled")
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]

@@ -73,6 +73,7 @@ class RunResult:
     phase_s: dict[str, float] = field(default_factory=dict)  # wall time per loop phase, summed
     end_reason: str = "duration"  # scenarios.run_end.REASONS
     plant_path: str = ""  # Plant.compute_path: which plant code ran
+    lead_path: str = ""  # the lead predictor's compute_path ("" without one)
 
 
 def ego_lane(road, lane: int, station_m: float = 0.0) -> LaneGeometry:
@@ -315,6 +316,7 @@ class ScenarioRun:
         result = RunResult(scenario=self.scenario, trace=Trace(), road=self.road, lane=self.lane)
         result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
         result.plant_path = self.plant.compute_path
+        result.lead_path = str(getattr(self.lead_estimator, "compute_path", ""))
         self.last_result = result
         started = time.perf_counter()
         try:

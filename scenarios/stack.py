@@ -193,6 +193,13 @@ class LeadPredictor:
         self._ukf = LeadUkf()
         self._prediction_config = PredictionConfig()
 
+    @property
+    def compute_path(self) -> str:
+        """Which lead kernels run, "compiled" or "python" (`estimation.lead_native`)."""
+        from mjdrive.estimation.lead_native import compute_path
+
+        return compute_path()
+
     def step(self, *, radar: RadarSample, sample: SensorSample) -> tuple[Any, dict[str, Any]]:
         from mjdrive.estimation.lead_prediction import predict_all
 

@@ -125,7 +125,7 @@ class Plant:
         tires = self.index.tire_geoms
         self.model.geom_solref[tires, 0] = np.maximum(self.model.geom_solref[tires, 0], h2)
         self.engine_map = load_engine_map(params.powertrain)
-        self.powertrain = Powertrain(params=params, engine_map=self.engine_map)
+        self._powertrain = Powertrain(params=params, engine_map=self.engine_map)
         self.sensor_suite = SensorSuite(config=sensors, rng=rng)
         corners = corner_geometry(params)
         self.static_load_n = np.array([k.static_load_n for k in corners])
@@ -142,6 +142,8 @@ class Plant:
         self._rr_torque_nm = params.tire.rolling_resistance_n * params.tire.radius_m
         self._steer = 0.0
         self._command = bus.DriverCommand(gear=initial.gear)
+        self._raw_command: bus.DriverCommand | None = None  # the last `step` argument
+        self._gear_request = -1
         self.load_n = self.static_load_n.copy()
         self.normal = np.zeros((4, 3))
         self.time_s = 0.0
@@ -161,7 +163,8 @@ class Plant:
         self._loop = None
         self._station = float(initial.station_m)
         self._truth: GroundTruth | None = None
-        self.last_output: PowertrainOutput | None = None
+        self._last_output: PowertrainOutput | None = None
+        self._output_steps = 0  # the `NativeLoop.runs` `_last_output` was built at
         settle_and_place(self, initial)
         # compiled physics steps and readers (vehicle.plant_native), else numpy/Python
         self._loop = bind_loop(self, refresh_steps=NORMAL_REFRESH_STEPS)
@@ -176,16 +179,51 @@ class Plant:
         """Physics steps in a control/sensor period; refuses a period that is not a multiple."""
         return steps_for_period(period_s=period_s, physics_step_s=self.physics_step_s)
 
+    @property
+    def powertrain(self) -> Powertrain:
+        """The Python powertrain (the reference model); with the compiled loop its state is
+        copied back from C when read, not after every `step`."""
+        if self._loop is not None:
+            self._loop.sync_powertrain()
+        return self._powertrain
+
+    @property
+    def last_output(self) -> PowertrainOutput | None:
+        """The powertrain's outputs of the last physics step (None before the first)."""
+        loop = self._loop
+        if loop is not None and self._output_steps != loop.runs:
+            self._output_steps = loop.runs
+            out = loop.out
+            self._last_output = PowertrainOutput(
+                drive_torque_nm=out.drive,
+                brake_torque_nm=self._brake_torque,
+                engine_speed_radps=out.w_e,
+                turbine_speed_radps=out.w_t,
+                engine_torque_nm=out.t_eng,
+                gear=out.gear,
+                fuel_rate_gps=out.fuel,
+                converter_locked=bool(out.locked),
+                driveline_inertia_kgm2=out.j_refl,
+            )
+        return self._last_output
+
+    @last_output.setter
+    def last_output(self, value: PowertrainOutput | None) -> None:
+        self._last_output = value
+
     def step(self, command: bus.DriverCommand, n_steps: int = 1) -> None:
         """Hold `command` for `n_steps` physics steps."""
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-        self._command = bus.DriverCommand(
-            road_wheel_angle_rad=bus.finite_or_zero(command.road_wheel_angle_rad),
-            throttle=min(1.0, max(0.0, bus.finite_or_zero(command.throttle))),
-            brake_pressure_bar=max(0.0, bus.finite_or_zero(command.brake_pressure_bar)),
-            gear=command.gear,
-        )
+        if command is not self._raw_command:  # a held command (the same object) is as before
+            self._command = bus.DriverCommand(
+                road_wheel_angle_rad=bus.finite_or_zero(command.road_wheel_angle_rad),
+                throttle=min(1.0, max(0.0, bus.finite_or_zero(command.throttle))),
+                brake_pressure_bar=max(0.0, bus.finite_or_zero(command.brake_pressure_bar)),
+                gear=command.gear,
+            )
+            self._gear_request = self._powertrain._gearbox.checked_request(command.gear)
+            self._raw_command = command
         if self._loop is not None:
             self._compiled_steps(n_steps)
         else:
@@ -194,22 +232,10 @@ class Plant:
         self.time_s = float(self.data.time)
 
     def _compiled_steps(self, n_steps: int) -> None:
-        """`n_steps` of `_physics_step`, compiled (`vehicle.plant_native`), then the outputs."""
-        cmd, pt = self._command, self.powertrain
-        brake = pt._brakes.torque_nm(cmd.brake_pressure_bar)
-        self._loop.run(n_steps, request=pt._gearbox.checked_request(cmd.gear), brake=brake)
-        out = self._loop.out
-        self.last_output = PowertrainOutput(
-            drive_torque_nm=out.drive,
-            brake_torque_nm=brake,
-            engine_speed_radps=out.w_e,
-            turbine_speed_radps=out.w_t,
-            engine_torque_nm=out.t_eng,
-            gear=out.gear,
-            fuel_rate_gps=out.fuel,
-            converter_locked=bool(out.locked),
-            driveline_inertia_kgm2=out.j_refl,
-        )
+        """`n_steps` of `_physics_step`, compiled (`vehicle.plant_native`); the outputs are
+        read from the C struct when asked for (`last_output`)."""
+        brake = self._powertrain._brakes.torque_nm(self._command.brake_pressure_bar)
+        self._loop.run(n_steps, request=self._gear_request, brake=brake)
 
     def _steering_step(self) -> None:
         """Road-wheel angle actuator: first-order lag tau_s with a rate limit, then Ackermann."""
@@ -291,7 +317,7 @@ class Plant:
         # friction loss on the spin joints (opposes rotation, holds at standstill).
         front_l, front_r = self._front_spin
         cmd = self._command
-        out = self.powertrain.step(
+        out = self._powertrain.step(
             dt_s=self.physics_step_s,
             throttle=cmd.throttle,
             brake_pressure_bar=cmd.brake_pressure_bar,

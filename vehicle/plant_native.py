@@ -286,7 +286,7 @@ class NativeLoop:
             raise ValueError("the contact planes are not bound to the compiled kernel")
         self._contacts = contacts
         self._plant = plant
-        self.params, arrays = pn.build_params(plant.powertrain)
+        self.params, arrays = pn.build_params(plant._powertrain)
         self.state = pn.PtState()
         front_l, front_r = plant._front_spin
         st = p.steering
@@ -336,15 +336,22 @@ class NativeLoop:
         self._fn = lib.plant_steps
         self._load_n = plant.load_n  # the array the kernel copies the loads into
         self._revision = -1
+        self._command = None  # the plant command the struct holds
+        self._stale = False  # the Python powertrain lags the C state (`sync_powertrain`)
+        self.runs = 0  # `run` calls so far
         self.reader = NativeReader(plant=plant, lib=lib, quat2mat=steps[2])
 
     def run(self, n_steps: int, *, request: int, brake) -> None:
-        """Advance `n_steps` physics steps holding the plant's current command."""
+        """Advance `n_steps` physics steps holding the plant's current command. The C struct
+        keeps the powertrain state between calls; the Python `Powertrain` gets it back when
+        read (`sync_powertrain`, through `Plant.powertrain`)."""
         plant, a = self._plant, self.args
         cmd = plant._command
-        a.steer_cmd = cmd.road_wheel_angle_rad
-        a.throttle = cmd.throttle
-        a.brake_bar = cmd.brake_pressure_bar
+        if cmd is not self._command:  # a held command is already in the struct
+            self._command = cmd
+            a.steer_cmd = cmd.road_wheel_angle_rad
+            a.throttle = cmd.throttle
+            a.brake_bar = cmd.brake_pressure_bar
         a.request = request
         a.slow_in_c = plant._native_slow is self._own_slow
         if brake is not plant._brake_torque:
@@ -354,10 +361,11 @@ class NativeLoop:
         if plant.load_n is not self._load_n:  # rebound (plant_state does so while settling)
             self._load_n = plant.load_n
             a.load_n = self._load_n.ctypes.data
-        pt = plant.powertrain
+        pt = plant._powertrain
         if pt.revision != self._revision:  # reset since: take the Python state
             pn.load_state(self.state, pt)
             self._revision = pt.revision
+            self._stale = False
         a.steer, a.steer_target = plant._steer, plant._steer_target
         a.steps, a.driveline_inertia = plant._steps, plant._driveline_inertia
         fn, pointer, remaining = self._fn, self._pointer, n_steps
@@ -365,11 +373,18 @@ class NativeLoop:
             remaining -= fn(pointer, remaining)
             if a.slow_due:
                 plant._native_slow()
-        pn.store_state(self.state, pt)
-        if self._contacts is not None:
+        self._stale = True
+        self.runs += 1
+        if self._contacts is not None and self._contacts.args.failures:
             self._contacts.check()
         plant._steer, plant._steer_target = a.steer, a.steer_target
         plant._steps, plant._driveline_inertia = a.steps, a.driveline_inertia
+
+    def sync_powertrain(self) -> None:
+        """Copy the C powertrain state into the Python `Powertrain` if it lags."""
+        if self._stale:
+            self._stale = False
+            pn.store_state(self.state, self._plant._powertrain)
 
 
 def bind_loop(plant, *, refresh_steps: int) -> NativeLoop | None:

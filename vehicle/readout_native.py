@@ -174,13 +174,22 @@ class NativeReader:
         n[0], n[1], n[2] = sh * sb - sg * cb * ch, -sg * cb * sh - ch * sb, cg * cb
         return heading, bank, grade
 
+    def _powertrain_values(self) -> tuple[float, float, float, int, float]:
+        """`plant_truth._powertrain_values` read from the compiled loop's outputs (the same
+        numbers `Plant.last_output` is built from, without building it)."""
+        loop = self._plant._loop
+        if loop is None or not loop.runs:
+            return _powertrain_values(self._plant)
+        out = loop.out
+        return out.w_e, out.w_t, out.t_eng, out.gear, out.fuel
+
     def ideal_signals(self) -> IdealSignals:
         """`vehicle.plant_truth.ideal_signals`, the arithmetic compiled."""
         plant = self._plant
         self._read()
         o = self._out
         v = o[:11].tolist()
-        engine_speed, turbine_speed, engine_torque, gear, _ = _powertrain_values(plant)
+        engine_speed, turbine_speed, engine_torque, gear, _ = self._powertrain_values()
         return IdealSignals(
             time_s=v[0],
             specific_force_mps2=o[1:4].copy(),
@@ -211,7 +220,7 @@ class NativeReader:
             heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
         self._fill()
         vx, vy, speed, yaw_rate, sideslip, ax, ay, roll, roll_rate, yaw = self._tout[:10].tolist()
-        engine_speed, _, _, gear, fuel = _powertrain_values(plant)
+        engine_speed, _, _, gear, fuel = self._powertrain_values()
         return GroundTruth(
             time_s=time_s,
             x_m=x,

@@ -98,6 +98,9 @@ class SensorSuite:
         self._length = int(self._delay.max()) + 1
         self._history = np.zeros((self._length, len(_COLUMNS)))
         self._columns = np.arange(len(_COLUMNS))
+        # history rows of every channel's delayed value once the ring is full, by head row
+        heads = np.arange(self._length)[:, None]
+        self._full_rows = (heads - self._delay) % self._length
         self._count = 0  # samples held (at most `_length`)
         self._head = -1  # row of the latest sample
         self._last_time_s: float | None = None
@@ -118,7 +121,10 @@ class SensorSuite:
             columns = [j for j, (channel, _, _) in enumerate(_COLUMNS) if channel == name]
             normals[:, columns] = block
             uniforms[:, columns] = u[:, None]
-        self._normals, self._uniforms, self._i = normals, uniforms, 0
+        self._i = 0
+        self._noise = self._std * normals  # N(0, std^2) per sample, elementwise as before
+        self._lost = uniforms < self._dropout
+        self._any_lost = self._lost.any(axis=1)
 
     def _store(self, ideal: IdealSignals) -> None:
         self._head = (self._head + 1) % self._length
@@ -152,16 +158,20 @@ class SensorSuite:
         self._store(ideal)
         if self._i == _BLOCK:
             self._refill()
-        noise, u = self._normals[self._i], self._uniforms[self._i]
+        i = self._i
         self._i += 1
-        # before a delay's worth of samples exists, the oldest one is repeated
-        rows = (self._head - np.minimum(self._delay, self._count - 1)) % self._length
+        if self._count == self._length:
+            rows = self._full_rows[self._head]
+        else:  # before a delay's worth of samples exists, the oldest one is repeated
+            rows = (self._head - np.minimum(self._delay, self._count - 1)) % self._length
         raw = self._history[rows, self._columns]
-        out = raw + self._bias + self._std * noise
+        out = raw + self._bias + self._noise[i]
         out = np.where(self._quantised, np.round(out / self._quantum) * self._quantum, out)
-        out[u < self._dropout] = np.nan
+        lost = self._lost[i]
+        if self._any_lost[i]:
+            out[lost] = np.nan
         values = out.tolist()
-        gear = -1 if u[_GEAR] < self._dropout[_GEAR] else int(raw[_GEAR])
+        gear = -1 if lost[_GEAR] else int(raw[_GEAR])
         return SensorSample(
             time_s=float(ideal.time_s),
             specific_force_mps2=out[0:3].copy(),
