@@ -224,3 +224,30 @@ def test_sampling_off_the_sensor_period_is_refused():
         suite.sample(_ideal(0))  # same instant again
     with pytest.raises(ValueError, match="shape"):
         dataclasses.replace(_ideal(1), wheel_speed_mps=np.zeros(3))
+
+
+def test_compiled_bus_arithmetic_gives_the_numpy_samples(monkeypatch):
+    """`vehicle.sensor_native` against the numpy path: noise, bias, quantisation, delays and
+    dropouts (the gear too), from the first sample (ring not yet full) on."""
+    from native_support import require_compiled
+
+    from mjdrive.vehicle import sensor_native
+
+    require_compiled(sensor_native.corrupt_function() is not None, sensor_native.STEM)
+    config = SensorConfig.default().with_overrides(
+        {
+            "yaw_rate.dropout_probability": 0.2,
+            "wheel_speed.dropout_probability": 0.1,
+            "gear.dropout_probability": 0.3,
+            "engine_speed.quantum": 0.5,
+            "ax.delay_s": 0.03,
+        }
+    )
+    compiled = _run(config, 700, seed=4, ramp=0.013)
+    monkeypatch.setattr(sensor_native, "_lib", None)
+    monkeypatch.setattr(sensor_native, "_tried", True)
+    reference = _run(config, 700, seed=4, ramp=0.013)
+    assert SensorSuite(config=config, rng=np.random.default_rng(0))._corrupt is None
+    for a, b in zip(compiled, reference, strict=True):
+        for field in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name))

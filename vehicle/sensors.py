@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mjdrive.vehicle import sensor_native
 from mjdrive.vehicle.bus import SensorSample
 from mjdrive.vehicle.sensor_config import CHANNELS, ChannelConfig, SensorConfig
 
@@ -100,11 +101,17 @@ class SensorSuite:
         self._columns = np.arange(len(_COLUMNS))
         # history rows of every channel's delayed value once the ring is full, by head row
         heads = np.arange(self._length)[:, None]
-        self._full_rows = (heads - self._delay) % self._length
+        self._full_rows = np.ascontiguousarray((heads - self._delay) % self._length, dtype=np.intp)
         self._count = 0  # samples held (at most `_length`)
         self._head = -1  # row of the latest sample
         self._last_time_s: float | None = None
         self._i = _BLOCK
+        self._corrupt = sensor_native.corrupt_function()  # compiled arithmetic, else numpy
+        self._out = np.empty(len(_COLUMNS))
+        self._fixed = (
+            self._history.ctypes.data, self._bias.ctypes.data, self._quantised.ctypes.data,
+            self._quantum.ctypes.data, self._out.ctypes.data, self._full_rows.ctypes.data,
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Forget the delay history (the random streams continue)."""
@@ -125,6 +132,7 @@ class SensorSuite:
         self._noise = self._std * normals  # N(0, std^2) per sample, elementwise as before
         self._lost = uniforms < self._dropout
         self._any_lost = self._lost.any(axis=1)
+        self._block_data = self._noise.ctypes.data, self._lost.ctypes.data
 
     def _store(self, ideal: IdealSignals) -> None:
         self._head = (self._head + 1) % self._length
@@ -143,6 +151,38 @@ class SensorSuite:
         row[_WHEELS] = ideal.wheel_speed_mps
         row[_GEAR] = ideal.gear
 
+    def _rows(self) -> np.ndarray:
+        """History row of each bus value's delayed sample."""
+        if self._count == self._length:
+            return self._full_rows[self._head]
+        # before a delay's worth of samples exists, the oldest one is repeated
+        return (self._head - np.minimum(self._delay, self._count - 1)) % self._length
+
+    def _corrupted(self, i: int) -> tuple[np.ndarray, int]:
+        """The bus values of sample `i` of the block, and the gear (numpy reference)."""
+        raw = self._history[self._rows(), self._columns]
+        out = raw + self._bias + self._noise[i]
+        out = np.where(self._quantised, np.round(out / self._quantum) * self._quantum, out)
+        lost = self._lost[i]
+        if self._any_lost[i]:
+            out[lost] = np.nan
+        return out, -1 if lost[_GEAR] else int(raw[_GEAR])
+
+    def _corrupted_compiled(self, i: int) -> tuple[np.ndarray, int]:
+        """`_corrupted` in C (`vehicle.sensor_native`): the same numbers."""
+        hist, bias, quantised, quantum, out, full = self._fixed
+        if self._count == self._length:
+            rows, keep = full + 8 * len(_COLUMNS) * self._head, None
+        else:
+            keep = np.ascontiguousarray(self._rows(), dtype=np.intp)
+            rows = keep.ctypes.data
+        noise, lost = self._block_data
+        n = len(_COLUMNS)
+        self._corrupt(hist, rows, n, bias, noise + 8 * n * i, quantised, quantum, lost + n * i, out)
+        buf = self._out
+        gear = -1 if self._lost[i, _GEAR] else int(buf[_GEAR])
+        return buf, gear
+
     def sample(self, ideal: IdealSignals) -> SensorSample:
         """The bus sample published at `ideal.time_s`: per channel, delayed ideal + bias +
         N(0, noise_std^2), quantised, then lost with its dropout probability."""
@@ -160,18 +200,11 @@ class SensorSuite:
             self._refill()
         i = self._i
         self._i += 1
-        if self._count == self._length:
-            rows = self._full_rows[self._head]
-        else:  # before a delay's worth of samples exists, the oldest one is repeated
-            rows = (self._head - np.minimum(self._delay, self._count - 1)) % self._length
-        raw = self._history[rows, self._columns]
-        out = raw + self._bias + self._noise[i]
-        out = np.where(self._quantised, np.round(out / self._quantum) * self._quantum, out)
-        lost = self._lost[i]
-        if self._any_lost[i]:
-            out[lost] = np.nan
+        if self._corrupt is not None:
+            out, gear = self._corrupted_compiled(i)
+        else:
+            out, gear = self._corrupted(i)
         values = out.tolist()
-        gear = -1 if lost[_GEAR] else int(raw[_GEAR])
         return SensorSample(
             time_s=float(ideal.time_s),
             specific_force_mps2=out[0:3].copy(),
