@@ -24,9 +24,10 @@ The step is `Plant._physics_step`'s numpy/Python path line for line: the
 steering actuator (first-order lag tau_s, thesis §3.3.2.1, rate limit, Ackermann), the tire
 kernel, `pt_step` (`vehicle.powertrain_native`), the driveline inertia as armature, half the
 drive torque per front wheel, brakes + rolling resistance as friction loss. The Python
-`Powertrain` keeps the state between calls (copied in after a reset, out after every call),
-so it stays the reference. A MuJoCo fatal error inside the compiled loop cannot become a
-Python exception (warnings behave as in Python); run with `MJDRIVE_NO_NATIVE=1` to debug.
+`Powertrain` is the reference; the C struct holds the state between calls (copied in after
+a reset, back into Python only when `Plant.powertrain` is read: `NativeLoop.sync_powertrain`).
+A MuJoCo fatal error inside the compiled loop cannot become a Python exception (warnings
+behave as in Python); run with `MJDRIVE_NO_NATIVE=1` to debug.
 """
 
 from __future__ import annotations
