@@ -178,9 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="MuJoCo vehicle testbed for disturbance-aware driver assistance.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser(
-        "list", help="list built-in scenarios, roads and components"
-    ).set_defaults(func=_cmd_list)
+    sub.add_parser("list", help="list built-in scenarios, roads and components").set_defaults(
+        func=_cmd_list
+    )
 
     run = sub.add_parser("run", help="run a scenario (built-in name or TOML path)")
     run.add_argument("scenario")

@@ -37,7 +37,6 @@ def test_an_unknown_case_is_refused_before_anything_runs(tmp_path: Path) -> None
     assert not (tmp_path / "r.md").exists()
 
 
-
 def test_a_pipe_inside_a_cell_is_escaped() -> None:
     row = reproduce.ResultRow("c", "max |offset|", "-", "0.1 m", "|offset| <= 1 m", True)
     line = reproduce.format_results([row]).splitlines()[-1]

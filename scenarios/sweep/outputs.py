@@ -149,9 +149,7 @@ def summarise(table: pa.Table, axis_keys: list[str], spec_hash: str) -> dict[str
     ]
     has_warnings = "warnings" in table.column_names
     announced = table.column("warnings").to_pylist() if has_warnings else [None] * len(run_ids)
-    warned = [
-        {"run_id": i, "warnings": w} for i, w in zip(run_ids, announced, strict=True) if w
-    ]
+    warned = [{"run_id": i, "warnings": w} for i, w in zip(run_ids, announced, strict=True) if w]
     return {
         "spec_hash": spec_hash,
         "runs": len(status),
