@@ -150,3 +150,29 @@ def test_reference_frame_is_321_euler_of_heading_grade_bank():
     np.testing.assert_allclose(f.d_ds / np.linalg.norm(f.d_ds), rot[:, 0], atol=1e-12)
     np.testing.assert_allclose(f.d_dt, rot[:, 1], atol=1e-12)
     np.testing.assert_allclose(p.normal, rot[:, 2], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "road",
+    [
+        pytest.param(lambda: load_road("public-road"), id="public-road"),
+        pytest.param(lambda: _xodr("jolengatan.xodr"), id="jolengatan-paramPoly3"),
+        pytest.param(lambda: _xodr("speedway.xodr"), id="speedway"),
+    ],
+)
+def test_curvature_alone_equals_evaluate(road):
+    """`PlanView.curvature` (the camera's preview) is `evaluate`'s curvature, bit for bit, on
+    lines, clothoids and the curve objects of paramPoly3/poly3 records, and beyond the ends."""
+    pv = road().plan_view
+    s = np.concatenate(
+        [[-5.0], np.random.default_rng(3).uniform(0, pv.length_m, 400), [pv.length_m + 5]]
+    )
+    assert np.array_equal(pv.curvature(s), np.asarray(pv.evaluate(s).curvature_1pm, dtype=float))
+
+
+def _xodr(name: str):
+    from pathlib import Path
+
+    from mjdrive.world.opendrive import load_opendrive
+
+    return load_opendrive(Path(__file__).resolve().parents[1] / "data" / "roads" / name)

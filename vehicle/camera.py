@@ -112,7 +112,7 @@ class LaneCamera:
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
         distances = np.linspace(0.0, horizon, cfg.preview_points)
         stations = np.clip(truth.station_m + distances, 0.0, self._road.length_m)
-        kappa = np.asarray(self._road.plan_view.evaluate(stations).curvature_1pm, dtype=float)
+        kappa = self._road.plan_view.curvature(stations)
         if lane.lanes is None:
             offset = truth.lateral_offset_m - lane.centre_offset_m
             heading_error = truth.heading_error_rad

@@ -182,6 +182,20 @@ class PlanView:
             curvature_rate_1pm2=rate,
         )
 
+    def curvature(self, s_m: np.ndarray | float) -> np.ndarray:
+        """`evaluate(s).curvature_1pm` alone (a camera's preview): the same arithmetic
+        without the positions, which are most of `evaluate`'s cost."""
+        s = np.asarray(s_m, dtype=float)
+        i = np.clip(np.searchsorted(self._ks, s, side="right") - 1, 0, len(self._ks) - 1)
+        u = s - self._ks[i]
+        kappa = self._kk[i] + self._kd[i] * u
+        for j in self._curve_knots:
+            mask = i == j
+            if np.any(mask):
+                kappa = np.array(kappa, dtype=float)
+                kappa[mask] = self._curves[j].evaluate(u[mask])[3]
+        return kappa
+
     def pose(self, s_m: float) -> tuple[float, float, float, float]:
         """Scalar fast path of `evaluate`: (x, y, heading, curvature) at one station."""
         i = min(max(bisect.bisect_right(self._knots_list, s_m) - 1, 0), len(self._knots_list) - 1)
