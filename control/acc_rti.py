@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from mjdrive.control.solver_banner import banner_silenced
+
 QP_SOLVERS = ("qpoases", "osqp")
 
 
@@ -67,7 +69,8 @@ class _Slot:
     """One solver memory and the arrays its FunctionBuffer reads and writes in place."""
 
     def __init__(self, solver: ca.Function, a_nz: np.ndarray, n_h: int, n_z: int, n_rows: int):
-        self.buffer, self.trigger = solver.buffer()
+        with banner_silenced():  # a new qpOASES memory prints its licence banner
+            self.buffer, self.trigger = solver.buffer()
         self.h = np.zeros(n_h)
         self.a = a_nz  # shared, constant
         self.g, self.lbx, self.ubx = np.zeros(n_z), np.zeros(n_z), np.zeros(n_z)
@@ -105,12 +108,13 @@ class RtiQp:
         pattern[:n_dense, :n_dense] = 1.0
         h_sparsity = ca.sparsify(ca.DM(pattern)).sparsity()
         a_dm = ca.sparsify(ca.DM(a))
-        self._solver = ca.conic(
-            "acc_rti",
-            solver,
-            {"h": h_sparsity, "a": a_dm.sparsity()},
-            _options(solver, eps=eps, max_iter=max_iter, posdef=posdef),
-        )
+        with banner_silenced():  # qpOASES prints its licence banner here
+            self._solver = ca.conic(
+                "acc_rti",
+                solver,
+                {"h": h_sparsity, "a": a_dm.sparsity()},
+                _options(solver, eps=eps, max_iter=max_iter, posdef=posdef),
+            )
         # column-major nonzeros: the dense block's n_dense^2 first, then the diagonal's
         self._a_nz = np.asarray(a_dm.nonzeros(), dtype=float)
         self._diag = np.asarray(diag, dtype=float)
