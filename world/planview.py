@@ -158,11 +158,16 @@ class PlanView:
         self._curves = curves
         self._curve_knots = [i for i, c in enumerate(curves) if c is not None]
 
-    def evaluate(self, s_m: np.ndarray | float) -> PlanSample:
-        """Pose at stations s; beyond the ends the first/last segment is extrapolated."""
+    def _knot(self, s_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(knot index, distance past that knot) of each station; beyond the ends the first
+        or last knot."""
         s = np.asarray(s_m, dtype=float)
         i = np.clip(np.searchsorted(self._ks, s, side="right") - 1, 0, len(self._ks) - 1)
-        u = s - self._ks[i]
+        return i, s - self._ks[i]
+
+    def evaluate(self, s_m: np.ndarray | float) -> PlanSample:
+        """Pose at stations s; beyond the ends the first/last segment is extrapolated."""
+        i, u = self._knot(s_m)
         k0, dk, h0 = self._kk[i], self._kd[i], self._kh[i]
         x, y = _advance(self._kx[i], self._ky[i], h0, k0, dk, u)
         heading, kappa, rate = h0 + k0 * u + 0.5 * dk * u * u, k0 + dk * u, dk + 0.0 * u
@@ -185,9 +190,7 @@ class PlanView:
     def curvature(self, s_m: np.ndarray | float) -> np.ndarray:
         """`evaluate(s).curvature_1pm` alone (a camera's preview): the same arithmetic
         without the positions, which are most of `evaluate`'s cost."""
-        s = np.asarray(s_m, dtype=float)
-        i = np.clip(np.searchsorted(self._ks, s, side="right") - 1, 0, len(self._ks) - 1)
-        u = s - self._ks[i]
+        i, u = self._knot(s_m)
         kappa = self._kk[i] + self._kd[i] * u
         for j in self._curve_knots:
             mask = i == j
