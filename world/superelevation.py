@@ -24,6 +24,7 @@ with the estimated bank over the lane keeper's horizon).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -77,26 +78,36 @@ def minimum_radius_m(design_speed_mps: float, e_max: float = 0.08) -> float:
     return v_kph**2 / (127.0 * (e_max + f_max))
 
 
+@functools.lru_cache(maxsize=64)
+def _method5_constants(design_speed_mps: float, e_max: float) -> tuple[float, ...]:
+    """The speed-dependent constants of method 5 (v_kph, 1/R_PI, 1/R_min, h_PI, S1, S2, M_O):
+    a lane keeper previews one design speed for a whole horizon, so they are computed once."""
+    if not 0.0 < e_max <= 0.12:
+        raise ValueError(f"e_max must be a rate in (0, 0.12] (for example 0.08), got {e_max}")
+    v_kph = design_speed_mps * 3.6
+    f_max = _interp_table(SIDE_FRICTION_MAX, v_kph)
+    v_run = _interp_table(RUNNING_SPEED_KPH, v_kph)
+    d_pi = 127.0 * e_max / v_run**2
+    d_max = 127.0 * (e_max + f_max) / v_kph**2
+    h_pi = e_max * (v_kph**2 / v_run**2 - 1.0)
+    s1 = h_pi / d_pi
+    s2 = (f_max - h_pi) / (d_max - d_pi)
+    m_o = d_pi * (d_max - d_pi) * (s2 - s1) / (2.0 * d_max)
+    return v_kph, d_pi, d_max, h_pi, s1, s2, m_o
+
+
 def design_superelevation_rate(
     radius_m: float, design_speed_mps: float, e_max: float = 0.08
 ) -> float:
     """Design superelevation rate e (m/m, unsigned) for a curve of radius R (method 5)."""
     if not (np.isfinite(radius_m) and radius_m > 0):
         raise ValueError(f"radius_m must be a positive finite number of metres, got {radius_m}")
-    if not 0.0 < e_max <= 0.12:
-        raise ValueError(f"e_max must be a rate in (0, 0.12] (for example 0.08), got {e_max}")
-    v_kph = design_speed_mps * 3.6
-    f_max = _interp_table(SIDE_FRICTION_MAX, v_kph)
-    v_run = _interp_table(RUNNING_SPEED_KPH, v_kph)
+    v_kph, d_pi, d_max, h_pi, s1, s2, m_o = _method5_constants(
+        float(design_speed_mps), float(e_max)
+    )
     d = 1.0 / radius_m
-    d_pi = 127.0 * e_max / v_run**2
-    d_max = 127.0 * (e_max + f_max) / v_kph**2
     if d >= d_max:
         return e_max
-    h_pi = e_max * (v_kph**2 / v_run**2 - 1.0)
-    s1 = h_pi / d_pi
-    s2 = (f_max - h_pi) / (d_max - d_pi)
-    m_o = d_pi * (d_max - d_pi) * (s2 - s1) / (2.0 * d_max)
     if d <= d_pi:
         f = m_o * (d / d_pi) ** 2 + s1 * d
     else:
