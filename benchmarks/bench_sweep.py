@@ -7,7 +7,7 @@
   median of the per-round ratios; `_min`/`_max` give the spread. `sweep_busy_share_2_workers`
   (the runs' summed wall time over twice the sweep's wall, median over rounds) is free of the
   drift: it is what the two workers lose to the tail and the scheduler;
-- `sweep_overhead_s_per_run`: on the 1-worker sweep, wall time per warm run (after the
+- `sweep_overhead_s_per_run`: on the first round's 1-worker sweep, wall time per warm run (after the
   first, which pays the imports, the road and the kernels) minus the run's own loop time
   (target <= 0.5 s);
 - `sweep_worker_rss_mb_*`: each worker's resident memory over a 200-run sweep, sampled
@@ -65,14 +65,18 @@ def _task_wall(result) -> float:
     return float(sum(result.table.column("wall_time_s").to_pylist()))
 
 
-def _speedup_rounds(runs: int, duration_s: float, rounds: int, folder: Path):
-    """Per round: (1-worker wall, 2-worker wall, {workers: result})."""
+def _speedup_rounds(runs: int, duration_s: float, rounds: int, folder: Path, monitor):
+    """Per round: (1-worker wall, 2-worker wall, {workers: result}); `monitor` watches the
+    first round's 1-worker sweep (the first sweep of all), which the overhead key reads."""
     measured = []
     for i in range(rounds):
         order = (1, 2) if i % 2 == 0 else (2, 1)
         walls, results = {}, {}
         for workers in order:
-            result = _timed(_spec(runs, duration_s), workers, folder / f"r{i}-w{workers}")
+            watch = monitor if (i, workers) == (0, 1) else None
+            result = _timed(
+                _spec(runs, duration_s), workers, folder / f"r{i}-w{workers}", monitor=watch
+            )
             walls[workers], results[workers] = result.tasks_wall_s, result
         measured.append((walls[1], walls[2], results))
     return measured
@@ -98,8 +102,8 @@ def bench_sweep(
                 rss.setdefault(worker, []).append(value)
 
     with tempfile.TemporaryDirectory(prefix="mjdrive-bench-sweep-") as folder:
-        one = _timed(_spec(runs, duration_s), 1, Path(folder) / "one", monitor=arrived)
-        pairs = _speedup_rounds(runs, duration_s, rounds, Path(folder))
+        pairs = _speedup_rounds(runs, duration_s, rounds, Path(folder), arrived)
+        one = pairs[0][2][1]
         memory = _timed(_spec(memory_runs, 1.0), 2, Path(folder) / "memory", monitor=sampled)
     loops = {r["run_id"]: r["loop_time_s"] for r in one.table.to_pylist()}
     order = sorted(loops)  # 1 worker runs them in submission order
@@ -120,7 +124,7 @@ def bench_sweep(
         "sweep_wall_s_1_worker": float(np.median([w1 for w1, _, _ in pairs])),
         "sweep_wall_s_2_workers": float(np.median([w2 for _, w2, _ in pairs])),
         "sweep_overhead_s_per_run": warm_wall - warm_loop,
-        "sweep_runs_failed": float(one.summary["runs"] - one.summary["completed"] + failed),
+        "sweep_runs_failed": float(failed),
         "sweep_worker_rss_mb_first": float(np.mean(first)),
         "sweep_worker_rss_mb_last": float(np.mean(last)),
         "sweep_worker_rss_growth_mb": float(max(b - a for a, b in zip(first, last, strict=True))),
