@@ -63,8 +63,6 @@ def _progress(now_s: float, duration_s: float) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from mjdrive.scenarios.comparison import run_comparison
     from mjdrive.scenarios.config import resolve_scenario
-    from mjdrive.scenarios.overlay import view_files
-    from mjdrive.scenarios.recording import open_viewer
     from mjdrive.scenarios.run_folder import claim_folder, claimed_folder
 
     cli_guard.check_seed(args.seed)
@@ -84,7 +82,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(run_model_check_scenario(scenario, folder).summary)
         return 0
     try:
-        outputs = run_comparison(scenario, folder, progress=progress, record=not args.no_rerun)
+        outputs = run_comparison(
+            scenario, folder, progress=progress, record=not args.no_rerun, background_report=True
+        )
     except KeyboardInterrupt as exc:
         print("\n" + cli_guard.interrupt_message(exc, claimed_folder(exc)), file=sys.stderr)
         return cli_guard.exit_code(exc)
@@ -92,6 +92,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     print(outputs.summary)
     if args.spawn and not args.no_rerun:
+        from mjdrive.scenarios.overlay import view_files  # rerun: imported only to view
+        from mjdrive.scenarios.recording import open_viewer
+
         open_viewer(view_files([folder]))
     return 0
 

@@ -149,14 +149,26 @@ def _summary(scenario: dict[str, Any], metrics: dict[str, float], folder: Path, 
 
 
 def run_comparison(
-    scenario: dict[str, Any], folder: Path, *, progress=None, record: bool = True
+    scenario: dict[str, Any],
+    folder: Path,
+    *,
+    progress=None,
+    record: bool = True,
+    background_report: bool = False,
 ) -> RunOutputs:
-    """Run the scenario once per `[compare]` value (or once without `[compare]`)."""
+    """Run the scenario once per `[compare]` value (or once without `[compare]`);
+    `background_report` as in `run_built` (a single run only)."""
     folder = Path(folder)
     plan = _plan(scenario)
     runs = [(label, ScenarioRun(sub)) for label, sub in plan]  # validates everything first
     if plan[0][0] == "":
-        return run_built(runs[0][1], folder, progress=progress, record=record)
+        return run_built(
+            runs[0][1],
+            folder,
+            progress=progress,
+            record=record,
+            background_report=background_report,
+        )
     return run_labelled(scenario, runs, folder, progress=progress, record=record)
 
 

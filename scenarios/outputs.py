@@ -15,12 +15,16 @@ kernels (`lead_kernels_compiled`, 1.0 or 0.0: `estimation.lead_native.compute_pa
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mjdrive.scenarios.config import to_toml
 from mjdrive.scenarios.metrics import compute_metrics
+from mjdrive.scenarios.report_data import report_data
+from mjdrive.scenarios.report_process import ReportProcess, spare_core
 from mjdrive.scenarios.run_end import describe
 from mjdrive.scenarios.run_folder import (
     atomic_write,
@@ -80,7 +84,28 @@ def run_metrics(result: RunResult) -> dict[str, float]:
     return metrics
 
 
-def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> RunOutputs:
+def _draw_report(
+    path: Path, trace: Trace, title: str, metrics: dict[str, Any], reporter: ReportProcess | None
+) -> None:
+    """`report.png` by the report process if there is one, else (or if it fails: announced)
+    in this process."""
+    data = report_data(trace)
+    if reporter is not None:
+        if reporter.render(path, data=data, title=title, metrics=metrics):
+            return
+        print(
+            f"mjdrive: the report process failed ({reporter.failure}); drawing report.png here",
+            file=sys.stderr,
+        )
+    from mjdrive.scenarios.report import render_report  # matplotlib: imported only here
+
+    render_report(path, data=data, title=title, metrics=metrics)
+
+
+def write_outputs(
+    folder: Path, result: RunResult, *, record: bool = True, reporter: ReportProcess | None = None
+) -> RunOutputs:
+    """Write a run's files (atomically each); `reporter`, if given, draws `report.png`."""
     scenario = result.scenario
     metrics = run_metrics(result)
     if result.estimator_path:  # 1.0: the compiled dual-UKF step ran, 0.0: the Python step
@@ -114,12 +139,10 @@ def write_outputs(folder: Path, result: RunResult, *, record: bool = True) -> Ru
             lambda p: write_overlay(p, trace=result.trace, scenario=scenario),
         )
     if len(result.trace) > 1:
-        from mjdrive.scenarios.report import write_report  # matplotlib: imported only here
-
         written.append("report.png")
         atomic_write(
             folder / "report.png",
-            lambda p: write_report(p, trace=result.trace, title=scenario["name"], metrics=metrics),
+            lambda p: _draw_report(p, result.trace, scenario["name"], metrics, reporter),
         )
     remove_stale(folder, written)
     return RunOutputs(
@@ -138,15 +161,27 @@ def run_scenario(
     return run_built(ScenarioRun(scenario), folder, progress=progress, record=record)
 
 
-def run_built(run: ScenarioRun, folder: Path, *, progress=None, record: bool = True) -> RunOutputs:
-    """Run an already built (so validated) run and write its outputs, interrupted or not."""
-    with claim_folder(folder):
+def run_built(
+    run: ScenarioRun,
+    folder: Path,
+    *,
+    progress=None,
+    record: bool = True,
+    background_report: bool = False,
+) -> RunOutputs:
+    """Run an already built (so validated) run and write its outputs, interrupted or not.
+    `background_report`: start the report process (`scenarios.report_process`) before the run,
+    so that its matplotlib import overlaps the simulation (if a second core is there)."""
+    with claim_folder(folder), contextlib.ExitStack() as stack:
+        reporter = None
+        if background_report and spare_core():
+            reporter = stack.enter_context(ReportProcess())
         try:
             run.run(progress=progress)
         except BaseException:
-            write_outputs(folder, run.last_result, record=record)
+            write_outputs(folder, run.last_result, record=record, reporter=reporter)
             raise
-        return write_outputs(folder, run.last_result, record=record)
+        return write_outputs(folder, run.last_result, record=record, reporter=reporter)
 
 
 def format_summary(
