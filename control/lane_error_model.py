@@ -1,8 +1,9 @@
 """The linear lane-keeping error model of RHSC and the LQR, and its exact discretisation.
 
 x = [e_y, e_psi, beta, r, delta, I]: the offset and heading-error dynamics (eq. 3.17-3.18), the
-steady-state model with the vehicle lag (eq. 3.7-3.8, 3.15-3.16), the steering lag (eq. 3.32)
-and the offset integral of eq. 3.33. `discretise_zoh` is exact for a held input; the thesis's
+steady-state model with the vehicle lag (eq. 3.7-3.8, 3.15-3.16) or, with `dynamic=True`, the
+linear dynamic bicycle (eq. 3.3-3.4), the steering lag (eq. 3.32) and the offset integral of
+eq. 3.33. `discretise_zoh` is exact for a held input; the thesis's
 eq. 3.28-3.32 are `discretise_euler`, unstable at 0.2 s with tau_v = 0.06 s (docs/lane-keeping.md).
 """
 
@@ -34,9 +35,15 @@ class ErrorModel:
     dt_s: float = 0.0
 
 
-def error_model(p: LateralParams, *, speed_mps: float) -> ErrorModel:
-    """Continuous lane-keeping model: eq. 3.17-3.18 + steady state with lag (3.15-3.16) + 3.32."""
-    k = steady_state_gains(p, speed_mps=speed_mps)
+def error_model(p: LateralParams, *, speed_mps: float, dynamic: bool = False) -> ErrorModel:
+    """Continuous lane-keeping model: eq. 3.17-3.18 + steady state with lag (3.15-3.16) + 3.32.
+
+    `dynamic`: the beta and r rows are the linear dynamic bicycle of eq. 3.3-3.4
+    (`lateral_models.dynamic_rates`, rear slip as eq. 2.21) instead of the steady state with
+    the lag tau_v: it has the transient yaw response (the yaw-rate overshoot of a lightly
+    damped car at high speed) that the first-order lag does not (docs/lane-keeping.md §7.2).
+    Its steady state is the same (eq. 3.5-3.8 solve 3.3-3.4 at rest). Singular as V -> 0.
+    """
     tv, ts, v = p.vehicle_lag_s, p.actuator_lag_s, speed_mps
     a = np.zeros((6, 6))
     b = np.zeros((6, 1))
@@ -44,8 +51,25 @@ def error_model(p: LateralParams, *, speed_mps: float) -> ErrorModel:
     a[0, 1] = a[0, 2] = v
     a[1, 3] = 1.0
     e[1, 0] = -v
-    a[2, 2], a[2, 4], e[2, 1] = -1.0 / tv, k.slip_per_steer / tv, k.slip_per_bank_accel / tv
-    a[3, 3], a[3, 4], e[3, 1] = -1.0 / tv, k.yaw_per_steer / tv, k.yaw_per_bank_accel / tv
+    if dynamic:
+        if v <= 0.0:
+            raise ValueError(f"error_model: the dynamic model needs speed_mps > 0, got {v}")
+        cf, cr, lf, lr = 2.0 * p.cf_nprad, 2.0 * p.cr_nprad, p.lf_m, p.lr_m  # per axle
+        m, iz = p.mass_kg, p.yaw_inertia_kgm2
+        # eq. 3.3: beta' = -r + (F_f + F_r) / (m V) - g sin(bank) / V,
+        # F_f = C_f (delta - beta - l_f r / V), F_r = C_r (-beta + l_r r / V)
+        a[2, 2] = -(cf + cr) / (m * v)
+        a[2, 3] = -1.0 + (cr * lr - cf * lf) / (m * v * v)
+        a[2, 4] = cf / (m * v)
+        e[2, 1] = -1.0 / v
+        # eq. 3.4: r' = (l_f F_f - l_r F_r) / I_z
+        a[3, 2] = (cr * lr - cf * lf) / iz
+        a[3, 3] = -(cf * lf * lf + cr * lr * lr) / (iz * v)
+        a[3, 4] = cf * lf / iz
+    else:
+        k = steady_state_gains(p, speed_mps=speed_mps)
+        a[2, 2], a[2, 4], e[2, 1] = -1.0 / tv, k.slip_per_steer / tv, k.slip_per_bank_accel / tv
+        a[3, 3], a[3, 4], e[3, 1] = -1.0 / tv, k.yaw_per_steer / tv, k.yaw_per_bank_accel / tv
     a[4, 4], b[4, 0] = -1.0 / ts, 1.0 / ts
     a[5, 0] = 1.0
     return ErrorModel(a=a, b=b, e=e, speed_mps=speed_mps)

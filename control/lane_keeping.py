@@ -18,7 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.control.lane_observer import LaneFilterConfig, LaneObserver
-from mjdrive.control.lateral_models import LateralParams, lag_step_exact, steady_state
+from mjdrive.control.lateral_models import (
+    LateralParams,
+    lag_step_exact,
+    sideslip_lag,
+    steady_state,
+)
 from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
 from mjdrive.control.rhsc_config import RhscConfig
 from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
@@ -177,14 +182,9 @@ class LaneKeeper:
         bank = self._bank_horizon(bank_estimate_rad, kappa_mid)
         ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
         if math.isfinite(v):
-            ss = steady_state(
-                self.lat, speed_mps=v, road_wheel_angle_rad=delta, bank_rad=float(bank[0])
-            )
+            target, tau = self._sideslip_target(v, yaw_rate_radps, delta, float(bank[0]))
             self._beta_hat = lag_step_exact(
-                value=self._beta_hat,
-                target=ss.sideslip_rad,
-                time_constant_s=self.lat.vehicle_lag_s,
-                dt_s=dt,
+                value=self._beta_hat, target=target, time_constant_s=tau, dt_s=dt
             )
         beta = (
             sideslip_rad
@@ -273,6 +273,20 @@ class LaneKeeper:
             fresh=True,
         )
         return self._last
+
+    def _sideslip_target(
+        self, v: float, yaw_rate: float, delta: float, bank: float
+    ) -> tuple[float, float]:
+        """The side-slip fallback's lag (target, time constant) in the prediction's model:
+        steady state with tau_v (eq. 3.7-3.8, 3.15-3.16), or eq. 3.3 with the measured yaw rate
+        where the prediction is the dynamic bicycle (`RhscConfig.dynamic_model_at`)."""
+        if self.config.dynamic_model_at(v) and math.isfinite(yaw_rate):
+            return sideslip_lag(
+                self.lat, speed_mps=v, yaw_rate_radps=yaw_rate, road_wheel_angle_rad=delta,
+                bank_rad=bank,
+            )  # fmt: skip
+        ss = steady_state(self.lat, speed_mps=v, road_wheel_angle_rad=delta, bank_rad=bank)
+        return ss.sideslip_rad, self.lat.vehicle_lag_s
 
     def _steer_disturbance(self, mismatch_rad: float) -> float:
         """The measured road-wheel angle's offset from the actuator model (eq. 3.32) beyond

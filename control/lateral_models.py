@@ -104,6 +104,30 @@ def dynamic_rates(
     return YawSlipRates(sideslip_rate_radps=beta_dot, yaw_accel_radps2=r_dot)
 
 
+def sideslip_lag(
+    p: LateralParams,
+    *,
+    speed_mps: float,
+    yaw_rate_radps: float,
+    road_wheel_angle_rad: float,
+    bank_rad: float = 0.0,
+) -> tuple[float, float]:
+    """eq. 3.3 with the yaw rate given (measured) as a first-order lag in beta:
+    beta' = (beta_target - beta) / tau, tau = m V / (2 C_f + 2 C_r). Returns (target, tau)."""
+    if speed_mps <= 0.0:
+        raise ValueError(f"sideslip_lag: speed_mps must be > 0, got {speed_mps}")
+    free = dynamic_rates(
+        p,
+        speed_mps=speed_mps,
+        sideslip_rad=0.0,
+        yaw_rate_radps=yaw_rate_radps,
+        road_wheel_angle_rad=road_wheel_angle_rad,
+        bank_rad=bank_rad,
+    ).sideslip_rate_radps
+    tau = p.mass_kg * speed_mps / (2.0 * (p.cf_nprad + p.cr_nprad))
+    return free * tau, tau
+
+
 @dataclass(frozen=True, slots=True)
 class SteadyStateGains:
     """Steady state as a linear map (eq. 3.7-3.8 re-derived, digest §2.3):

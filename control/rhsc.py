@@ -157,7 +157,8 @@ class RhscQp:
         cfg, n_u = self.cfg, self.cfg.horizon_steps
         self._speed = speed_mps
         self._model = discretise_zoh(
-            error_model(self.p, speed_mps=speed_mps), dt_s=cfg.prediction_step_s
+            error_model(self.p, speed_mps=speed_mps, dynamic=cfg.dynamic_model_at(speed_mps)),
+            dt_s=cfg.prediction_step_s,
         )
         phi, gam, psi = prediction_matrices(self._model, n_u)
         c = error_weights(

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+PREDICTION_MODELS = ("steady-state", "dynamic")
+
 
 @dataclass(frozen=True, slots=True)
 class RhscConfig:
@@ -31,6 +33,11 @@ class RhscConfig:
     every command is offset by it (the servo yielding to the wheel's moments under load). Off
     by default: it improves the keeper on the 60 deg speedway with a known bank but, with the
     dual UKF in the loop there, the run diverges (docs/lane-keeping.md §7).
+    `prediction_model` is the beta/r part of the prediction: "steady-state" (the thesis's
+    eq. 3.7-3.8 with the lag tau_v of 3.15-3.16) or "dynamic" (the linear dynamic bicycle,
+    eq. 3.3-3.4, with the transient yaw response), the latter used at and above
+    `dynamic_min_speed_mps` only: the dynamic model is singular as V -> 0 (the thesis's reason
+    for the steady state, §3.2), and at low speed the two agree (docs/lane-keeping.md §7.2).
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
     before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
     without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
@@ -60,6 +67,8 @@ class RhscConfig:
     steer_resync_rad: float = 0.02
     steer_disturbance: bool = False  # off: with the dual UKF on the speedway it diverges (§7)
     steer_deadband_rad: float = 0.002
+    prediction_model: str = "steady-state"  # or "dynamic" (eq. 3.3-3.4), §7.2
+    dynamic_min_speed_mps: float = 10.0
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
     # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
@@ -86,6 +95,11 @@ class RhscConfig:
             raise ValueError(f"RhscConfig.horizon_steps must be >= 2, got {self.horizon_steps}")
         if not 0.0 <= self.rho < 1.0:
             raise ValueError(f"RhscConfig.rho must lie in [0, 1) (digest §2.7), got {self.rho}")
+        if self.prediction_model not in PREDICTION_MODELS:
+            raise ValueError(
+                f"RhscConfig.prediction_model must be one of {', '.join(PREDICTION_MODELS)}, "
+                f"got {self.prediction_model!r}"
+            )
         if not 0.0 <= self.xi_end <= 1.0:
             raise ValueError(f"RhscConfig.xi_end must lie in [0, 1], got {self.xi_end}")
         positive = (
@@ -97,6 +111,7 @@ class RhscConfig:
             "osqp_eps",
             "w_slack",
             "lane_loss_hold_s",
+            "dynamic_min_speed_mps",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:
@@ -114,6 +129,10 @@ class RhscConfig:
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")
+
+    def dynamic_model_at(self, speed_mps: float) -> bool:
+        """True when the prediction at this speed uses the dynamic bicycle (eq. 3.3-3.4)."""
+        return self.prediction_model == "dynamic" and speed_mps >= self.dynamic_min_speed_mps
 
     def bank_weights(self) -> list[float]:
         """xi_i of eq. 3.43 for the N prediction steps: 1 at the start, `xi_end` at the end."""

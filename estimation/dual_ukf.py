@@ -23,6 +23,7 @@ from mjdrive.estimation.estimate_builder import build_estimate
 from mjdrive.estimation.gyro_bias import YawRateBiasObserver
 from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_state import RoadStateEstimate
+from mjdrive.estimation.roll_gyro import roll_rate_update
 from mjdrive.estimation.sample_average import (
     BRAKE,
     FX,
@@ -57,6 +58,8 @@ class DualUkf:
             params,
             pitch_gradient_radpmps2=cfg.pitch_gradient_radpmps2,
             min_speed_mps=cfg.min_speed_mps,
+            bank_rotation=cfg.bank_rotation and not cfg.lumped_bank_roll,
+            bank_axis_offset_m=cfg.bank_axis_offset_m,
         )
         self.drive = DriveForceModel.from_params(params)
         self.steering_ratio = params.steering.ratio
@@ -72,6 +75,8 @@ class DualUkf:
         self._wheels = tuple(cfg.speed_wheels)
         self._window = max(1, round(cfg.divergence_window_s / cfg.step_s))
         self._samples = SampleAverager()
+        self._roll_gyro = cfg.roll_rate_gyro and not cfg.lumped_bank_roll
+        self._roll_sum = [0.0, 0]  # roll-rate samples since the last filter step: sum, count
         self._held = {k: 0.0 for k in _HELD_INPUTS}
         self._gear_reported = -1
         self._long: VectorisedUkf | None = None
@@ -100,6 +105,9 @@ class DualUkf:
     def step(self, sample: SensorSample) -> RoadStateEstimate:
         """Accumulate a sample; run both filters when `step_s` has elapsed since the last run."""
         self._samples.add(sample)
+        if self._roll_gyro and math.isfinite(sample.roll_rate_radps):
+            self._roll_sum[0] += sample.roll_rate_radps
+            self._roll_sum[1] += 1
         if sample.gear is not None:
             self._gear_reported = int(sample.gear)
         t = float(sample.time_s)
@@ -203,6 +211,8 @@ class DualUkf:
         up_lat = self._lat.step(
             dt=dt, inputs=lat_in, z=z_lat, noise_scale=scale, gate=gates.get("lat")
         )
+        if self._roll_gyro:
+            up_lat = self._roll_rate_step(up_lat)
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -233,6 +243,26 @@ class DualUkf:
         estimate = self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
         gated = up_long.gated + up_lat.gated
         return dataclasses.replace(estimate, gated=gated) if gated else estimate
+
+    def _roll_rate_step(self, up_lat: UpdateResult) -> UpdateResult:
+        """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`): the mean of the
+        samples since the last step; gated like the other measurements (not recorded as an
+        innovation). A gated sample is added to the lateral filter's `gated` names."""
+        total, count = self._roll_sum
+        self._roll_sum = [0.0, 0]
+        z = total / count if count else math.nan
+        cfg, lat = self.config, self._lat
+        up = roll_rate_update(
+            lat.x, lat.P, z=z, r_std=cfg.r_roll_rate_std, gate_sigma=0.0
+        )
+        lat.x, lat.P = up.x, up.P
+        if up.gated:
+            return dataclasses.replace(
+                up_lat,
+                gated=up_lat.gated + ("roll_rate",),
+                skipped=up_lat.skipped + ("roll_rate",),
+            )
+        return up_lat
 
     def _persistent_rejections(
         self, t: float, gated_long: tuple[str, ...], gated_lat: tuple[str, ...]
@@ -417,12 +447,18 @@ class DualUkf:
     ) -> RoadStateEstimate:
         gyro = self._gyro_bias
         warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
+        lat_x, lat_P = self._lat.x, self._lat.P
+        h = self.constants.bank_height_m
+        if h:  # the state vy = v_rel - h p; the estimate's vy is v_rel (road_models §10)
+            T = np.eye(lat_x.size)
+            T[0, 3] = h
+            lat_x, lat_P = T @ lat_x, T @ lat_P @ T.T
         return build_estimate(
             time_s=t,
             long_x=self._long.x,
             long_P=self._long.P,
-            lat_x=self._lat.x,
-            lat_P=self._lat.P,
+            lat_x=lat_x,
+            lat_P=lat_P,
             lumped=self.config.lumped_bank_roll,
             gyro_bias=(gyro.bias_radps, gyro.std_radps) if gyro else (0.0, 0.0),
             up_long=up_long,

@@ -51,6 +51,15 @@ class DualUkfConfig:
     speed_wheels: tuple[int, ...] = (2, 3)  # wheel indices for vx: the non-driven rear axle
     pitch_gradient_radpmps2: float | None = None  # None: from the suspension (road_models)
     min_speed_mps: float = 3.0  # slip angles use max(vx, this)
+    # the accelerations of the road's rotation about its bank axis in the lateral model
+    # (h p', t p^2; docs/dual-ukf.md §10), with t the car's lateral offset from that axis (map
+    # geometry: in OpenDRIVE superelevation rotates about the reference line)
+    bank_rotation: bool = False
+    bank_axis_offset_m: float = 0.0
+    # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §10);
+    # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
+    roll_rate_gyro: bool = False
+    r_roll_rate_std: float = 0.01
     warmup_s: float = 2.0  # estimates are flagged not valid for this long after (re)start
     divergence_window_s: float = 2.0  # NIS window
     divergence_nis_per_dof: float = 10.0  # mean NIS per dof over the window that means diverged
@@ -88,10 +97,14 @@ class DualUkfConfig:
             "r_force_model_std",
             "p0_ax_bias_std",
             "r_wheel_yaw_rate_std",
+            "r_roll_rate_std",
         ):
             value = getattr(self, name)
             if not (isinstance(value, float | int) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f"DualUkfConfig.{name} must be a positive finite number")
+        offset = self.bank_axis_offset_m
+        if not (isinstance(offset, float | int) and abs(offset) < 50.0):
+            raise ValueError("DualUkfConfig.bank_axis_offset_m must be a number of metres (< 50)")
         if not self.speed_wheels or not all(0 <= i < 4 for i in self.speed_wheels):
             raise ValueError("DualUkfConfig.speed_wheels must list wheel indices 0..3")
         if not (0.0 < self.max_road_angle_rad < 1.5 and 0.0 < self.max_roll_rad < 1.5):

@@ -19,7 +19,7 @@ SOURCE = r"""
 
 typedef struct {
     double mass, l_f, l_r, c_front, c_rear, izz, ms, h_r, i_eq, k_roll, c_roll, drag, pitch,
-        min_speed, g;
+        min_speed, g, bank_h, bank_t;
 } Consts;
 
 enum { MODEL_LONG = 0, MODEL_LAT = 1, MODEL_LUMPED = 2 };
@@ -85,6 +85,9 @@ static void lat_system(const double *in, const Consts *c, double *W, double *w) 
     W[4 * 7 + 5] = -c->k_roll / c->i_eq;
     W[5 * 7 + 4] = 1.0;
     W[5 * 7 + 5] = -c->c_roll / c->i_eq;
+    /* bank rotation: the tyres slip on vy + h bank_rate */
+    W[3 * 7 + 0] = W[3 * 7 + 6] = c->bank_h * e[0];
+    W[3 * 7 + 1] = c->bank_h * e[1];
     double wv[7] = {e[4], e[5], 0.0, 0.0, 0.0, 0.0, e[4]};
     memcpy(w, wv, sizeof wv);
 }
@@ -115,6 +118,7 @@ static void lat_deriv(const double *s, double *d, const double *W, const double 
     double gravity = sin(bank) * g_cos;
     for (int j = 0; j < 6; ++j) d[j] = full[j];
     d[0] -= gravity;
+    if (c->bank_t != 0.0) d[0] += c->bank_t * s[3] * s[3]; /* t p^2 */
     double ay_kin = full[6] - gravity;
     double q_road = (s[1] * sin(bank) - in[3]) / cos(bank);
     double az_kin = s[3] * s[0] - q_road * in[1];
