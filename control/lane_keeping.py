@@ -279,8 +279,8 @@ class LaneKeeper:
     ) -> tuple[float, float]:
         """The side-slip fallback's lag (target, time constant) in the prediction's model:
         steady state with tau_v (eq. 3.7-3.8, 3.15-3.16), or eq. 3.3 with the measured yaw rate
-        where the prediction is the dynamic bicycle (`RhscConfig.dynamic_model_at`)."""
-        if self.config.dynamic_model_at(v) and math.isfinite(yaw_rate):
+        where the prediction is the dynamic bicycle (`RhscQp.dynamic`)."""
+        if math.isfinite(yaw_rate) and self.qp.dynamic:
             return sideslip_lag(
                 self.lat, speed_mps=v, yaw_rate_radps=yaw_rate, road_wheel_angle_rad=delta,
                 bank_rad=bank,

@@ -128,6 +128,23 @@ def sideslip_lag(
     return free * tau, tau
 
 
+def yaw_mode_damping(p: LateralParams, *, speed_mps: float) -> float:
+    """Damping ratio of the dynamic bicycle's yaw/side-slip mode (eq. 3.3-3.4 at speed V):
+    zeta = -trace(A) / (2 sqrt(det A)) of its 2 x 2 state matrix; it falls as 1/V at speed
+    (sedan: 0.98 at 10 m/s, 0.75 at 27.8, 0.55 at 46). 0 where det A <= 0 (an oversteering car
+    above its critical speed: unstable)."""
+    if speed_mps <= 0.0:
+        raise ValueError(f"yaw_mode_damping: speed_mps must be > 0, got {speed_mps}")
+    v, cf, cr, lf, lr = speed_mps, 2.0 * p.cf_nprad, 2.0 * p.cr_nprad, p.lf_m, p.lr_m
+    m, iz = p.mass_kg, p.yaw_inertia_kgm2
+    a11 = -(cf + cr) / (m * v)
+    a12 = -1.0 + (cr * lr - cf * lf) / (m * v * v)
+    a21 = (cr * lr - cf * lf) / iz
+    a22 = -(cf * lf * lf + cr * lr * lr) / (iz * v)
+    det = a11 * a22 - a12 * a21
+    return -(a11 + a22) / (2.0 * math.sqrt(det)) if det > 0.0 else 0.0
+
+
 @dataclass(frozen=True, slots=True)
 class SteadyStateGains:
     """Steady state as a linear map (eq. 3.7-3.8 re-derived, digest §2.3):

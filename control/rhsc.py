@@ -21,7 +21,7 @@ import osqp
 import scipy.sparse as sp
 
 from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
-from mjdrive.control.lateral_models import LateralParams
+from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping
 from mjdrive.control.osqp_inplace import InPlaceOsqp
 from mjdrive.control.rhsc_config import RhscConfig
 
@@ -127,6 +127,7 @@ class RhscQp:
         self.n_z = 2 * n_u  # u_0..u_{N-1}, then one offset slack per step
         self._speed = np.nan
         self._model: ErrorModel | None = None
+        self.dynamic = False  # the model is the dynamic bicycle (`RhscConfig.dynamic_model`)
         self._prev_z = np.zeros(self.n_z)
         tri = np.tril(np.ones((n_u, n_u), dtype=bool))
         eye = np.eye(n_u, dtype=bool)
@@ -156,8 +157,9 @@ class RhscQp:
         """Rebuild the V-dependent matrices; Px and Ax are then updated in place."""
         cfg, n_u = self.cfg, self.cfg.horizon_steps
         self._speed = speed_mps
+        self.dynamic = cfg.dynamic_model(yaw_mode_damping(self.p, speed_mps=speed_mps))
         self._model = discretise_zoh(
-            error_model(self.p, speed_mps=speed_mps, dynamic=cfg.dynamic_model_at(speed_mps)),
+            error_model(self.p, speed_mps=speed_mps, dynamic=self.dynamic),
             dt_s=cfg.prediction_step_s,
         )
         phi, gam, psi = prediction_matrices(self._model, n_u)

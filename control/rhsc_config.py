@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-PREDICTION_MODELS = ("steady-state", "dynamic")
+PREDICTION_MODELS = ("scheduled", "steady-state", "dynamic")
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,14 +30,18 @@ class RhscConfig:
     With `steer_disturbance` the measured wheel angle's offset from that model beyond
     `steer_deadband_rad` (5.5x the sensor's 0.3 deg hand-wheel bias, at the road wheel) is an
     input disturbance held over the horizon: the prediction starts from the measured wheel and
-    every command is offset by it (the servo yielding to the wheel's moments under load). Off
-    by default: it improves the keeper on the 60 deg speedway with a known bank but, with the
-    dual UKF in the loop there, the run diverges (docs/lane-keeping.md §7).
+    every command is offset by it (the servo yielding to the wheel's moments under load). On by
+    default: zero inside the deadband on the thesis's roads (their runs are unchanged), exact
+    for the gyroscopic steer deflection on the 60 deg speedway (docs/lane-keeping.md §7.1-7.2).
     `prediction_model` is the beta/r part of the prediction: "steady-state" (the thesis's
-    eq. 3.7-3.8 with the lag tau_v of 3.15-3.16) or "dynamic" (the linear dynamic bicycle,
-    eq. 3.3-3.4, with the transient yaw response), the latter used at and above
-    `dynamic_min_speed_mps` only: the dynamic model is singular as V -> 0 (the thesis's reason
-    for the steady state, §3.2), and at low speed the two agree (docs/lane-keeping.md §7.2).
+    eq. 3.7-3.8 with the lag tau_v of 3.15-3.16), "dynamic" (the linear dynamic bicycle,
+    eq. 3.3-3.4, with the transient yaw response) or "scheduled" (default): the dynamic model
+    where the yaw mode's damping ratio (`lateral_models.yaw_mode_damping`) is below
+    `dynamic_below_yaw_damping`, the steady state elsewhere. A first-order lag has no overshoot:
+    it matches the well-damped yaw mode of ordinary speeds (zeta 0.75, 9 % yaw-rate overshoot at
+    100 km/h: the thesis's experiments), not the lightly damped one at high speed (zeta 0.55,
+    39 % at 166 km/h; docs/lane-keeping.md §7.2). The dynamic model is singular as V -> 0 (the
+    thesis's reason for the steady state), which the schedule avoids.
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
     before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
     without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
@@ -65,10 +69,10 @@ class RhscConfig:
     xi_end: float = 0.0
     steer_state_from_model: bool = True
     steer_resync_rad: float = 0.02
-    steer_disturbance: bool = False  # off: with the dual UKF on the speedway it diverges (§7)
+    steer_disturbance: bool = True  # zero inside the deadband on the thesis's roads (§7.2)
     steer_deadband_rad: float = 0.002
-    prediction_model: str = "steady-state"  # or "dynamic" (eq. 3.3-3.4), §7.2
-    dynamic_min_speed_mps: float = 10.0
+    prediction_model: str = "scheduled"  # "steady-state", "dynamic" (eq. 3.3-3.4), §7.2
+    dynamic_below_yaw_damping: float = 0.7  # 1/sqrt(2): the classical well-damped limit
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
     # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
@@ -111,7 +115,6 @@ class RhscConfig:
             "osqp_eps",
             "w_slack",
             "lane_loss_hold_s",
-            "dynamic_min_speed_mps",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:
@@ -126,13 +129,17 @@ class RhscConfig:
             "w_du",
             "steer_resync_rad",
             "steer_deadband_rad",
+            "dynamic_below_yaw_damping",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")
 
-    def dynamic_model_at(self, speed_mps: float) -> bool:
-        """True when the prediction at this speed uses the dynamic bicycle (eq. 3.3-3.4)."""
-        return self.prediction_model == "dynamic" and speed_mps >= self.dynamic_min_speed_mps
+    def dynamic_model(self, yaw_damping: float) -> bool:
+        """True when the prediction uses the dynamic bicycle (eq. 3.3-3.4) at a speed where
+        the yaw mode's damping ratio is `yaw_damping`."""
+        if self.prediction_model == "scheduled":
+            return yaw_damping < self.dynamic_below_yaw_damping
+        return self.prediction_model == "dynamic"
 
     def bank_weights(self) -> list[float]:
         """xi_i of eq. 3.43 for the N prediction steps: 1 at the start, `xi_end` at the end."""

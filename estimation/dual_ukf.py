@@ -212,7 +212,7 @@ class DualUkf:
             dt=dt, inputs=lat_in, z=z_lat, noise_scale=scale, gate=gates.get("lat")
         )
         if self._roll_gyro:
-            up_lat = self._roll_rate_step(up_lat)
+            self._roll_rate_step()
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -244,25 +244,17 @@ class DualUkf:
         gated = up_long.gated + up_lat.gated
         return dataclasses.replace(estimate, gated=gated) if gated else estimate
 
-    def _roll_rate_step(self, up_lat: UpdateResult) -> UpdateResult:
-        """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`): the mean of the
-        samples since the last step; gated like the other measurements (not recorded as an
-        innovation). A gated sample is added to the lateral filter's `gated` names."""
+    def _roll_rate_step(self) -> None:
+        """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`) with the mean of
+        the samples since the last step (none: no update). Not gated: the gyro is what sees a
+        fast bank change first, and a gate against the random-walk bank rate's prediction
+        rejects it through a bank ramp (docs/dual-ukf.md §12). Not recorded as an innovation."""
         total, count = self._roll_sum
         self._roll_sum = [0.0, 0]
         z = total / count if count else math.nan
-        cfg, lat = self.config, self._lat
-        up = roll_rate_update(
-            lat.x, lat.P, z=z, r_std=cfg.r_roll_rate_std, gate_sigma=0.0
-        )
+        lat = self._lat
+        up = roll_rate_update(lat.x, lat.P, z=z, r_std=self.config.r_roll_rate_std, gate_sigma=0.0)
         lat.x, lat.P = up.x, up.P
-        if up.gated:
-            return dataclasses.replace(
-                up_lat,
-                gated=up_lat.gated + ("roll_rate",),
-                skipped=up_lat.skipped + ("roll_rate",),
-            )
-        return up_lat
 
     def _persistent_rejections(
         self, t: float, gated_long: tuple[str, ...], gated_lat: tuple[str, ...]
@@ -449,7 +441,7 @@ class DualUkf:
         warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
         lat_x, lat_P = self._lat.x, self._lat.P
         h = self.constants.bank_height_m
-        if h:  # the state vy = v_rel - h p; the estimate's vy is v_rel (road_models §10)
+        if h:  # the state vy = v_rel - h p; the estimate's vy is v_rel (docs/dual-ukf.md §12)
             T = np.eye(lat_x.size)
             T[0, 3] = h
             lat_x, lat_P = T @ lat_x, T @ lat_P @ T.T

@@ -52,11 +52,11 @@ class DualUkfConfig:
     pitch_gradient_radpmps2: float | None = None  # None: from the suspension (road_models)
     min_speed_mps: float = 3.0  # slip angles use max(vx, this)
     # the accelerations of the road's rotation about its bank axis in the lateral model
-    # (h p', t p^2; docs/dual-ukf.md §10), with t the car's lateral offset from that axis (map
+    # (h p', t p^2; docs/dual-ukf.md §12), with t the car's lateral offset from that axis (map
     # geometry: in OpenDRIVE superelevation rotates about the reference line)
     bank_rotation: bool = False
     bank_axis_offset_m: float = 0.0
-    # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §10);
+    # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §12);
     # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
     roll_rate_gyro: bool = False
     r_roll_rate_std: float = 0.01

@@ -60,7 +60,7 @@ class ModelConstants:
     pitch_gradient_radpmps2: float
     min_speed_mps: float  # the tyre slip angles use max(vx, this) (the linear model is singular)
     gravity_mps2: float = GRAVITY_MPS2
-    # bank-rotation kinematics (docs/dual-ukf.md §10): the CG's height above the road's bank
+    # bank-rotation kinematics (docs/dual-ukf.md §12): the CG's height above the road's bank
     # axis (0: off) and the car's lateral offset from that axis (OpenDRIVE: the reference line)
     bank_height_m: float = 0.0
     bank_axis_offset_m: float = 0.0
@@ -298,7 +298,7 @@ def lateral_derivatives(x: np.ndarray, *, inputs: LateralInputs, c: ModelConstan
     """Continuous-time lateral model; returns (xdot, ay_kin, roll_acc).
 
     dvy/dt = a_y - r vx, a_y = (F_y^f + F_y^r)/m - g cos(grade) sin(bank) (eq. 2.19, 2.22);
-    with the bank rotation (`ModelConstants.bank_height_m` h > 0, docs/dual-ukf.md §10) the
+    with the bank rotation (`ModelConstants.bank_height_m` h > 0, docs/dual-ukf.md §12) the
     state is vy = v_rel - h p, p = bank rate, v_rel the CG's lateral velocity relative to the
     road (the tyres slip on v_rel = vy + h p, `lateral_linear_system`), and
     dvy/dt = a_y - r vx + t p^2 (t: the car's offset from the bank axis): the road frame's

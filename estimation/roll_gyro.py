@@ -1,4 +1,4 @@
-"""The roll-rate gyro as a measurement of the dual UKF's lateral filter (docs/dual-ukf.md §10).
+"""The roll-rate gyro as a measurement of the dual UKF's lateral filter (docs/dual-ukf.md §12).
 
 The body is rolled by `roll` about the road frame's x axis, so the body-x rate is exactly the
 road frame's roll rate plus the roll rate relative to the road: omega_x = bank_rate + roll_rate
