@@ -59,7 +59,6 @@ class DualUkf:
             pitch_gradient_radpmps2=cfg.pitch_gradient_radpmps2,
             min_speed_mps=cfg.min_speed_mps,
             bank_rotation=cfg.bank_rotation and not cfg.lumped_bank_roll,
-            bank_axis_offset_m=cfg.bank_axis_offset_m,
         )
         self.drive = DriveForceModel.from_params(params)
         self.steering_ratio = params.steering.ratio

@@ -51,11 +51,9 @@ class DualUkfConfig:
     speed_wheels: tuple[int, ...] = (2, 3)  # wheel indices for vx: the non-driven rear axle
     pitch_gradient_radpmps2: float | None = None  # None: from the suspension (road_models)
     min_speed_mps: float = 3.0  # slip angles use max(vx, this)
-    # the accelerations of the road's rotation about its bank axis in the lateral model
-    # (h p', t p^2; docs/dual-ukf.md §12), with t the car's lateral offset from that axis (map
-    # geometry: in OpenDRIVE superelevation rotates about the reference line)
+    # the CG's acceleration h p' from the road's rotation about its bank axis in the lateral
+    # model (docs/dual-ukf.md §12; measured without gain on the speedway, so off)
     bank_rotation: bool = False
-    bank_axis_offset_m: float = 0.0
     # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §12);
     # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
     roll_rate_gyro: bool = False
@@ -102,9 +100,6 @@ class DualUkfConfig:
             value = getattr(self, name)
             if not (isinstance(value, float | int) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f"DualUkfConfig.{name} must be a positive finite number")
-        offset = self.bank_axis_offset_m
-        if not (isinstance(offset, float | int) and abs(offset) < 50.0):
-            raise ValueError("DualUkfConfig.bank_axis_offset_m must be a number of metres (< 50)")
         if not self.speed_wheels or not all(0 <= i < 4 for i in self.speed_wheels):
             raise ValueError("DualUkfConfig.speed_wheels must list wheel indices 0..3")
         if not (0.0 < self.max_road_angle_rad < 1.5 and 0.0 < self.max_roll_rad < 1.5):

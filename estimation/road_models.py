@@ -61,9 +61,8 @@ class ModelConstants:
     min_speed_mps: float  # the tyre slip angles use max(vx, this) (the linear model is singular)
     gravity_mps2: float = GRAVITY_MPS2
     # bank-rotation kinematics (docs/dual-ukf.md §12): the CG's height above the road's bank
-    # axis (0: off) and the car's lateral offset from that axis (OpenDRIVE: the reference line)
+    # axis (0: off)
     bank_height_m: float = 0.0
-    bank_axis_offset_m: float = 0.0
 
     @classmethod
     def from_params(
@@ -73,13 +72,12 @@ class ModelConstants:
         pitch_gradient_radpmps2: float | None = None,
         min_speed_mps: float = 3.0,
         bank_rotation: bool = False,
-        bank_axis_offset_m: float = 0.0,
     ) -> ModelConstants:
         """Constants from the nominal parameter set. The default pitch gradient assumes the
         suspension reacts longitudinal forces at wheel-centre height with no anti-dive geometry:
         m_s (h_cg - r_w) / (2 (k_f l_f^2 + k_r l_r^2)). `bank_rotation`: the lateral model
-        carries the accelerations of the road's rotation about its bank axis (h p', t p^2;
-        `lateral_derivatives`), with h the CG height and t `bank_axis_offset_m`."""
+        carries the CG's acceleration h p' from the road's rotation about its bank axis
+        (`lateral_derivatives`), h the CG height."""
         c, s, t = params.chassis, params.suspension, params.tire
         h_r = c.roll_arm_m
         if pitch_gradient_radpmps2 is None:
@@ -107,7 +105,6 @@ class ModelConstants:
             pitch_gradient_radpmps2=float(pitch_gradient_radpmps2),
             min_speed_mps=min_speed_mps,
             bank_height_m=c.cg_height_m if bank_rotation else 0.0,
-            bank_axis_offset_m=bank_axis_offset_m if bank_rotation else 0.0,
         )
 
 
@@ -300,11 +297,9 @@ def lateral_derivatives(x: np.ndarray, *, inputs: LateralInputs, c: ModelConstan
     dvy/dt = a_y - r vx, a_y = (F_y^f + F_y^r)/m - g cos(grade) sin(bank) (eq. 2.19, 2.22);
     with the bank rotation (`ModelConstants.bank_height_m` h > 0, docs/dual-ukf.md §12) the
     state is vy = v_rel - h p, p = bank rate, v_rel the CG's lateral velocity relative to the
-    road (the tyres slip on v_rel = vy + h p, `lateral_linear_system`), and
-    dvy/dt = a_y - r vx + t p^2 (t: the car's offset from the bank axis): the road frame's
-    rotation p about its x axis moves the road under the car normal to itself at t p, whose
-    rotation adds -t p^2 to the frame's lateral acceleration, and the CG, h above the axis,
-    by -h p (the h p' of d v_rel / dt is then in d(vy + h p)/dt);
+    road (the tyres slip on v_rel = vy + h p, `lateral_linear_system`): the road frame's
+    rotation p about its x axis moves the CG, h above the axis, by -h p, so d v_rel / dt has
+    + h p' and d vy / dt keeps the form above;
     dr/dt = (l_f F_y^f - l_r F_y^r) / I_zz (eq. 2.27; the bank terms cancel, CN 4);
     bank at a constant rate; roll from eq. 2.23 driven by the specific force along body y of
     `imu_lateral` (with the normal acceleration a_z sin(roll): the roll moment of the normal
@@ -326,8 +321,6 @@ def lateral_derivatives_from(
     gravity = np.sin(bank)
     gravity *= g_cos
     xdot[:, 0] -= gravity
-    if c.bank_axis_offset_m:
-        xdot[:, 0] += c.bank_axis_offset_m * x[:, 3] * x[:, 3]
     ay_kin = full[:, 6] - gravity
     az_kin = road_normal_accel(
         inputs.vx_mps, x[:, 0], x[:, 1], bank, x[:, 3], inputs.grade_rate_radps

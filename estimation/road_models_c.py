@@ -19,7 +19,7 @@ SOURCE = r"""
 
 typedef struct {
     double mass, l_f, l_r, c_front, c_rear, izz, ms, h_r, i_eq, k_roll, c_roll, drag, pitch,
-        min_speed, g, bank_h, bank_t;
+        min_speed, g, bank_h;
 } Consts;
 
 enum { MODEL_LONG = 0, MODEL_LAT = 1, MODEL_LUMPED = 2 };
@@ -118,7 +118,6 @@ static void lat_deriv(const double *s, double *d, const double *W, const double 
     double gravity = sin(bank) * g_cos;
     for (int j = 0; j < 6; ++j) d[j] = full[j];
     d[0] -= gravity;
-    if (c->bank_t != 0.0) d[0] += c->bank_t * s[3] * s[3]; /* t p^2 */
     double ay_kin = full[6] - gravity;
     double q_road = (s[1] * sin(bank) - in[3]) / cos(bank);
     double az_kin = s[3] * s[0] - q_road * in[1];

@@ -18,18 +18,17 @@ from mjdrive.models.params import load_vehicle
 
 PARAMS = load_vehicle("sedan")
 PLAIN = rm.ModelConstants.from_params(PARAMS)
-ROT = rm.ModelConstants.from_params(PARAMS, bank_rotation=True, bank_axis_offset_m=-2.0)
+ROT = rm.ModelConstants.from_params(PARAMS, bank_rotation=True)
 INPUTS = rm.LateralInputs(road_wheel_angle_rad=0.01, vx_mps=46.0)
 
 
 def test_constants_off_by_default_and_from_the_cg_height():
-    assert PLAIN.bank_height_m == 0.0 and PLAIN.bank_axis_offset_m == 0.0
+    assert PLAIN.bank_height_m == 0.0
     assert ROT.bank_height_m == PARAMS.chassis.cg_height_m
-    assert ROT.bank_axis_offset_m == -2.0
 
 
 def test_rotation_terms_in_the_lateral_derivatives():
-    """d vy/dt gains t p^2 and the tyres slip on vy + h p (state vy = v_rel - h p)."""
+    """The tyres slip on vy + h p (state vy = v_rel - h p); the kinematics are unchanged."""
     rng = np.random.default_rng(5)
     x = rng.normal(0.0, [0.3, 0.2, 0.5, 0.6, 0.02, 0.05], size=(8, 6))
     d_plain = rm.lateral_derivatives(x, inputs=INPUTS, c=PLAIN)[0]
@@ -37,8 +36,8 @@ def test_rotation_terms_in_the_lateral_derivatives():
     shifted = x.copy()
     shifted[:, 0] += ROT.bank_height_m * x[:, 3]  # v_rel
     d_shift = rm.lateral_derivatives(shifted, inputs=INPUTS, c=PLAIN)[0]
-    # tyre forces of v_rel; the kinematic part -r vx is the same; plus t p^2
-    np.testing.assert_allclose(d_rot[:, 0], d_shift[:, 0] - 2.0 * x[:, 3] ** 2, rtol=1e-12)
+    # tyre forces of v_rel; the kinematic part -r vx is the same
+    np.testing.assert_allclose(d_rot[:, 0], d_shift[:, 0], rtol=1e-12)
     np.testing.assert_allclose(d_rot[:, 1], d_shift[:, 1], rtol=1e-12)
     assert not np.allclose(d_rot[:, 0], d_plain[:, 0])
     # the accelerometer sees the tyre forces of v_rel (at zero roll: the normal acceleration,
