@@ -123,21 +123,36 @@ class LaneKeeper:
         if getattr(self, "_observer", None) is not None:
             self._observer.reset()
 
-    def _bank_horizon(self, bank_estimate_rad: float | None, kappa: np.ndarray) -> np.ndarray:
-        """eq. 3.43: phi_i = xi_i phi_est + (1 - xi_i) phi_design(kappa_i)."""
+    def _held_bank(
+        self, bank_estimate_rad: float | None, sample: SensorSample
+    ) -> np.ndarray | None:
+        """phi_est of eq. 3.43 per step: the estimate held over the horizon, or with
+        `bank_rate_hold` extrapolated at the roll-rate gyro's rate to the middle of each step
+        (bounded to +-pi/2); None without a finite estimate."""
+        est, cfg = bank_estimate_rad, self.config
+        if est is None or not math.isfinite(est):
+            return None
+        p = sample.roll_rate_radps
+        if not (cfg.bank_rate_hold and math.isfinite(p)):
+            return np.full(cfg.horizon_steps, float(est))
+        t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
+        return np.clip(est + p * t_mid, -0.5 * math.pi, 0.5 * math.pi)
+
+    def _bank_horizon(self, held: np.ndarray | None, kappa: np.ndarray) -> np.ndarray:
+        """eq. 3.43: phi_i = xi_i phi_est,i + (1 - xi_i) phi_design(kappa_i), phi_est,i from
+        `_held_bank` (the table alone without an estimate)."""
         if not self.use_bank_estimate:
             return np.zeros_like(kappa)
-        est = bank_estimate_rad
         if self._design_bank is None:
-            return np.full_like(kappa, est if est is not None and math.isfinite(est) else 0.0)
+            return held if held is not None else np.zeros_like(kappa)
         cfg = self.config
         design = np.broadcast_to(
             np.asarray(self._design_bank(kappa, cfg.design_speed_mps, cfg.design_e_max), float),
             kappa.shape,
         )
-        if est is None or not math.isfinite(est):
+        if held is None:
             return design
-        return self._xi * est + (1.0 - self._xi) * design
+        return self._xi * held + (1.0 - self._xi) * design
 
     def step(
         self,
@@ -188,7 +203,7 @@ class LaneKeeper:
                 speed_mps=v,
             )
             kappa_mid, kappa_end = kappa_mid + twist, kappa_end + twist
-        bank = self._bank_horizon(bank_estimate_rad, kappa_mid)
+        bank = self._bank_horizon(self._held_bank(bank_estimate_rad, sample), kappa_mid)
         ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
         if math.isfinite(v):
             target, tau = self._sideslip_target(v, yaw_rate_radps, delta, float(bank[0]))

@@ -47,6 +47,10 @@ class RhscConfig:
     the road twist's geodesic curvature -t (p / V)^2 (`lateral_models.twist_curvature_1pm`, p
     the roll-rate gyro) to the previewed curvature, held over the horizon. 0 (default): the car
     on the axis; on ordinary roads p < 0.05 rad/s makes it < 1e-5 1/m for |t| <= 4 m.
+    `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
+    rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
+    holding it: a first-order hold of the bank through a superelevation transition (§7.2).
+    Off by default: on public roads the bank rates are of the order of the gyro's bias.
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
     before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
     without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
@@ -77,6 +81,7 @@ class RhscConfig:
     steer_disturbance: bool = True  # zero inside the deadband on the thesis's roads (§7.2)
     steer_deadband_rad: float = 0.002
     bank_axis_offset_m: float = 0.0  # the lane's offset from the bank axis (map), §7.2
+    bank_rate_hold: bool = False  # bank + roll-rate gyro x time over the horizon, §7.2
     prediction_model: str = "scheduled"  # "steady-state", "dynamic" (eq. 3.3-3.4), §7.2
     dynamic_below_yaw_damping: float = 0.7  # 1/sqrt(2): the classical well-damped limit
     lane_filter: bool = True
