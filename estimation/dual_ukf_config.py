@@ -52,8 +52,8 @@ class DualUkfConfig:
     pitch_gradient_radpmps2: float | None = None  # None: from the suspension (road_models)
     min_speed_mps: float = 3.0  # slip angles use max(vx, this)
     # the CG's acceleration h p' from the road's rotation about its bank axis in the lateral
-    # model (docs/dual-ukf.md §12; measured without gain on the speedway, so off)
-    bank_rotation: bool = False
+    # model (docs/dual-ukf.md §12)
+    bank_rotation: bool = True
     # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §12);
     # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
     roll_rate_gyro: bool = False
