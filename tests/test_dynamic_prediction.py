@@ -1,9 +1,12 @@
-"""The RHSC's dynamic-bicycle prediction model (eq. 3.3-3.4, docs/lane-keeping.md §7.2)."""
+"""The RHSC's speedway additions (docs/lane-keeping.md §7.2): the dynamic-bicycle prediction
+(eq. 3.3-3.4) scheduled on the yaw damping, the road twist's curvature, the bank-rate hold."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+from lane_inputs import lane_keeper_inputs
 
 from mjdrive.control.lane_error_model import discretise_zoh, error_model
 from mjdrive.control.lane_keeping import LaneKeeper
@@ -12,6 +15,7 @@ from mjdrive.control.lateral_models import (
     dynamic_rates,
     sideslip_lag,
     steady_state_gains,
+    twist_curvature_1pm,
     yaw_mode_damping,
 )
 from mjdrive.control.rhsc_config import RhscConfig
@@ -134,3 +138,48 @@ def test_sideslip_lag_zeroes_eq_3_3():
     )
     assert rates.sideslip_rate_radps == pytest.approx(0.0, abs=1e-12)
     assert tau == pytest.approx(LAT.mass_kg * 30.0 / (2.0 * (LAT.cf_nprad + LAT.cr_nprad)))
+
+
+def _inputs_with_roll_rate(p: float, *, bank: float = -0.5, speed: float = 46.0) -> dict:
+    kw = lane_keeper_inputs(0.0, ey=0.0, speed_mps=speed, kappa=0.004, sideslip_rad=0.0)
+    kw["sample"] = dataclasses.replace(kw["sample"], roll_rate_radps=p)
+    kw["bank_estimate_rad"] = bank
+    return kw
+
+
+def test_twist_curvature_is_the_lanes_geodesic_curvature():
+    """-t phi_s^2 with phi_s = p / V; none without a gyro sample or on the axis."""
+    k = twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=0.6, speed_mps=46.0)
+    assert k == pytest.approx(2.0 * (0.6 / 46.0) ** 2)
+    assert twist_curvature_1pm(axis_offset_m=0.0, roll_rate_radps=0.6, speed_mps=46.0) == 0.0
+    assert twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=math.nan, speed_mps=46.0) == 0
+
+
+def test_keeper_adds_the_twist_to_the_previewed_curvature():
+    cfg = RhscConfig(use_design_table=False, lane_filter=False)
+    plain = LaneKeeper(PARAMS, cfg)
+    twisted = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_axis_offset_m=-2.0))
+    a = plain.step(**_inputs_with_roll_rate(0.6))
+    b = twisted.step(**_inputs_with_roll_rate(0.6))
+    extra = twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=0.6, speed_mps=46.0)
+    np.testing.assert_allclose(b.curvature_horizon_1pm, a.curvature_horizon_1pm + extra)
+    np.testing.assert_allclose(
+        twisted.last_problem.exogenous[:, 0], plain.last_problem.exogenous[:, 0] + extra
+    )
+
+
+def test_bank_rate_hold_extrapolates_the_estimate_at_the_gyro_rate():
+    cfg = RhscConfig(use_design_table=False, lane_filter=False)
+    held = LaneKeeper(PARAMS, cfg).step(**_inputs_with_roll_rate(0.3))
+    ramp = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=True))
+    out = ramp.step(**_inputs_with_roll_rate(0.3))
+    t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
+    np.testing.assert_allclose(held.bank_horizon_rad, -0.5)
+    np.testing.assert_allclose(out.bank_horizon_rad, np.clip(-0.5 + 0.3 * t_mid, -1.5708, 1.5708))
+    fast = ramp.step(**{**_inputs_with_roll_rate(3.0), "sample": dataclasses.replace(
+        _inputs_with_roll_rate(3.0)["sample"], time_s=0.1)})  # fmt: skip
+    assert fast.bank_horizon_rad.max() == pytest.approx(0.5 * math.pi)  # bounded
+    no_gyro = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=True)).step(
+        **_inputs_with_roll_rate(math.nan)
+    )
+    np.testing.assert_allclose(no_gyro.bank_horizon_rad, -0.5)
