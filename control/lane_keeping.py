@@ -18,7 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.control.lane_observer import LaneFilterConfig, LaneObserver
-from mjdrive.control.lateral_models import LateralParams, lag_step_exact, steady_state
+from mjdrive.control.lateral_models import (
+    LateralParams,
+    lag_step_exact,
+    sideslip_lag,
+    steady_state,
+    twist_curvature_1pm,
+)
 from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
 from mjdrive.control.rhsc_config import RhscConfig
 from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
@@ -117,21 +123,36 @@ class LaneKeeper:
         if getattr(self, "_observer", None) is not None:
             self._observer.reset()
 
-    def _bank_horizon(self, bank_estimate_rad: float | None, kappa: np.ndarray) -> np.ndarray:
-        """eq. 3.43: phi_i = xi_i phi_est + (1 - xi_i) phi_design(kappa_i)."""
+    def _held_bank(
+        self, bank_estimate_rad: float | None, sample: SensorSample
+    ) -> np.ndarray | None:
+        """phi_est of eq. 3.43 per step: the estimate held over the horizon, or with
+        `bank_rate_hold` extrapolated at the roll-rate gyro's rate to the middle of each step
+        (bounded to +-pi/2); None without a finite estimate."""
+        est, cfg = bank_estimate_rad, self.config
+        if est is None or not math.isfinite(est):
+            return None
+        p = sample.roll_rate_radps
+        if not (cfg.bank_rate_hold and math.isfinite(p)):
+            return np.full(cfg.horizon_steps, float(est))
+        t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
+        return np.clip(est + p * t_mid, -0.5 * math.pi, 0.5 * math.pi)
+
+    def _bank_horizon(self, held: np.ndarray | None, kappa: np.ndarray) -> np.ndarray:
+        """eq. 3.43: phi_i = xi_i phi_est,i + (1 - xi_i) phi_design(kappa_i), phi_est,i from
+        `_held_bank` (the table alone without an estimate)."""
         if not self.use_bank_estimate:
             return np.zeros_like(kappa)
-        est = bank_estimate_rad
         if self._design_bank is None:
-            return np.full_like(kappa, est if est is not None and math.isfinite(est) else 0.0)
+            return held if held is not None else np.zeros_like(kappa)
         cfg = self.config
         design = np.broadcast_to(
             np.asarray(self._design_bank(kappa, cfg.design_speed_mps, cfg.design_e_max), float),
             kappa.shape,
         )
-        if est is None or not math.isfinite(est):
+        if held is None:
             return design
-        return self._xi * est + (1.0 - self._xi) * design
+        return self._xi * held + (1.0 - self._xi) * design
 
     def step(
         self,
@@ -174,17 +195,20 @@ class LaneKeeper:
         dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
         kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
         kappa_end = preview.curvature_at(dist[1:])
-        bank = self._bank_horizon(bank_estimate_rad, kappa_mid)
+        twist = 0.0
+        if cfg.bank_axis_offset_m and math.isfinite(v):
+            twist = twist_curvature_1pm(
+                axis_offset_m=cfg.bank_axis_offset_m,
+                roll_rate_radps=sample.roll_rate_radps,
+                speed_mps=v,
+            )
+            kappa_mid, kappa_end = kappa_mid + twist, kappa_end + twist
+        bank = self._bank_horizon(self._held_bank(bank_estimate_rad, sample), kappa_mid)
         ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
         if math.isfinite(v):
-            ss = steady_state(
-                self.lat, speed_mps=v, road_wheel_angle_rad=delta, bank_rad=float(bank[0])
-            )
+            target, tau = self._sideslip_target(v, yaw_rate_radps, delta, float(bank[0]))
             self._beta_hat = lag_step_exact(
-                value=self._beta_hat,
-                target=ss.sideslip_rad,
-                time_constant_s=self.lat.vehicle_lag_s,
-                dt_s=dt,
+                value=self._beta_hat, target=target, time_constant_s=tau, dt_s=dt
             )
         beta = (
             sideslip_rad
@@ -198,7 +222,7 @@ class LaneKeeper:
                 speed_mps=v,
                 sideslip_rad=beta,
                 yaw_rate_radps=r,
-                curvature_1pm=float(preview.curvature_at(0.0)),
+                curvature_1pm=float(preview.curvature_at(0.0)) + twist,
                 camera_time_s=float(preview.time_s),
                 offset_m=ey,
                 heading_rad=epsi,
@@ -273,6 +297,20 @@ class LaneKeeper:
             fresh=True,
         )
         return self._last
+
+    def _sideslip_target(
+        self, v: float, yaw_rate: float, delta: float, bank: float
+    ) -> tuple[float, float]:
+        """The side-slip fallback's lag (target, time constant) in the prediction's model:
+        steady state with tau_v (eq. 3.7-3.8, 3.15-3.16), or eq. 3.3 with the measured yaw rate
+        where the prediction is the dynamic bicycle (`RhscQp.dynamic`)."""
+        if math.isfinite(yaw_rate) and self.qp.dynamic:
+            return sideslip_lag(
+                self.lat, speed_mps=v, yaw_rate_radps=yaw_rate, road_wheel_angle_rad=delta,
+                bank_rad=bank,
+            )  # fmt: skip
+        ss = steady_state(self.lat, speed_mps=v, road_wheel_angle_rad=delta, bank_rad=bank)
+        return ss.sideslip_rad, self.lat.vehicle_lag_s
 
     def _steer_disturbance(self, mismatch_rad: float) -> float:
         """The measured road-wheel angle's offset from the actuator model (eq. 3.32) beyond

@@ -104,6 +104,64 @@ def dynamic_rates(
     return YawSlipRates(sideslip_rate_radps=beta_dot, yaw_accel_radps2=r_dot)
 
 
+def sideslip_lag(
+    p: LateralParams,
+    *,
+    speed_mps: float,
+    yaw_rate_radps: float,
+    road_wheel_angle_rad: float,
+    bank_rad: float = 0.0,
+) -> tuple[float, float]:
+    """eq. 3.3 with the yaw rate given (measured) as a first-order lag in beta:
+    beta' = (beta_target - beta) / tau, tau = m V / (2 C_f + 2 C_r). Returns (target, tau)."""
+    if speed_mps <= 0.0:
+        raise ValueError(f"sideslip_lag: speed_mps must be > 0, got {speed_mps}")
+    free = dynamic_rates(
+        p,
+        speed_mps=speed_mps,
+        sideslip_rad=0.0,
+        yaw_rate_radps=yaw_rate_radps,
+        road_wheel_angle_rad=road_wheel_angle_rad,
+        bank_rad=bank_rad,
+    ).sideslip_rate_radps
+    tau = p.mass_kg * speed_mps / (2.0 * (p.cf_nprad + p.cr_nprad))
+    return free * tau, tau
+
+
+def twist_curvature_1pm(*, axis_offset_m: float, roll_rate_radps: float, speed_mps: float) -> float:
+    """Geodesic curvature that a road's twist adds to a lane at offset t from its bank axis:
+    -t phi_s^2, phi_s = d bank / ds ~ p / V from the roll-rate gyro (docs/lane-keeping.md §7.2).
+
+    The lane point c = r(s) + t L(s), with the lateral unit vector L turning about the tangent
+    at phi_s, has c'' = r'' + t L'' and L'' = -phi_s^2 L + ..., so its curvature in the surface
+    (the geodesic curvature, which the heading error e_psi' = r - V kappa of eq. 3.18 needs with
+    the yaw gyro measuring about the local surface normal) is kappa cos(phi) - t phi_s^2. The
+    same twist tilts the surface normal at t by t phi_s along the road, which is where a yaw
+    gyro reads t phi_s p of the bank rotation. 0 without a finite gyro sample.
+    """
+    if not (math.isfinite(roll_rate_radps) and speed_mps > 0.0):
+        return 0.0
+    slope = roll_rate_radps / speed_mps
+    return -axis_offset_m * slope * slope
+
+
+def yaw_mode_damping(p: LateralParams, *, speed_mps: float) -> float:
+    """Damping ratio of the dynamic bicycle's yaw/side-slip mode (eq. 3.3-3.4 at speed V):
+    zeta = -trace(A) / (2 sqrt(det A)) of its 2 x 2 state matrix; it falls as 1/V at speed
+    (sedan: 0.98 at 10 m/s, 0.75 at 27.8, 0.55 at 46). 0 where det A <= 0 (an oversteering car
+    above its critical speed: unstable)."""
+    if speed_mps <= 0.0:
+        raise ValueError(f"yaw_mode_damping: speed_mps must be > 0, got {speed_mps}")
+    v, cf, cr, lf, lr = speed_mps, 2.0 * p.cf_nprad, 2.0 * p.cr_nprad, p.lf_m, p.lr_m
+    m, iz = p.mass_kg, p.yaw_inertia_kgm2
+    a11 = -(cf + cr) / (m * v)
+    a12 = -1.0 + (cr * lr - cf * lf) / (m * v * v)
+    a21 = (cr * lr - cf * lf) / iz
+    a22 = -(cf * lf * lf + cr * lr * lr) / (iz * v)
+    det = a11 * a22 - a12 * a21
+    return -(a11 + a22) / (2.0 * math.sqrt(det)) if det > 0.0 else 0.0
+
+
 @dataclass(frozen=True, slots=True)
 class SteadyStateGains:
     """Steady state as a linear map (eq. 3.7-3.8 re-derived, digest §2.3):

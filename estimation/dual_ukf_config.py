@@ -51,6 +51,13 @@ class DualUkfConfig:
     speed_wheels: tuple[int, ...] = (2, 3)  # wheel indices for vx: the non-driven rear axle
     pitch_gradient_radpmps2: float | None = None  # None: from the suspension (road_models)
     min_speed_mps: float = 3.0  # slip angles use max(vx, this)
+    # the CG's acceleration h p' from the road's rotation about its bank axis in the lateral
+    # model (docs/dual-ukf.md §12)
+    bank_rotation: bool = True
+    # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §12);
+    # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
+    roll_rate_gyro: bool = False
+    r_roll_rate_std: float = 0.01
     warmup_s: float = 2.0  # estimates are flagged not valid for this long after (re)start
     divergence_window_s: float = 2.0  # NIS window
     divergence_nis_per_dof: float = 10.0  # mean NIS per dof over the window that means diverged
@@ -88,6 +95,7 @@ class DualUkfConfig:
             "r_force_model_std",
             "p0_ax_bias_std",
             "r_wheel_yaw_rate_std",
+            "r_roll_rate_std",
         ):
             value = getattr(self, name)
             if not (isinstance(value, float | int) and math.isfinite(value) and value > 0.0):

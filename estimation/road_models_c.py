@@ -19,7 +19,7 @@ SOURCE = r"""
 
 typedef struct {
     double mass, l_f, l_r, c_front, c_rear, izz, ms, h_r, i_eq, k_roll, c_roll, drag, pitch,
-        min_speed, g;
+        min_speed, g, bank_h;
 } Consts;
 
 enum { MODEL_LONG = 0, MODEL_LAT = 1, MODEL_LUMPED = 2 };
@@ -85,6 +85,9 @@ static void lat_system(const double *in, const Consts *c, double *W, double *w) 
     W[4 * 7 + 5] = -c->k_roll / c->i_eq;
     W[5 * 7 + 4] = 1.0;
     W[5 * 7 + 5] = -c->c_roll / c->i_eq;
+    /* bank rotation: the tyres slip on vy + h bank_rate */
+    W[3 * 7 + 0] = W[3 * 7 + 6] = c->bank_h * e[0];
+    W[3 * 7 + 1] = c->bank_h * e[1];
     double wv[7] = {e[4], e[5], 0.0, 0.0, 0.0, 0.0, e[4]};
     memcpy(w, wv, sizeof wv);
 }
