@@ -370,7 +370,13 @@ class Plant:
         return ideal_signals(self)
 
     def sense(self) -> bus.SensorSample:
-        """One sensor-bus sample (call at the sensor rate)."""
+        """One sensor-bus sample (call at the sensor rate). With the compiled loop the
+        readout and the bus arithmetic run in one C call (`NativeReader.sense`), the same
+        numbers as `sensor_suite.sample(ideal_signals())`."""
+        if self._loop is not None:
+            sample = self._loop.reader.sense()
+            if sample is not None:
+                return sample
         return self.sensor_suite.sample(self.ideal_signals())
 
     def truth(self) -> GroundTruth:

@@ -38,9 +38,10 @@ from pathlib import Path
 import mujoco
 
 from mjdrive.vehicle import powertrain_native as pn
-from mjdrive.vehicle import tire_native, wheel_contact_native
+from mjdrive.vehicle import sensor_native, tire_native, wheel_contact_centres, wheel_contact_native
 from mjdrive.vehicle.native_build import load_library, record_failure
-from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
+from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs, SenseArgs
+from mjdrive.vehicle.wheel_contact_centres import CENTRES_SOURCE, WheelCentres, mju_addresses
 from mjdrive.vehicle.wheel_contact_native import CONTACT_SOURCE
 
 LOOP_SOURCE = r"""
@@ -64,6 +65,7 @@ typedef struct {
     double *ctrl; const double *qvel; double *qfrc; double *armature; double *frictionloss;
     const double *touch; double *load_n; SlowArgs *slow;
     ContactArgs *contact; mj_fn kinematics;  /* contact planes (NULL: none) */
+    CentreArgs *centres;  /* the wheel centres in C (NULL: a full mj_kinematics instead) */
     double dt, steer_cmd, throttle, brake_bar;
     double max_angle, max_rate, lag_factor, wheelbase, track;
     double steer, steer_target, driveline_inertia, rr_torque;
@@ -110,9 +112,15 @@ int plant_steps(LoopArgs *a, int n) {
     for (int k = 0; k < n; ++k) {
         steering(a);
         if (a->contact) {  /* the wheel contact planes at the current configuration */
-            a->kinematics(a->m, a->d);
             mjData *dd = (mjData *)a->d;
-            contact_place(a->contact, dd->xpos, dd->mocap_pos, dd->mocap_quat);
+            const double *xpos = dd->xpos;
+            if (a->centres) {
+                wheel_centres(a->centres);
+                xpos = a->centres->pos;
+            } else {
+                a->kinematics(a->m, a->d);
+            }
+            contact_place(a->contact, xpos, dd->mocap_pos, dd->mocap_quat);
         }
         a->step1(a->m, a->d);
         tire_step(a->tire);
@@ -179,6 +187,7 @@ class LoopArgs(ctypes.Structure):
                 "slow",
                 "contact",
                 "kinematics",
+                "centres",
             )
         ]
         + [
@@ -209,9 +218,10 @@ class LoopArgs(ctypes.Structure):
     )
 
 
-def _mujoco_steps() -> tuple[int, int, int, int] | None:
+def _mujoco_steps() -> tuple | None:
     """Addresses of `mj_step1`, `mj_step2`, `mju_quat2Mat` and `mj_kinematics` in the
-    libmujoco the bindings loaded, or None."""
+    libmujoco the bindings loaded, and (fifth) those of the `mju_*` routines the wheel
+    centres call (`wheel_contact_centres.mju_addresses`), or None."""
     libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
     if not libs:
         return None
@@ -227,12 +237,21 @@ def _mujoco_steps() -> tuple[int, int, int, int] | None:
         ctypes.cast(lib.mj_step2, ctypes.c_void_p).value,
         ctypes.cast(lib.mju_quat2Mat, ctypes.c_void_p).value,
         ctypes.cast(lib.mj_kinematics, ctypes.c_void_p).value,
+        mju_addresses(lib),
     )
 
 
 def load_plant_library():
     """The library with the tire kernel, `pt_step` and `plant_steps`, or None."""
-    source = tire_native.SOURCE + pn.SOURCE + CONTACT_SOURCE + LOOP_SOURCE + READ_SOURCE
+    source = (
+        tire_native.SOURCE
+        + pn.SOURCE
+        + CONTACT_SOURCE
+        + CENTRES_SOURCE
+        + LOOP_SOURCE
+        + sensor_native.SOURCE
+        + READ_SOURCE
+    )
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mujoco.h").exists():
         record_failure("plant_kernel", f"MuJoCo's C headers are missing ({include})")
@@ -242,6 +261,7 @@ def load_plant_library():
         return None
     tire_native.declare(lib)
     wheel_contact_native.declare(lib)
+    wheel_contact_centres.declare(lib)
     lib.pt_step.restype = None
     lib.plant_steps.argtypes = [ctypes.POINTER(LoopArgs), ctypes.c_int]
     lib.plant_steps.restype = ctypes.c_int
@@ -249,10 +269,14 @@ def load_plant_library():
     lib.tire_slow_data.restype = None
     lib.plant_struct_size.restype = ctypes.c_int
     lib.read_struct_size.restype = ctypes.c_int
+    lib.sense_struct_size.restype = ctypes.c_int
+    lib.bus_struct_size.restype = ctypes.c_int
+    lib.plant_sense.argtypes = [ctypes.POINTER(SenseArgs)]
+    lib.plant_sense.restype = None
     mirrors = (LoopArgs, pn.PtParams, pn.PtState, tire_native.TireArgs, tire_native.SlowArgs)
     sizes = [lib.plant_struct_size(k) for k in range(len(mirrors))]
-    sizes.append(lib.read_struct_size())
-    if sizes != [ctypes.sizeof(t) for t in (*mirrors, ReadArgs)]:
+    sizes += [lib.read_struct_size(), lib.sense_struct_size(), lib.bus_struct_size()]
+    if sizes != [ctypes.sizeof(t) for t in (*mirrors, ReadArgs, SenseArgs, sensor_native.BusArgs)]:
         raise RuntimeError(f"plant kernel: ctypes struct mirrors do not match the C layout {sizes}")
     for name in ("plant_readout", "plant_truth_fill"):
         getattr(lib, name).argtypes = [ctypes.POINTER(ReadArgs)]
@@ -268,7 +292,7 @@ def load_plant_library_or_none():
 class NativeLoop:
     """`plant_steps` bound to one `Plant`; `run(n)` advances n physics steps."""
 
-    def __init__(self, *, plant, lib, steps: tuple[int, int, int, int], refresh_steps: int) -> None:
+    def __init__(self, *, plant, lib, steps: tuple, refresh_steps: int) -> None:
         kernel = tire_native.bind_kernel(plant, lib=lib)
         if kernel is None:
             raise ValueError("plant buffers are not contiguous float64")
@@ -286,6 +310,11 @@ class NativeLoop:
         if plant.contacts is not None and contacts is None:
             raise ValueError("the contact planes are not bound to the compiled kernel")
         self._contacts = contacts
+        self._centres = (  # the wheel centres for the planes in C, not a full mj_kinematics
+            None
+            if contacts is None
+            else WheelCentres(model=m, data=d, bodies=contacts.wheel_bodies, lib=lib, mju=steps[4])
+        )
         self._plant = plant
         self.params, arrays = pn.build_params(plant._powertrain)
         self.state = pn.PtState()
@@ -309,6 +338,7 @@ class NativeLoop:
             slow=ctypes.addressof(plant._native_keepalive[2]),
             contact=None if contacts is None else ctypes.addressof(contacts.args),
             kinematics=steps[3],
+            centres=None if self._centres is None else ctypes.addressof(self._centres.args),
             dt=plant.physics_step_s,
             max_angle=st.max_road_wheel_angle_rad,
             max_rate=st.max_rate_radps,

@@ -22,8 +22,9 @@ import math
 
 import numpy as np
 
+from mjdrive.vehicle.bus import SensorSample
 from mjdrive.vehicle.plant_truth import _powertrain_values
-from mjdrive.vehicle.sensors import IdealSignals
+from mjdrive.vehicle.sensors import BUS_COLUMNS, IdealSignals
 from mjdrive.vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
 
 READ_SOURCE = r"""
@@ -68,6 +69,30 @@ void plant_readout(ReadArgs *a) {
 
 static double dot3(const double *a, const double *b) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* plant_readout, then the bus's ideal row (vehicle.sensors._COLUMNS: specific force, yaw and
+   roll rates, hand-wheel angle, engine and turbine speeds, engine torque, brake pressure, the
+   four wheel speeds, gear) written into history row bus->head, then bus_corrupt (the bus
+   sample of SensorSuite.sample_filled). */
+typedef struct {
+    ReadArgs *read; const PtOut *pt; BusArgs *bus; double steer_ratio, brake_bar;
+} SenseArgs;
+
+int sense_struct_size(void) { return (int)sizeof(SenseArgs); }
+
+void plant_sense(SenseArgs *s) {
+    plant_readout(s->read);
+    const double *o = s->read->out;
+    const PtOut *pt = s->pt;
+    BusArgs *b = s->bus;
+    double *row = b->hist + (long)b->head * b->n;
+    row[0] = o[1]; row[1] = o[2]; row[2] = o[3];
+    row[3] = o[4]; row[4] = o[5]; row[5] = o[10] * s->steer_ratio;
+    row[6] = pt->w_e; row[7] = pt->w_t; row[8] = pt->t_eng; row[9] = s->brake_bar;
+    for (int k = 0; k < 4; ++k) row[10 + k] = o[6 + k];
+    row[14] = (double)pt->gear;
+    bus_sample(b);
 }
 
 /* After plant_readout, with normal[] the road normal: tout = vx, vy, speed, yaw rate,
@@ -123,6 +148,30 @@ class ReadArgs(ctypes.Structure):
     ]
 
 
+class SenseArgs(ctypes.Structure):
+    """Mirror of the C `SenseArgs`."""
+
+    _fields_ = [(name, ctypes.c_void_p) for name in ("read", "pt", "bus")] + [
+        (name, ctypes.c_double) for name in ("steer_ratio", "brake_bar")
+    ]
+
+
+# The IdealSignals fields (and index) of the bus row `plant_sense` writes, in its order; must
+# be `vehicle.sensors.BUS_COLUMNS`'s (checked when a reader binds a suite).
+SENSE_ROW = (
+    *(("specific_force_mps2", i) for i in range(3)),
+    ("yaw_rate_radps", None),
+    ("roll_rate_radps", None),
+    ("steering_wheel_angle_rad", None),
+    ("engine_speed_radps", None),
+    ("turbine_speed_radps", None),
+    ("engine_torque_nm", None),
+    ("brake_pressure_bar", None),
+    *(("wheel_speed_mps", i) for i in range(4)),
+    ("gear", None),
+)
+
+
 class NativeReader:
     """`plant_readout`/`plant_truth_fill` bound to one `Plant`."""
 
@@ -151,6 +200,9 @@ class NativeReader:
         self._normal = np.ctypeslib.as_array(self.args.normal)
         self._touch = plant.data.sensordata[ix.touch_slice]  # a view: loads after mj_step2
         self._steer_ratio = plant.params.steering.ratio
+        self._lib = lib
+        self._suite = None  # the SensorSuite `sense` is bound to
+        self._sense = None  # its compiled fill (`plant_sense`), or None
         pv = getattr(plant.road, "plan_view", None)  # as road_frame_fast decides
         self._scalar_road = (
             pv is not None and hasattr(pv, "pose") and hasattr(plant.road, "elevation")
@@ -182,6 +234,39 @@ class NativeReader:
             return _powertrain_values(self._plant)
         out = loop.out
         return out.w_e, out.w_t, out.t_eng, out.gear, out.fuel
+
+    def _bind_sense(self, suite) -> None:
+        """Bind `plant_sense` to `suite`'s buffers (when its bus arithmetic is compiled)."""
+        self._suite, self._sense = suite, None
+        if not suite.compiled:
+            return
+        columns = tuple((field, index) for _, field, index in BUS_COLUMNS)
+        if columns != SENSE_ROW:
+            raise RuntimeError("plant_sense writes a bus row that is not vehicle.sensors'")
+        loop = self._plant._loop
+        self._sense_args = args = SenseArgs(
+            read=ctypes.addressof(self.args),
+            pt=ctypes.addressof(loop.out),
+            bus=ctypes.addressof(suite.bus_args),
+            steer_ratio=self._steer_ratio,
+        )
+        fn, pointer = self._lib.plant_sense, ctypes.byref(args)
+        self._sense = lambda: fn(pointer)
+
+    def sense(self) -> SensorSample | None:
+        """`Plant.sense` with the readout, the bus's ideal row and its corruption in one C
+        call (`plant_sense`, into `SensorSuite.sample_filled`): the numbers of
+        `suite.sample(ideal_signals())`. None where that does not apply (the suite's bus
+        arithmetic not compiled, or no compiled step run yet: the powertrain outputs are
+        the Python ones)."""
+        plant = self._plant
+        suite = plant.sensor_suite
+        if suite is not self._suite:
+            self._bind_sense(suite)
+        if self._sense is None or not plant._loop.runs:
+            return None
+        self._sense_args.brake_bar = plant._command.brake_pressure_bar
+        return suite.sample_filled(plant.data.time, self._sense)
 
     def ideal_signals(self) -> IdealSignals:
         """`vehicle.plant_truth.ideal_signals`, the arithmetic compiled."""
@@ -249,4 +334,4 @@ class NativeReader:
         )
 
 
-__all__ = ["READ_SOURCE", "NativeReader", "ReadArgs"]
+__all__ = ["READ_SOURCE", "SENSE_ROW", "NativeReader", "ReadArgs", "SenseArgs"]

@@ -8,6 +8,10 @@ The C is `SensorSuite.sample`'s numpy expression element by element in the same 
 FMA), so the bus is the same to the last bit; the random variates stay numpy's, drawn per block
 as before. Without the library (`MJDRIVE_NO_NATIVE=1`, no compiler) the numpy path runs,
 announced once on stderr. tests/test_sensors.py checks both paths give the same samples.
+
+`BusArgs` holds the suite's buffers and the sample's pointers (history row, delayed rows, the
+block's noise and dropout rows), so a call passes one pointer; the plant's compiled reader
+(`vehicle.readout_native.plant_sense`) fills the history row and calls `bus_corrupt` itself.
 """
 
 from __future__ import annotations
@@ -31,14 +35,40 @@ void bus_corrupt(const double *hist, const long *rows, int n, const double *bias
         out[j] = lost[j] ? NAN : x;
     }
 }
+
+typedef struct {
+    double *hist; const long *rows; const double *bias, *noise, *quantum;
+    const unsigned char *quantised, *lost; double *out; int n, head;
+} BusArgs;
+
+int bus_struct_size(void) { return (int)sizeof(BusArgs); }
+
+/* bus_corrupt on the buffers and the sample's rows held in a BusArgs */
+void bus_sample(const BusArgs *b) {
+    bus_corrupt(b->hist, b->rows, b->n, b->bias, b->noise, b->quantised, b->quantum, b->lost,
+                b->out);
+}
 """
+
+_P = ctypes.c_void_p
+
+
+class BusArgs(ctypes.Structure):
+    """Mirror of the C `BusArgs`."""
+
+    _fields_ = [
+        (name, _P)
+        for name in ("hist", "rows", "bias", "noise", "quantum", "quantised", "lost", "out")
+    ] + [("n", ctypes.c_int), ("head", ctypes.c_int)]
+
 
 _lib: ctypes.CDLL | None = None
 _tried = False
 
 
 def corrupt_function():
-    """The compiled `bus_corrupt`, or None (announced once: the numpy path runs)."""
+    """The compiled `bus_sample` (one `BusArgs` pointer), or None (announced once: the numpy
+    path runs)."""
     global _lib, _tried
     if not _tried:
         _tried = True
@@ -46,11 +76,12 @@ def corrupt_function():
         if _lib is None:
             announce_fallback("the sensor bus", STEM)
         else:
-            _lib.bus_corrupt.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [
-                ctypes.c_void_p
-            ] * 6
-            _lib.bus_corrupt.restype = None
-    return None if _lib is None else _lib.bus_corrupt
+            _lib.bus_sample.argtypes = [ctypes.POINTER(BusArgs)]
+            _lib.bus_sample.restype = None
+            _lib.bus_struct_size.restype = ctypes.c_int
+            if _lib.bus_struct_size() != ctypes.sizeof(BusArgs):
+                raise RuntimeError("sensor bus kernel: ctypes mirror does not match the C layout")
+    return None if _lib is None else _lib.bus_sample
 
 
-__all__ = ["SOURCE", "STEM", "corrupt_function"]
+__all__ = ["SOURCE", "STEM", "BusArgs", "corrupt_function"]

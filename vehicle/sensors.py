@@ -17,6 +17,8 @@ delay's worth of samples exists, the oldest sample is repeated (the bus holds it
 
 from __future__ import annotations
 
+import ctypes
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,6 +70,7 @@ _COLUMNS: tuple[tuple[str, str, int | None], ...] = (
     *(("wheel_speed", "wheel_speed_mps", i) for i in range(4)),
     ("gear", "gear", None),
 )
+BUS_COLUMNS = _COLUMNS  # public name (the compiled plant reader writes rows in this order)
 _WHEELS = slice(10, 14)
 _GEAR = 14
 _BLOCK = 256  # samples of random variates drawn at once per channel
@@ -108,10 +111,17 @@ class SensorSuite:
         self._i = _BLOCK
         self._corrupt = sensor_native.corrupt_function()  # compiled arithmetic, else numpy
         self._out = np.empty(len(_COLUMNS))
-        self._fixed = (
-            self._history.ctypes.data, self._bias.ctypes.data, self._quantised.ctypes.data,
-            self._quantum.ctypes.data, self._out.ctypes.data, self._full_rows.ctypes.data,
-        )  # fmt: skip
+        self.bus_args = sensor_native.BusArgs(
+            hist=self._history.ctypes.data,
+            bias=self._bias.ctypes.data,
+            quantum=self._quantum.ctypes.data,
+            quantised=self._quantised.ctypes.data,
+            out=self._out.ctypes.data,
+            n=len(_COLUMNS),
+        )  # the compiled sample's buffers; `_point` sets its per-sample rows
+        self._bus_pointer = ctypes.byref(self.bus_args)
+        self._rows_keep: np.ndarray | None = None  # the delayed rows before the ring is full
+        self._full_rows_address = self._full_rows.ctypes.data
 
     def reset(self) -> None:
         """Forget the delay history (the random streams continue)."""
@@ -135,8 +145,7 @@ class SensorSuite:
         self._block_data = self._noise.ctypes.data, self._lost.ctypes.data
 
     def _store(self, ideal: IdealSignals) -> None:
-        self._head = (self._head + 1) % self._length
-        self._count = min(self._count + 1, self._length)
+        """Write the ideal values into the ring's head row (moved by `_advance`)."""
         row = self._history[self._head]
         row[0:3] = ideal.specific_force_mps2
         row[3:10] = (
@@ -168,53 +177,87 @@ class SensorSuite:
             out[lost] = np.nan
         return out, -1 if lost[_GEAR] else int(raw[_GEAR])
 
+    def _point(self, i: int) -> None:
+        """Point `bus_args` at this sample's history row, delayed rows and block row `i`."""
+        a, n = self.bus_args, len(_COLUMNS)
+        a.head = self._head
+        if self._count == self._length:
+            a.rows = self._full_rows_address + 8 * n * self._head
+        else:
+            self._rows_keep = np.ascontiguousarray(self._rows(), dtype=np.intp)
+            a.rows = self._rows_keep.ctypes.data
+        noise, lost = self._block_data
+        a.noise, a.lost = noise + 8 * n * i, lost + n * i
+
     def _corrupted_compiled(self, i: int) -> tuple[np.ndarray, int]:
         """`_corrupted` in C (`vehicle.sensor_native`): the same numbers."""
-        hist, bias, quantised, quantum, out, full = self._fixed
-        if self._count == self._length:
-            rows, keep = full + 8 * len(_COLUMNS) * self._head, None
-        else:
-            keep = np.ascontiguousarray(self._rows(), dtype=np.intp)
-            rows = keep.ctypes.data
-        noise, lost = self._block_data
-        n = len(_COLUMNS)
-        self._corrupt(hist, rows, n, bias, noise + 8 * n * i, quantised, quantum, lost + n * i, out)
+        self._point(i)
+        self._corrupt(self._bus_pointer)
         buf = self._out
         gear = -1 if self._lost[i, _GEAR] else int(buf[_GEAR])
         return buf, gear
 
-    def sample(self, ideal: IdealSignals) -> SensorSample:
-        """The bus sample published at `ideal.time_s`: per channel, delayed ideal + bias +
-        N(0, noise_std^2), quantised, then lost with its dropout probability."""
+    def _advance(self, time_s: float) -> int:
+        """Check the sampling period, move the ring head, refill the variates when due;
+        returns this sample's row in the block."""
         if self._last_time_s is not None:
-            step = ideal.time_s - self._last_time_s
+            step = time_s - self._last_time_s
             if abs(step - self.period_s) > _PERIOD_TOLERANCE * self.period_s:
                 raise ValueError(
                     f"SensorSuite.sample: called {step:.6g} s after the previous sample; it "
                     f"must be called once per sensor period ({self.period_s:g} s, "
                     f"rate_hz = {self.config.rate_hz:g})"
                 )
-        self._last_time_s = ideal.time_s
-        self._store(ideal)
+        self._last_time_s = time_s
+        self._head = (self._head + 1) % self._length
+        self._count = min(self._count + 1, self._length)
         if self._i == _BLOCK:
             self._refill()
         i = self._i
         self._i += 1
+        return i
+
+    def sample(self, ideal: IdealSignals) -> SensorSample:
+        """The bus sample published at `ideal.time_s`: per channel, delayed ideal + bias +
+        N(0, noise_std^2), quantised, then lost with its dropout probability."""
+        i = self._advance(ideal.time_s)
+        self._store(ideal)
         if self._corrupt is not None:
             out, gear = self._corrupted_compiled(i)
         else:
             out, gear = self._corrupted(i)
-        values = out.tolist()
-        return SensorSample(
-            time_s=float(ideal.time_s),
-            specific_force_mps2=out[0:3].copy(),
-            yaw_rate_radps=values[3],
-            roll_rate_radps=values[4],
-            wheel_speed_mps=out[_WHEELS].copy(),
-            steering_wheel_angle_rad=values[5],
-            engine_speed_radps=values[6],
-            turbine_speed_radps=values[7],
-            engine_torque_nm=values[8],
-            brake_pressure_bar=values[9],
-            gear=gear,
-        )
+        return _publish(ideal.time_s, out, gear)
+
+    def sample_filled(self, time_s: float, fill: Callable[[], None]) -> SensorSample:
+        """`sample` for a compiled reader that stores the ideal values itself: `fill()` must
+        write them into history row `bus_args.head` (the `_COLUMNS` order, as `_store`) and
+        then run `bus_corrupt` on `bus_args` (`vehicle.readout_native.plant_sense` does
+        both). Only with the compiled bus arithmetic (`compiled` is True)."""
+        i = self._advance(time_s)
+        self._point(i)
+        fill()
+        buf = self._out
+        return _publish(time_s, buf, -1 if self._lost[i, _GEAR] else int(buf[_GEAR]))
+
+    @property
+    def compiled(self) -> bool:
+        """True when the bus arithmetic runs in C (`vehicle.sensor_native`)."""
+        return self._corrupt is not None
+
+
+def _publish(time_s: float, out: np.ndarray, gear: int) -> SensorSample:
+    """The `SensorSample` of the corrupted bus values `out` (in `_COLUMNS` order)."""
+    values = out.tolist()
+    return SensorSample(
+        time_s=float(time_s),
+        specific_force_mps2=out[0:3].copy(),
+        yaw_rate_radps=values[3],
+        roll_rate_radps=values[4],
+        wheel_speed_mps=out[_WHEELS].copy(),
+        steering_wheel_angle_rad=values[5],
+        engine_speed_radps=values[6],
+        turbine_speed_radps=values[7],
+        engine_torque_nm=values[8],
+        brake_pressure_bar=values[9],
+        gear=gear,
+    )
