@@ -37,8 +37,14 @@ from pathlib import Path
 
 import mujoco
 
+from mjdrive.vehicle import (
+    plant_truth_native,
+    sensor_native,
+    tire_native,
+    wheel_contact_centres,
+    wheel_contact_native,
+)
 from mjdrive.vehicle import powertrain_native as pn
-from mjdrive.vehicle import sensor_native, tire_native, wheel_contact_centres, wheel_contact_native
 from mjdrive.vehicle.native_build import load_library, record_failure
 from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs, SenseArgs
 from mjdrive.vehicle.wheel_contact_centres import CENTRES_SOURCE, WheelCentres, mju_addresses
@@ -251,6 +257,7 @@ def load_plant_library():
         + LOOP_SOURCE
         + sensor_native.SOURCE
         + READ_SOURCE
+        + plant_truth_native.PROJECT_SOURCE
     )
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mujoco.h").exists():
@@ -262,6 +269,7 @@ def load_plant_library():
     tire_native.declare(lib)
     wheel_contact_native.declare(lib)
     wheel_contact_centres.declare(lib)
+    plant_truth_native.declare(lib, ReadArgs)
     lib.pt_step.restype = None
     lib.plant_steps.argtypes = [ctypes.POINTER(LoopArgs), ctypes.c_int]
     lib.plant_steps.restype = ctypes.c_int

@@ -24,6 +24,7 @@ import numpy as np
 
 from mjdrive.vehicle.bus import SensorSample
 from mjdrive.vehicle.plant_truth import _powertrain_values
+from mjdrive.vehicle.plant_truth_native import pack_projection
 from mjdrive.vehicle.sensors import BUS_COLUMNS, IdealSignals
 from mjdrive.vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
 
@@ -201,6 +202,13 @@ class NativeReader:
         self._touch = plant.data.sensordata[ix.touch_slice]  # a view: loads after mj_step2
         self._steer_ratio = plant.params.steering.ratio
         self._lib = lib
+        packed = pack_projection(plant.road)  # the road projection in C, where it applies
+        self._proj = None
+        if packed is not None:
+            self._proj, self._proj_keep = packed
+            self._res = np.ctypeslib.as_array(self._proj.res)
+            truth_road, proj = lib.plant_truth_road, ctypes.byref(self._proj)
+            self._truth_road = lambda: truth_road(pointer, proj)
         self._suite = None  # the SensorSuite `sense` is bound to
         self._sense = None  # its compiled fill (`plant_sense`), or None
         pv = getattr(plant.road, "plan_view", None)  # as road_frame_fast decides
@@ -290,20 +298,27 @@ class NativeReader:
         )
 
     def truth(self, *, s_guess: float | None) -> GroundTruth:
-        """`vehicle.plant_truth.vehicle_truth`, the body-frame arithmetic compiled."""
+        """`vehicle.plant_truth.vehicle_truth`, the body-frame arithmetic compiled; on the
+        roads `vehicle.plant_truth_native` covers, the road projection and angles too."""
         plant = self._plant
-        self._read()
-        time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
-        road = plant.road
-        proj = road.project(x, y, s_guess=s_guess)
-        station, offset = float(proj.s_m), float(proj.t_m)
-        if self._scalar_road:
-            heading, bank, grade = self._road_angles(road, station, offset)
+        if self._proj is not None and s_guess is not None:
+            self._proj.s_guess = s_guess
+            self._truth_road()
+            time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
+            station, offset, heading, bank, grade = self._res.tolist()
         else:
-            frame = road_frame_fast(road, station_m=station, offset_m=offset)
-            self._normal[:] = frame.normal
-            heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
-        self._fill()
+            self._read()
+            time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
+            road = plant.road
+            proj = road.project(x, y, s_guess=s_guess)
+            station, offset = float(proj.s_m), float(proj.t_m)
+            if self._scalar_road:
+                heading, bank, grade = self._road_angles(road, station, offset)
+            else:
+                frame = road_frame_fast(road, station_m=station, offset_m=offset)
+                self._normal[:] = frame.normal
+                heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
+            self._fill()
         vx, vy, speed, yaw_rate, sideslip, ax, ay, roll, roll_rate, yaw = self._tout[:10].tolist()
         engine_speed, _, _, gear, fuel = self._powertrain_values()
         return GroundTruth(
