@@ -133,6 +133,7 @@ class WheelContacts:
             )
         if packed is not None:
             self._packed = pk = packed
+            self._frame_cache = np.full((4, 11), np.nan)  # each wheel's last road frame
             self.args = road_args(pk)
             for name, value in (
                 ("nwheel", 4),
@@ -143,6 +144,7 @@ class WheelContacts:
                 ("iterations", self.iterations.ctypes.data),
                 ("body", self.wheel_bodies.ctypes.data),
                 ("mocap", self.mocap.ctypes.data),
+                ("cache", self._frame_cache.ctypes.data),
             ):
                 setattr(self.args, name, value)
             self._call = (

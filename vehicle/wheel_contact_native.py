@@ -40,6 +40,7 @@ typedef struct {
     const double *lhp, *lhm, *lho, *lhs, *lhl, *lhw, *lhh;
     const double *lhb;      /* route stations where a lane height may jump along s, sorted */
     int nlh, nlhb;
+    double *cache;          /* per wheel the last frame (s, t, P, dP/ds, dP/dt), or NULL */
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -193,12 +194,17 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
     /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
     const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
     double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
-    double cx = 0.0, cy = 0.0;
+    double cx = 0.0, cy = 0.0, th_last = NAN, c_th = 0.0, s_th = 0.0;
     for (int j = 0; j < 8; ++j) {
         double uu = u * a->gl[j];
         double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
-        cx += a->gl[8 + j] * cos(th);
-        cy += a->gl[8 + j] * sin(th);
+        if (!(th == th_last && signbit(th) == signbit(th_last))) {  /* a line: one angle */
+            c_th = cos(th);
+            s_th = sin(th);
+            th_last = th;
+        }
+        cx += a->gl[8 + j] * c_th;
+        cy += a->gl[8 + j] * s_th;
     }
     double x = kn[1] + sc * u * cx, y = kn[2] + sc * u * cy;
     double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
@@ -306,14 +312,35 @@ static void nearest_step(const ContactArgs *a, const double *c, double s, double
 
 static double clip_step(double x) { return x < -5.0 ? -5.0 : (x > 5.0 ? 5.0 : x); }
 
+/* road_frame through a one-point cache (s, t, P, Ps, Pt: 11 doubles, or NULL): a wheel's
+   solve starts where its last one ended, so its first frame is the last one's final frame
+   (the road is immutable: the same (s, t) gives the same frame to the last bit). */
+static void frame_cached(const ContactArgs *a, double *cache, double s, double t, double *P,
+                         double *Ps, double *Pt) {
+    if (cache && cache[0] == s && cache[1] == t && signbit(cache[0]) == signbit(s)
+        && signbit(cache[1]) == signbit(t)) {
+        for (int i = 0; i < 3; ++i) {
+            P[i] = cache[2 + i]; Ps[i] = cache[5 + i]; Pt[i] = cache[8 + i];
+        }
+        return;
+    }
+    road_frame(a, s, t, P, Ps, Pt);
+    if (cache) {
+        cache[0] = s; cache[1] = t;
+        for (int i = 0; i < 3; ++i) {
+            cache[2 + i] = P[i]; cache[5 + i] = Ps[i]; cache[8 + i] = Pt[i];
+        }
+    }
+}
+
 /* world.road_contact.foot_points for one centre; returns iterations, negated if the step
    never fell below the tolerance. */
-int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
-                 double *n) {
+static int foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+                double *n, double *cache) {
     double Ps[3], Pt[3];
     int it = 0, ok = 0;
     while (it < 20) {
-        road_frame(a, *s, *t, P, Ps, Pt);
+        frame_cached(a, cache, *s, *t, P, Ps, Pt);
         double d[3] = {c[0] - P[0], c[1] - P[1], c[2] - P[2]};
         double a11 = Ps[0] * Ps[0] + Ps[1] * Ps[1] + Ps[2] * Ps[2];
         double a12 = Ps[0] * Pt[0] + Ps[1] * Pt[1] + Ps[2] * Pt[2];
@@ -328,7 +355,7 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
         ++it;
         if (fabs(ds) < 1e-10 && fabs(dt) < 1e-10) { ok = 1; break; }
     }
-    road_frame(a, *s, *t, P, Ps, Pt);
+    frame_cached(a, cache, *s, *t, P, Ps, Pt);
     n[0] = Ps[1] * Pt[2] - Ps[2] * Pt[1];
     n[1] = Ps[2] * Pt[0] - Ps[0] * Pt[2];
     n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
@@ -338,11 +365,17 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
     return ok ? it : -it;
 }
 
+int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+                 double *n) {
+    return foot(a, c, s, t, P, n, NULL);
+}
+
 /* Place every wheel's plane at its foot point (mjData.xpos must be current). */
 void contact_place(ContactArgs *a, const double *xpos, double *mocap_pos, double *mocap_quat) {
     for (int w = 0; w < a->nwheel; ++w) {
         double *P = a->pos + 3 * w, *n = a->normal + 3 * w;
-        int it = contact_foot(a, xpos + 3 * a->body[w], a->s + w, a->t + w, P, n);
+        double *cache = a->cache ? a->cache + 11 * w : NULL;
+        int it = foot(a, xpos + 3 * a->body[w], a->s + w, a->t + w, P, n, cache);
         a->iterations[w] = it;
         if (it < 0) a->failures += 1;
         double *mp = mocap_pos + 3 * a->mocap[w], *mq = mocap_quat + 4 * a->mocap[w];
@@ -369,6 +402,7 @@ class ContactArgs(ctypes.Structure):
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
         + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
+        + [("cache", _P)]
     )
 
 
