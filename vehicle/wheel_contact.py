@@ -134,6 +134,7 @@ class WheelContacts:
         if packed is not None:
             self._packed = pk = packed
             self._frame_cache = np.full((4, 11), np.nan)  # each wheel's last road frame
+            self._trig_cache = np.full(7, np.nan)  # the last grade and bank and their trig
             self.args = road_args(pk)
             for name, value in (
                 ("nwheel", 4),
@@ -145,6 +146,7 @@ class WheelContacts:
                 ("body", self.wheel_bodies.ctypes.data),
                 ("mocap", self.mocap.ctypes.data),
                 ("cache", self._frame_cache.ctypes.data),
+                ("trig", self._trig_cache.ctypes.data),
             ):
                 setattr(self.args, name, value)
             self._call = (

@@ -41,6 +41,7 @@ typedef struct {
     const double *lhb;      /* route stations where a lane height may jump along s, sorted */
     int nlh, nlhb;
     double *cache;          /* per wheel the last frame (s, t, P, dP/ds, dP/dt), or NULL */
+    double *trig;           /* the last grade slope and bank with their atan, sin, cos, or NULL */
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -188,33 +189,52 @@ static void lateral_height(const ContactArgs *a, double s, double t, double *h, 
     }
 }
 
+/* x and y the same double, sign of zero included (a cache key) */
+static int same(double x, double y) { return x == y && signbit(x) == signbit(y); }
+
 /* Road.frame: P(s, t), dP/ds, dP/dt. */
 static void road_frame(const ContactArgs *a, double s, double t, double *P, double *Ps,
                        double *Pt) {
     /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
     const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
     double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
-    double cx = 0.0, cy = 0.0, th_last = NAN, c_th = 0.0, s_th = 0.0;
-    for (int j = 0; j < 8; ++j) {
-        double uu = u * a->gl[j];
-        double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
-        if (!(th == th_last && signbit(th) == signbit(th_last))) {  /* a line: one angle */
-            c_th = cos(th);
-            s_th = sin(th);
-            th_last = th;
+    double cx = 0.0, cy = 0.0;
+    if (dk == 0.0) {
+        /* a line or an arc: the quadrature's integral in closed form, (1/u) int_0^u
+           (cos, sin)(h0 + sc k0 v) dv = (cos, sin)(h0 + w) sin(w) / w, w = sc k0 u / 2 */
+        double w = 0.5 * sc * k0 * u;
+        double sinc = fabs(w) < 1e-4 ? 1.0 - w * w / 6.0 : sin(w) / w;
+        cx = sinc * cos(h0 + w);
+        cy = sinc * sin(h0 + w);
+    } else {
+        for (int j = 0; j < 8; ++j) {
+            double uu = u * a->gl[j];
+            double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
+            cx += a->gl[8 + j] * cos(th);
+            cy += a->gl[8 + j] * sin(th);
         }
-        cx += a->gl[8 + j] * c_th;
-        cy += a->gl[8 + j] * s_th;
     }
     double x = kn[1] + sc * u * cx, y = kn[2] + sc * u * cy;
     double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
     double z, dz, ddz, phi, dphi;
     profile(a->elev, a->ne, s, &z, &dz, &ddz);
     profile(a->sup, a->ns, s, &phi, &dphi, NULL);
-    double g = atan(dz), dg = ddz / (1.0 + dz * dz);
+    double dg = ddz / (1.0 + dz * dz), g, sg, cg, sp, cp;
+    double *tc = a->trig;  /* grade and bank repeat along a constant-grade / -bank stretch */
+    if (tc && same(tc[0], dz)) {
+        g = tc[1]; sg = tc[2]; cg = tc[3];
+    } else {
+        g = atan(dz); sg = sin(g); cg = cos(g);
+        if (tc) { tc[0] = dz; tc[1] = g; tc[2] = sg; tc[3] = cg; }
+    }
+    if (tc && same(tc[4], phi)) {
+        sp = tc[5]; cp = tc[6];
+    } else {
+        sp = sin(phi); cp = cos(phi);
+        if (tc) { tc[4] = phi; tc[5] = sp; tc[6] = cp; }
+    }
     double ch = cos(heading), sh = sin(heading);
     double tx = ch, ty = sh, nx = -sh, ny = ch;
-    double sg = sin(g), cg = cos(g), sp = sin(phi), cp = cos(phi);
     double ea = -sg * sp, eb = cp, ec = cg * sp;
     double da = -cg * dg * sp - sg * cp * dphi;
     double db = -sp * dphi;
@@ -317,8 +337,7 @@ static double clip_step(double x) { return x < -5.0 ? -5.0 : (x > 5.0 ? 5.0 : x)
    (the road is immutable: the same (s, t) gives the same frame to the last bit). */
 static void frame_cached(const ContactArgs *a, double *cache, double s, double t, double *P,
                          double *Ps, double *Pt) {
-    if (cache && cache[0] == s && cache[1] == t && signbit(cache[0]) == signbit(s)
-        && signbit(cache[1]) == signbit(t)) {
+    if (cache && same(cache[0], s) && same(cache[1], t)) {
         for (int i = 0; i < 3; ++i) {
             P[i] = cache[2 + i]; Ps[i] = cache[5 + i]; Pt[i] = cache[8 + i];
         }
@@ -402,7 +421,7 @@ class ContactArgs(ctypes.Structure):
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
         + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
-        + [("cache", _P)]
+        + [("cache", _P), ("trig", _P)]
     )
 
 
