@@ -72,10 +72,10 @@ static double dot3(const double *a, const double *b) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-/* plant_readout, then the bus's ideal row (vehicle.sensors._COLUMNS: specific force, yaw and
-   roll rates, hand-wheel angle, engine and turbine speeds, engine torque, brake pressure, the
-   four wheel speeds, gear) written into history row bus->head, then bus_corrupt (the bus
-   sample of SensorSuite.sample_filled). */
+/* bus_advance, plant_readout, then the bus's ideal row (vehicle.sensors._COLUMNS: specific
+   force, yaw and roll rates, hand-wheel angle, engine and turbine speeds, engine torque,
+   brake pressure, the four wheel speeds, gear) written into history row bus->head, then
+   bus_corrupt (the bus sample of SensorSuite.sample_filled). */
 typedef struct {
     ReadArgs *read; const PtOut *pt; BusArgs *bus; double steer_ratio, brake_bar;
 } SenseArgs;
@@ -83,6 +83,7 @@ typedef struct {
 int sense_struct_size(void) { return (int)sizeof(SenseArgs); }
 
 void plant_sense(SenseArgs *s) {
+    bus_advance(s->bus);
     plant_readout(s->read);
     const double *o = s->read->out;
     const PtOut *pt = s->pt;

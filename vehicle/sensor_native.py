@@ -9,9 +9,11 @@ FMA), so the bus is the same to the last bit; the random variates stay numpy's, 
 as before. Without the library (`MJDRIVE_NO_NATIVE=1`, no compiler) the numpy path runs,
 announced once on stderr. tests/test_sensors.py checks both paths give the same samples.
 
-`BusArgs` holds the suite's buffers and the sample's pointers (history row, delayed rows, the
-block's noise and dropout rows), so a call passes one pointer; the plant's compiled reader
-(`vehicle.readout_native.plant_sense`) fills the history row and calls `bus_corrupt` itself.
+`BusArgs` holds the suite's buffers, its ring state (head, fill, the row in the variate block)
+and the sample's pointers (history row, delayed rows, the block's noise and dropout rows), so
+a call passes one pointer; `bus_advance` is `SensorSuite._advance`'s bookkeeping. The plant's
+compiled reader (`vehicle.readout_native.plant_sense`) advances the ring, fills the history
+row and corrupts it in one call.
 """
 
 from __future__ import annotations
@@ -39,6 +41,9 @@ void bus_corrupt(const double *hist, const long *rows, int n, const double *bias
 typedef struct {
     double *hist; const long *rows; const double *bias, *noise, *quantum;
     const unsigned char *quantised, *lost; double *out; int n, head;
+    /* the ring and the variate block, moved on by bus_advance */
+    const long *full_rows, *delay; long *scratch; const double *noise0;
+    const unsigned char *lost0; int length, count, i, pad;
 } BusArgs;
 
 int bus_struct_size(void) { return (int)sizeof(BusArgs); }
@@ -48,6 +53,28 @@ void bus_sample(const BusArgs *b) {
     bus_corrupt(b->hist, b->rows, b->n, b->bias, b->noise, b->quantised, b->quantum, b->lost,
                 b->out);
 }
+
+/* SensorSuite._advance's bookkeeping: the ring head and fill, each value's delayed row
+   ((head - min(delay, count - 1)) mod length until the ring is full, then the table row),
+   and the block row i of the noise and dropout draws (i += 1). */
+void bus_advance(BusArgs *b) {
+    int n = b->n, len = b->length;
+    b->head = (b->head + 1) % len;
+    b->count = b->count + 1 < len ? b->count + 1 : len;
+    if (b->count == len) {
+        b->rows = b->full_rows + (long)n * b->head;
+    } else {
+        for (int j = 0; j < n; ++j) {
+            long d = b->delay[j] < b->count - 1 ? b->delay[j] : b->count - 1;
+            long r = (b->head - d) % len;
+            b->scratch[j] = r < 0 ? r + len : r;
+        }
+        b->rows = b->scratch;
+    }
+    b->noise = b->noise0 + (long)n * b->i;
+    b->lost = b->lost0 + (long)n * b->i;
+    b->i += 1;
+}
 """
 
 _P = ctypes.c_void_p
@@ -56,10 +83,15 @@ _P = ctypes.c_void_p
 class BusArgs(ctypes.Structure):
     """Mirror of the C `BusArgs`."""
 
-    _fields_ = [
-        (name, _P)
-        for name in ("hist", "rows", "bias", "noise", "quantum", "quantised", "lost", "out")
-    ] + [("n", ctypes.c_int), ("head", ctypes.c_int)]
+    _fields_ = (
+        [
+            (name, _P)
+            for name in ("hist", "rows", "bias", "noise", "quantum", "quantised", "lost", "out")
+        ]
+        + [("n", ctypes.c_int), ("head", ctypes.c_int)]
+        + [(name, _P) for name in ("full_rows", "delay", "scratch", "noise0", "lost0")]
+        + [(name, ctypes.c_int) for name in ("length", "count", "i", "pad")]
+    )
 
 
 _lib: ctypes.CDLL | None = None
@@ -69,6 +101,12 @@ _tried = False
 def corrupt_function():
     """The compiled `bus_sample` (one `BusArgs` pointer), or None (announced once: the numpy
     path runs)."""
+    lib = library()
+    return None if lib is None else lib.bus_sample
+
+
+def library() -> ctypes.CDLL | None:
+    """The bus kernel library (`bus_sample`, `bus_advance`), or None (announced once)."""
     global _lib, _tried
     if not _tried:
         _tried = True
@@ -76,12 +114,13 @@ def corrupt_function():
         if _lib is None:
             announce_fallback("the sensor bus", STEM)
         else:
-            _lib.bus_sample.argtypes = [ctypes.POINTER(BusArgs)]
-            _lib.bus_sample.restype = None
+            for name in ("bus_sample", "bus_advance"):
+                getattr(_lib, name).argtypes = [ctypes.POINTER(BusArgs)]
+                getattr(_lib, name).restype = None
             _lib.bus_struct_size.restype = ctypes.c_int
             if _lib.bus_struct_size() != ctypes.sizeof(BusArgs):
                 raise RuntimeError("sensor bus kernel: ctypes mirror does not match the C layout")
-    return None if _lib is None else _lib.bus_sample
+    return _lib
 
 
-__all__ = ["SOURCE", "STEM", "BusArgs", "corrupt_function"]
+__all__ = ["SOURCE", "STEM", "BusArgs", "corrupt_function", "library"]

@@ -98,19 +98,21 @@ class SensorSuite:
         self._quantised = quantum > 0.0
         self._quantum = np.where(self._quantised, quantum, 1.0)
         self._dropout = np.array([c.dropout_probability for c in channels])
-        self._delay = np.array([config.delay_samples(name) for name, _, _ in _COLUMNS])
+        self._delay = np.array(
+            [config.delay_samples(name) for name, _, _ in _COLUMNS], dtype=np.intp
+        )
         self._length = int(self._delay.max()) + 1
         self._history = np.zeros((self._length, len(_COLUMNS)))
         self._columns = np.arange(len(_COLUMNS))
         # history rows of every channel's delayed value once the ring is full, by head row
         heads = np.arange(self._length)[:, None]
         self._full_rows = np.ascontiguousarray((heads - self._delay) % self._length, dtype=np.intp)
-        self._count = 0  # samples held (at most `_length`)
-        self._head = -1  # row of the latest sample
         self._last_time_s: float | None = None
-        self._i = _BLOCK
-        self._corrupt = sensor_native.corrupt_function()  # compiled arithmetic, else numpy
+        self._tolerance_s = _PERIOD_TOLERANCE * self.period_s
+        lib = sensor_native.library()  # compiled arithmetic and ring, else numpy
+        self._corrupt = None if lib is None else lib.bus_sample
         self._out = np.empty(len(_COLUMNS))
+        self._rows_scratch = np.zeros(len(_COLUMNS), dtype=np.intp)
         self.bus_args = sensor_native.BusArgs(
             hist=self._history.ctypes.data,
             bias=self._bias.ctypes.data,
@@ -118,14 +120,21 @@ class SensorSuite:
             quantised=self._quantised.ctypes.data,
             out=self._out.ctypes.data,
             n=len(_COLUMNS),
-        )  # the compiled sample's buffers; `_point` sets its per-sample rows
+            full_rows=self._full_rows.ctypes.data,
+            delay=self._delay.ctypes.data,
+            scratch=self._rows_scratch.ctypes.data,
+            length=self._length,
+        )  # the compiled sample's buffers, ring state and per-sample rows (`bus_advance`)
         self._bus_pointer = ctypes.byref(self.bus_args)
-        self._rows_keep: np.ndarray | None = None  # the delayed rows before the ring is full
-        self._full_rows_address = self._full_rows.ctypes.data
+        self._advance_c = None if lib is None else lib.bus_advance
+        # the ring (head: row of the latest sample, count: samples held, at most `_length`;
+        # i: row in the variate block): in `bus_args` when compiled, else in Python
+        self._ring = self.bus_args if lib is not None else _Ring()
+        self._ring.head, self._ring.count, self._ring.i = -1, 0, _BLOCK
 
     def reset(self) -> None:
         """Forget the delay history (the random streams continue)."""
-        self._count, self._head, self._last_time_s = 0, -1, None
+        self._ring.count, self._ring.head, self._last_time_s = 0, -1, None
 
     def _refill(self) -> None:
         """The next `_BLOCK` samples' variates, per channel in `CHANNELS` order: its normals
@@ -138,15 +147,17 @@ class SensorSuite:
             columns = [j for j, (channel, _, _) in enumerate(_COLUMNS) if channel == name]
             normals[:, columns] = block
             uniforms[:, columns] = u[:, None]
-        self._i = 0
         self._noise = self._std * normals  # N(0, std^2) per sample, elementwise as before
         self._lost = uniforms < self._dropout
         self._any_lost = self._lost.any(axis=1)
-        self._block_data = self._noise.ctypes.data, self._lost.ctypes.data
+        self._ring.i = 0
+        if self._advance_c is not None:
+            self.bus_args.noise0 = self._noise.ctypes.data
+            self.bus_args.lost0 = self._lost.ctypes.data
 
     def _store(self, ideal: IdealSignals) -> None:
         """Write the ideal values into the ring's head row (moved by `_advance`)."""
-        row = self._history[self._head]
+        row = self._history[self._ring.head]
         row[0:3] = ideal.specific_force_mps2
         row[3:10] = (
             ideal.yaw_rate_radps,
@@ -162,10 +173,11 @@ class SensorSuite:
 
     def _rows(self) -> np.ndarray:
         """History row of each bus value's delayed sample."""
-        if self._count == self._length:
-            return self._full_rows[self._head]
+        r = self._ring
+        if r.count == self._length:
+            return self._full_rows[r.head]
         # before a delay's worth of samples exists, the oldest one is repeated
-        return (self._head - np.minimum(self._delay, self._count - 1)) % self._length
+        return (r.head - np.minimum(self._delay, r.count - 1)) % self._length
 
     def _corrupted(self, i: int) -> tuple[np.ndarray, int]:
         """The bus values of sample `i` of the block, and the gear (numpy reference)."""
@@ -177,44 +189,40 @@ class SensorSuite:
             out[lost] = np.nan
         return out, -1 if lost[_GEAR] else int(raw[_GEAR])
 
-    def _point(self, i: int) -> None:
-        """Point `bus_args` at this sample's history row, delayed rows and block row `i`."""
-        a, n = self.bus_args, len(_COLUMNS)
-        a.head = self._head
-        if self._count == self._length:
-            a.rows = self._full_rows_address + 8 * n * self._head
-        else:
-            self._rows_keep = np.ascontiguousarray(self._rows(), dtype=np.intp)
-            a.rows = self._rows_keep.ctypes.data
-        noise, lost = self._block_data
-        a.noise, a.lost = noise + 8 * n * i, lost + n * i
-
     def _corrupted_compiled(self, i: int) -> tuple[np.ndarray, int]:
-        """`_corrupted` in C (`vehicle.sensor_native`): the same numbers."""
-        self._point(i)
+        """`_corrupted` in C (`vehicle.sensor_native`, on the rows `bus_advance` set): the
+        same numbers."""
         self._corrupt(self._bus_pointer)
         buf = self._out
         gear = -1 if self._lost[i, _GEAR] else int(buf[_GEAR])
         return buf, gear
 
-    def _advance(self, time_s: float) -> int:
-        """Check the sampling period, move the ring head, refill the variates when due;
-        returns this sample's row in the block."""
-        if self._last_time_s is not None:
-            step = time_s - self._last_time_s
-            if abs(step - self.period_s) > _PERIOD_TOLERANCE * self.period_s:
-                raise ValueError(
-                    f"SensorSuite.sample: called {step:.6g} s after the previous sample; it "
-                    f"must be called once per sensor period ({self.period_s:g} s, "
-                    f"rate_hz = {self.config.rate_hz:g})"
-                )
+    def _check_period(self, time_s: float) -> None:
+        """Refuse a sample that is not one sensor period after the previous one."""
+        last = self._last_time_s
+        if last is not None and abs(time_s - last - self.period_s) > self._tolerance_s:
+            raise ValueError(
+                f"SensorSuite.sample: called {time_s - last:.6g} s after the previous sample; "
+                f"it must be called once per sensor period ({self.period_s:g} s, "
+                f"rate_hz = {self.config.rate_hz:g})"
+            )
         self._last_time_s = time_s
-        self._head = (self._head + 1) % self._length
-        self._count = min(self._count + 1, self._length)
-        if self._i == _BLOCK:
+
+    def _advance(self, time_s: float) -> int:
+        """Check the sampling period, refill the variates when due, move the ring head (in C
+        when compiled: `bus_advance`, which also points `bus_args` at the sample's rows);
+        returns this sample's row in the block."""
+        self._check_period(time_s)
+        r = self._ring
+        if r.i == _BLOCK:
             self._refill()
-        i = self._i
-        self._i += 1
+        if self._advance_c is not None:
+            self._advance_c(self._bus_pointer)
+            return r.i - 1
+        r.head = (r.head + 1) % self._length
+        r.count = min(r.count + 1, self._length)
+        i = r.i
+        r.i += 1
         return i
 
     def sample(self, ideal: IdealSignals) -> SensorSample:
@@ -230,19 +238,28 @@ class SensorSuite:
 
     def sample_filled(self, time_s: float, fill: Callable[[], None]) -> SensorSample:
         """`sample` for a compiled reader that stores the ideal values itself: `fill()` must
-        write them into history row `bus_args.head` (the `_COLUMNS` order, as `_store`) and
-        then run `bus_corrupt` on `bus_args` (`vehicle.readout_native.plant_sense` does
-        both). Only with the compiled bus arithmetic (`compiled` is True)."""
-        i = self._advance(time_s)
-        self._point(i)
+        run `bus_advance` on `bus_args`, write the ideal values into history row
+        `bus_args.head` (the `_COLUMNS` order, as `_store`) and run `bus_sample`
+        (`vehicle.readout_native.plant_sense` does all three). Only with the compiled bus
+        (`compiled` is True)."""
+        self._check_period(time_s)
+        a = self.bus_args
+        if a.i == _BLOCK:
+            self._refill()
         fill()
         buf = self._out
-        return _publish(time_s, buf, -1 if self._lost[i, _GEAR] else int(buf[_GEAR]))
+        return _publish(time_s, buf, -1 if self._lost[a.i - 1, _GEAR] else int(buf[_GEAR]))
 
     @property
     def compiled(self) -> bool:
         """True when the bus arithmetic runs in C (`vehicle.sensor_native`)."""
         return self._corrupt is not None
+
+
+class _Ring:
+    """The ring state of a suite without the compiled bus (the fields of `BusArgs`'s)."""
+
+    __slots__ = ("head", "count", "i")
 
 
 def _publish(time_s: float, out: np.ndarray, gear: int) -> SensorSample:
