@@ -223,19 +223,16 @@ class Plant:
                 gear=command.gear,
             )
             self._gear_request = self._powertrain._gearbox.checked_request(command.gear)
+            self._brake_now = self._powertrain._brakes.torque_nm(
+                self._command.brake_pressure_bar
+            )
             self._raw_command = command
-        if self._loop is not None:
-            self._compiled_steps(n_steps)
+        if self._loop is not None:  # compiled (vehicle.plant_native); outputs read when asked
+            self._loop.run(n_steps, request=self._gear_request, brake=self._brake_now)
         else:
             for _ in range(n_steps):
                 self._physics_step()
         self.time_s = float(self.data.time)
-
-    def _compiled_steps(self, n_steps: int) -> None:
-        """`n_steps` of `_physics_step`, compiled (`vehicle.plant_native`); the outputs are
-        read from the C struct when asked for (`last_output`)."""
-        brake = self._powertrain._brakes.torque_nm(self._command.brake_pressure_bar)
-        self._loop.run(n_steps, request=self._gear_request, brake=brake)
 
     def _steering_step(self) -> None:
         """Road-wheel angle actuator: first-order lag tau_s with a rate limit, then Ackermann."""

@@ -112,7 +112,8 @@ int plant_struct_size(int which) {
     }
 }
 
-/* Up to n physics steps; stops early after a step whose slow tire update is due. */
+/* Up to n physics steps; returns the steps run, negated when it stopped after a step whose
+   slow tire update is due (and left to the caller: slow_in_c 0). */
 int plant_steps(LoopArgs *a, int n) {
     a->slow_due = 0;
     for (int k = 0; k < n; ++k) {
@@ -158,7 +159,7 @@ int plant_steps(LoopArgs *a, int n) {
                 tire_slow_data(a->slow, (const mjData *)a->d);
             } else {
                 a->slow_due = 1;
-                return k + 1;
+                return -(k + 1);
             }
         }
     }
@@ -378,6 +379,9 @@ class NativeLoop:
         self._command = None  # the plant command the struct holds
         self._stale = False  # the Python powertrain lags the C state (`sync_powertrain`)
         self.runs = 0  # `run` calls so far
+        self._request, self._slow_in_c = None, None  # as last written into the struct
+        self._pulled: tuple = (None, None, None, None)  # steer, target, steps, inertia
+        self._contact_args = None if contacts is None else contacts.args
         self.reader = NativeReader(plant=plant, lib=lib, quat2mat=steps[2])
 
     def run(self, n_steps: int, *, request: int, brake) -> None:
@@ -391,8 +395,11 @@ class NativeLoop:
             a.steer_cmd = cmd.road_wheel_angle_rad
             a.throttle = cmd.throttle
             a.brake_bar = cmd.brake_pressure_bar
-        a.request = request
-        a.slow_in_c = plant._native_slow is self._own_slow
+        if request != self._request:
+            a.request = self._request = request
+        slow_in_c = plant._native_slow is self._own_slow
+        if slow_in_c is not self._slow_in_c:
+            a.slow_in_c = self._slow_in_c = slow_in_c
         if brake is not plant._brake_torque:
             plant._brake_torque = brake
             a.brake = _D4(*brake)
@@ -405,19 +412,28 @@ class NativeLoop:
             pn.load_state(self.state, pt)
             self._revision = pt.revision
             self._stale = False
-        a.steer, a.steer_target = plant._steer, plant._steer_target
-        a.steps, a.driveline_inertia = plant._steps, plant._driveline_inertia
+        pulled = self._pulled  # the plant's copies of the C state, as the last run left them
+        if not (
+            plant._steer is pulled[0]
+            and plant._steer_target is pulled[1]
+            and plant._steps is pulled[2]
+            and plant._driveline_inertia is pulled[3]
+        ):  # set from Python since: the struct takes them
+            a.steer, a.steer_target = plant._steer, plant._steer_target
+            a.steps, a.driveline_inertia = plant._steps, plant._driveline_inertia
         fn, pointer, remaining = self._fn, self._pointer, n_steps
         while remaining:
-            remaining -= fn(pointer, remaining)
-            if a.slow_due:
+            done = fn(pointer, remaining)
+            if done < 0:  # stopped after a step whose slow tire update is the plant's hook
+                done = -done
                 plant._native_slow()
+            remaining -= done
         self._stale = True
         self.runs += 1
-        if self._contacts is not None and self._contacts.args.failures:
+        if self._contact_args is not None and self._contact_args.failures:
             self._contacts.check()
-        plant._steer, plant._steer_target = a.steer, a.steer_target
-        plant._steps, plant._driveline_inertia = a.steps, a.driveline_inertia
+        self._pulled = pulled = (a.steer, a.steer_target, a.steps, a.driveline_inertia)
+        plant._steer, plant._steer_target, plant._steps, plant._driveline_inertia = pulled
 
     def sync_powertrain(self) -> None:
         """Copy the C powertrain state into the Python `Powertrain` if it lags."""
