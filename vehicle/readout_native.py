@@ -246,7 +246,7 @@ class NativeReader:
 
     def _bind_sense(self, suite) -> None:
         """Bind `plant_sense` to `suite`'s buffers (when its bus arithmetic is compiled)."""
-        self._suite, self._sense = suite, None
+        self._suite, self._sense, self._sense_command = suite, None, None
         if not suite.compiled:
             return
         columns = tuple((field, index) for _, field, index in BUS_COLUMNS)
@@ -274,7 +274,10 @@ class NativeReader:
             self._bind_sense(suite)
         if self._sense is None or not plant._loop.runs:
             return None
-        self._sense_args.brake_bar = plant._command.brake_pressure_bar
+        command = plant._command
+        if command is not self._sense_command:  # the brake pressure the bus reports
+            self._sense_command = command
+            self._sense_args.brake_bar = command.brake_pressure_bar
         return suite.sample_filled(plant.data.time, self._sense)
 
     def ideal_signals(self) -> IdealSignals:

@@ -265,12 +265,13 @@ class _Ring:
 def _publish(time_s: float, out: np.ndarray, gear: int) -> SensorSample:
     """The `SensorSample` of the corrupted bus values `out` (in `_COLUMNS` order)."""
     values = out.tolist()
+    fresh = out.copy()  # the sample's own arrays: two views of one copy
     return SensorSample(
         time_s=float(time_s),
-        specific_force_mps2=out[0:3].copy(),
+        specific_force_mps2=fresh[0:3],
         yaw_rate_radps=values[3],
         roll_rate_radps=values[4],
-        wheel_speed_mps=out[_WHEELS].copy(),
+        wheel_speed_mps=fresh[_WHEELS],
         steering_wheel_angle_rad=values[5],
         engine_speed_radps=values[6],
         turbine_speed_radps=values[7],

@@ -198,14 +198,19 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
     /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
     const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
     double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
-    double cx = 0.0, cy = 0.0;
+    double cx = 0.0, cy = 0.0, ch, sh;  /* ch, sh: cos, sin of the heading at s */
+    double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
     if (dk == 0.0) {
         /* a line or an arc: the quadrature's integral in closed form, (1/u) int_0^u
-           (cos, sin)(h0 + sc k0 v) dv = (cos, sin)(h0 + w) sin(w) / w, w = sc k0 u / 2 */
-        double w = 0.5 * sc * k0 * u;
-        double sinc = fabs(w) < 1e-4 ? 1.0 - w * w / 6.0 : sin(w) / w;
-        cx = sinc * cos(h0 + w);
-        cy = sinc * sin(h0 + w);
+           (cos, sin)(h0 + sc k0 v) dv = (cos, sin)(h0 + w) sin(w) / w, w = sc k0 u / 2;
+           the heading h0 + 2 w by the angle sum */
+        double w = 0.5 * sc * k0 * u, cw = cos(w), sw = sin(w);
+        double sinc = fabs(w) < 1e-4 ? 1.0 - w * w / 6.0 : sw / w;
+        double cm = cos(h0 + w), sm = sin(h0 + w);
+        cx = sinc * cm;
+        cy = sinc * sm;
+        ch = cm * cw - sm * sw;
+        sh = sm * cw + cm * sw;
     } else {
         for (int j = 0; j < 8; ++j) {
             double uu = u * a->gl[j];
@@ -213,9 +218,10 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
             cx += a->gl[8 + j] * cos(th);
             cy += a->gl[8 + j] * sin(th);
         }
+        ch = cos(heading);
+        sh = sin(heading);
     }
     double x = kn[1] + sc * u * cx, y = kn[2] + sc * u * cy;
-    double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
     double z, dz, ddz, phi, dphi;
     profile(a->elev, a->ne, s, &z, &dz, &ddz);
     profile(a->sup, a->ns, s, &phi, &dphi, NULL);
@@ -233,7 +239,6 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
         sp = sin(phi); cp = cos(phi);
         if (tc) { tc[4] = phi; tc[5] = sp; tc[6] = cp; }
     }
-    double ch = cos(heading), sh = sin(heading);
     double tx = ch, ty = sh, nx = -sh, ny = ch;
     double ea = -sg * sp, eb = cp, ec = cg * sp;
     double da = -cg * dg * sp - sg * cp * dphi;
