@@ -111,6 +111,7 @@ def test_fused_sense_is_the_suite_sample_of_the_ideal_signals():
         cmd = _command(k)
         fused.step(cmd, n_steps=5)
         reference.step(cmd, n_steps=5)
+        assert fused.time_s == fused.data.time == reference.time_s
         got = fused.sense()
         want = reference.sensor_suite.sample(reference.ideal_signals())
         _assert_same(got, want)

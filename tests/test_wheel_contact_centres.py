@@ -46,8 +46,11 @@ def test_path_bodies_are_the_chains_to_the_wheels_parents_first():
     for b in nodes:  # each listed body's parent is listed (or the world)
         assert m.body_parentid[b] == 0 or m.body_parentid[b] in nodes
     parents = {int(m.body_parentid[b]) for b in nodes}
-    assert [bool(f) for f in frame] == [b in parents for b in nodes]
-    assert not any(f for b, f in zip(nodes, frame, strict=True) if b in set(wheels.tolist()))
+    framed = {b for b, f in zip(nodes, frame, strict=True) if f}
+    assert framed <= parents
+    # the uprights' offsets and suspension slides read the chassis frame; the knuckles'
+    # steering and the wheels' spin turn about their body origins: no other frame is read
+    assert framed == {plant.index.chassis_body}
 
 
 def test_wheel_centres_are_mj_kinematics_xpos_to_the_last_bit():

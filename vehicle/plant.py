@@ -223,16 +223,14 @@ class Plant:
                 gear=command.gear,
             )
             self._gear_request = self._powertrain._gearbox.checked_request(command.gear)
-            self._brake_now = self._powertrain._brakes.torque_nm(
-                self._command.brake_pressure_bar
-            )
+            self._brake_now = self._powertrain._brakes.torque_nm(self._command.brake_pressure_bar)
             self._raw_command = command
-        if self._loop is not None:  # compiled (vehicle.plant_native); outputs read when asked
+        if self._loop is not None:  # compiled (vehicle.plant_native); sets `time_s` too
             self._loop.run(n_steps, request=self._gear_request, brake=self._brake_now)
         else:
             for _ in range(n_steps):
                 self._physics_step()
-        self.time_s = float(self.data.time)
+            self.time_s = float(self.data.time)
 
     def _steering_step(self) -> None:
         """Road-wheel angle actuator: first-order lag tau_s with a rate limit, then Ackermann."""

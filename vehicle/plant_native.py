@@ -74,7 +74,7 @@ typedef struct {
     CentreArgs *centres;  /* the wheel centres in C (NULL: a full mj_kinematics instead) */
     double dt, steer_cmd, throttle, brake_bar;
     double max_angle, max_rate, lag_factor, wheelbase, track;
-    double steer, steer_target, driveline_inertia, rr_torque;
+    double steer, steer_target, driveline_inertia, rr_torque, time;  /* time: d->time after */
     double brake[4], rr_split[4];
     PtOut out;
     int ctrl_l, ctrl_r, front_l, front_r, spin[4];
@@ -159,10 +159,12 @@ int plant_steps(LoopArgs *a, int n) {
                 tire_slow_data(a->slow, (const mjData *)a->d);
             } else {
                 a->slow_due = 1;
+                a->time = ((const mjData *)a->d)->time;
                 return -(k + 1);
             }
         }
     }
+    a->time = ((const mjData *)a->d)->time;
     return n;
 }
 """
@@ -213,6 +215,7 @@ class LoopArgs(ctypes.Structure):
                 "steer_target",
                 "driveline_inertia",
                 "rr_torque",
+                "time",
             ]
         ]
         + [("brake", _D4), ("rr_split", _D4), ("out", pn.PtOut)]
@@ -434,6 +437,7 @@ class NativeLoop:
             self._contacts.check()
         self._pulled = pulled = (a.steer, a.steer_target, a.steps, a.driveline_inertia)
         plant._steer, plant._steer_target, plant._steps, plant._driveline_inertia = pulled
+        plant.time_s = a.time  # mjData.time after the last step
 
     def sync_powertrain(self) -> None:
         """Copy the C powertrain state into the Python `Powertrain` if it lags."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from functools import partial
 
 import numpy as np
 
@@ -195,8 +196,8 @@ class NativeReader:
         )
         pointer = ctypes.byref(self.args)
         read, fill = lib.plant_readout, lib.plant_truth_fill
-        self._read = lambda: read(pointer)
-        self._fill = lambda: fill(pointer)
+        self._read = partial(read, pointer)  # (partial: no Python frame per call)
+        self._fill = partial(fill, pointer)
         self._out = np.ctypeslib.as_array(self.args.out)
         self._tout = np.ctypeslib.as_array(self.args.tout)
         self._normal = np.ctypeslib.as_array(self.args.normal)
@@ -209,7 +210,7 @@ class NativeReader:
             self._proj, self._proj_keep = packed
             self._res = np.ctypeslib.as_array(self._proj.res)
             truth_road, proj = lib.plant_truth_road, ctypes.byref(self._proj)
-            self._truth_road = lambda: truth_road(pointer, proj)
+            self._truth_road = partial(truth_road, pointer, proj)
         self._suite = None  # the SensorSuite `sense` is bound to
         self._sense = None  # its compiled fill (`plant_sense`), or None
         pv = getattr(plant.road, "plan_view", None)  # as road_frame_fast decides
@@ -260,7 +261,7 @@ class NativeReader:
             steer_ratio=self._steer_ratio,
         )
         fn, pointer = self._lib.plant_sense, ctypes.byref(args)
-        self._sense = lambda: fn(pointer)
+        self._sense = partial(fn, pointer)
 
     def sense(self) -> SensorSample | None:
         """`Plant.sense` with the readout, the bus's ideal row and its corruption in one C

@@ -157,7 +157,12 @@ def mju_addresses(libmujoco: ctypes.CDLL) -> tuple[int, ...]:
 
 def path_bodies(model: mujoco.MjModel, bodies) -> tuple[list[int], list[int]]:
     """The bodies on the paths from the world to `bodies`, parents first (MuJoCo numbers a
-    parent before its children), and for each whether a listed child reads its frame."""
+    parent before its children), and for each whether a listed child reads its frame: a
+    child reads its parent's rotation matrix when its `body_pos` is not zero, and its
+    quaternion when the child has a joint `wheel_centres` evaluates (a slide, or a rotation
+    not about the body origin, or not its last) or is itself read as a frame. The wheels'
+    spin hinges and the knuckles' steering hinges turn about the body origins: they move no
+    centre, so only the chassis frame is formed."""
     needed: set[int] = set()
     for b in bodies:
         b = int(b)
@@ -165,8 +170,27 @@ def path_bodies(model: mujoco.MjModel, bodies) -> tuple[list[int], list[int]]:
             needed.add(b)
             b = int(model.body_parentid[b])
     nodes = sorted(needed)
-    parents = {int(model.body_parentid[b]) for b in nodes}
-    return nodes, [int(b in parents) for b in nodes]
+    frame = dict.fromkeys(nodes, 0)
+    for b in reversed(nodes):  # children before parents
+        parent = int(model.body_parentid[b])
+        if parent == 0:
+            continue
+        adr, num = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+        free = num == 1 and model.jnt_type[adr] == mujoco.mjtJoint.mjJNT_FREE
+        if free:
+            continue  # its pose comes from qpos alone
+        evaluated = any(
+            not (
+                j == num - 1
+                and model.jnt_type[adr + j] != mujoco.mjtJoint.mjJNT_SLIDE
+                and not np.any(model.jnt_pos[adr + j])
+                and not frame[b]
+            )
+            for j in range(num)
+        )
+        if evaluated or frame[b] or np.any(model.body_pos[b]) or model.body_mocapid[b] >= 0:
+            frame[parent] = 1
+    return nodes, [frame[b] for b in nodes]
 
 
 class WheelCentres:
