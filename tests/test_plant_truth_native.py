@@ -18,7 +18,9 @@ from mjdrive.models.params import load_vehicle
 from mjdrive.vehicle import bus
 from mjdrive.vehicle.plant import InitialState, Plant
 from mjdrive.vehicle.plant_truth_native import pack_projection
-from mjdrive.vehicle.sensors import SensorConfig
+from mjdrive.vehicle.readout_native import TRUTH_FIELDS
+from mjdrive.vehicle.sensors import SAMPLE_FIELDS, SensorConfig
+from mjdrive.vehicle.truth import GroundTruth
 from mjdrive.world.opendrive import load_opendrive
 from mjdrive.world.opendrive_network import OpenDriveIgnoredWarning
 from mjdrive.world.road_file import load_road
@@ -115,3 +117,9 @@ def test_fused_sense_is_the_suite_sample_of_the_ideal_signals():
         got = fused.sense()
         want = reference.sensor_suite.sample(reference.ideal_signals())
         _assert_same(got, want)
+
+
+def test_positional_records_follow_the_dataclass_field_order():
+    """`_publish` and `NativeReader.truth` build SensorSample and GroundTruth positionally."""
+    assert tuple(f.name for f in dataclasses.fields(bus.SensorSample)) == SAMPLE_FIELDS
+    assert tuple(f.name for f in dataclasses.fields(GroundTruth)) == TRUTH_FIELDS

@@ -326,32 +326,62 @@ class NativeReader:
             self._fill()
         vx, vy, speed, yaw_rate, sideslip, ax, ay, roll, roll_rate, yaw = self._tout[:10].tolist()
         engine_speed, _, _, gear, fuel = self._powertrain_values()
-        return GroundTruth(
-            time_s=time_s,
-            x_m=x,
-            y_m=y,
-            z_m=z,
-            yaw_rad=yaw,
-            vx_mps=vx,
-            vy_mps=vy,
-            speed_mps=speed,
-            yaw_rate_radps=yaw_rate,
-            sideslip_rad=sideslip,
-            ax_mps2=ax,
-            ay_mps2=ay,
-            roll_rad=roll,
-            roll_rate_radps=roll_rate,
-            road_bank_rad=bank,
-            road_grade_rad=grade,
-            station_m=station,
-            lateral_offset_m=offset,
-            heading_error_rad=wrap_angle(yaw - heading),
-            road_wheel_angle_rad=rwa,
-            engine_speed_radps=engine_speed,
-            gear=gear,
-            fuel_rate_gps=fuel,
-            wheel_normal_load_n=self._touch.copy(),
+        return GroundTruth(  # positionally, in TRUTH_FIELDS order (half a keyword call's cost)
+            time_s,
+            x,
+            y,
+            z,
+            yaw,
+            vx,
+            vy,
+            speed,
+            yaw_rate,
+            sideslip,
+            ax,
+            ay,
+            roll,
+            roll_rate,
+            bank,
+            grade,
+            station,
+            offset,
+            wrap_angle(yaw - heading),
+            rwa,
+            engine_speed,
+            gear,
+            fuel,
+            self._touch.copy(),
         )
 
 
-__all__ = ["READ_SOURCE", "SENSE_ROW", "NativeReader", "ReadArgs", "SenseArgs"]
+# GroundTruth's fields in their order, as `NativeReader.truth` passes them (checked against the
+# dataclass by tests/test_plant_truth_native.py).
+TRUTH_FIELDS = (
+    "time_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "yaw_rad",
+    "vx_mps",
+    "vy_mps",
+    "speed_mps",
+    "yaw_rate_radps",
+    "sideslip_rad",
+    "ax_mps2",
+    "ay_mps2",
+    "roll_rad",
+    "roll_rate_radps",
+    "road_bank_rad",
+    "road_grade_rad",
+    "station_m",
+    "lateral_offset_m",
+    "heading_error_rad",
+    "road_wheel_angle_rad",
+    "engine_speed_radps",
+    "gear",
+    "fuel_rate_gps",
+    "wheel_normal_load_n",
+)
+
+
+__all__ = ["READ_SOURCE", "SENSE_ROW", "TRUTH_FIELDS", "NativeReader", "ReadArgs", "SenseArgs"]

@@ -262,20 +262,28 @@ class _Ring:
     __slots__ = ("head", "count", "i")
 
 
+# SensorSample's fields in their order: `_publish` passes them positionally (a keyword call
+# of the 11-field frozen dataclass costs about twice as much; tests/test_plant_truth_native.py
+# checks the order against the dataclass).
+SAMPLE_FIELDS = (
+    "time_s",
+    "specific_force_mps2",
+    "yaw_rate_radps",
+    "roll_rate_radps",
+    "wheel_speed_mps",
+    "steering_wheel_angle_rad",
+    "engine_speed_radps",
+    "turbine_speed_radps",
+    "engine_torque_nm",
+    "brake_pressure_bar",
+    "gear",
+)
+
+
 def _publish(time_s: float, out: np.ndarray, gear: int) -> SensorSample:
     """The `SensorSample` of the corrupted bus values `out` (in `_COLUMNS` order)."""
-    values = out.tolist()
+    v = out.tolist()
     fresh = out.copy()  # the sample's own arrays: two views of one copy
     return SensorSample(
-        time_s=float(time_s),
-        specific_force_mps2=fresh[0:3],
-        yaw_rate_radps=values[3],
-        roll_rate_radps=values[4],
-        wheel_speed_mps=fresh[_WHEELS],
-        steering_wheel_angle_rad=values[5],
-        engine_speed_radps=values[6],
-        turbine_speed_radps=values[7],
-        engine_torque_nm=values[8],
-        brake_pressure_bar=values[9],
-        gear=gear,
+        float(time_s), fresh[0:3], v[3], v[4], fresh[_WHEELS], v[5], v[6], v[7], v[8], v[9], gear
     )
