@@ -361,7 +361,7 @@ static void frame_cached(const ContactArgs *a, double *cache, double s, double t
    never fell below the tolerance. */
 static int foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
                 double *n, double *cache) {
-    double Ps[3], Pt[3];
+    double Ps[3], Pt[3], last = 0.0;
     int it = 0, ok = 0;
     while (it < 20) {
         frame_cached(a, cache, *s, *t, P, Ps, Pt);
@@ -377,7 +377,15 @@ static int foot(const ContactArgs *a, const double *c, double *s, double *t, dou
         *s += ds;
         *t += dt;
         ++it;
-        if (fabs(ds) < 1e-10 && fabs(dt) < 1e-10) { ok = 1; break; }
+        double step = fabs(ds) > fabs(dt) ? fabs(ds) : fabs(dt);
+        if (step < 1e-10) { ok = 1; break; }
+        /* converging linearly at the ratio r = step / last: the steps still to come sum to
+           about step r / (1 - r) (world.road_contact.foot_points) */
+        if (it > 1 && step < 0.5 * last && step * step / (last - step) < 1e-10) {
+            ok = 1;
+            break;
+        }
+        last = step;
     }
     frame_cached(a, cache, *s, *t, P, Ps, Pt);
     n[0] = Ps[1] * Pt[2] - Ps[2] * Pt[1];

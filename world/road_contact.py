@@ -58,8 +58,12 @@ def _clip(x: np.ndarray) -> np.ndarray:
 def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray) -> FootPoints:
     """Closest surface points to `centres` (n, 3), from the start (s0, t0) (n,) each.
 
-    Every sphere iterates until its own step is below `STEP_TOLERANCE_M` (the others are not
-    moved), as the compiled solver does per wheel.
+    Every sphere iterates until its own step is below `STEP_TOLERANCE_M`, or until the steps
+    still to come are: the iteration converges linearly, at the ratio r of a step to the one
+    before (the distance to the surface times its curvature, about 1e-4 on a highway), so
+    after a step the rest sum to about step r / (1 - r); it stops when that is below the
+    tolerance and r < 1/2 (saving the confirming iteration). The others are not moved; the
+    compiled solver (`vehicle.wheel_contact_native`) does the same per wheel.
     """
     c = np.asarray(centres, dtype=float)
     s = np.array(s0, dtype=float)
@@ -67,6 +71,7 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     n = len(s)
     active = np.ones(n, dtype=bool)
     iterations = np.zeros(n, dtype=int)
+    last = np.zeros(n)  # each sphere's previous step
     for _ in range(MAX_ITERATIONS):
         f = road.frame(s[active], t[active])
         d = c[active] - f.position
@@ -82,8 +87,14 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
         s[active] += ds
         t[active] += dt
         iterations[active] += 1
-        done = np.maximum(np.abs(ds), np.abs(dt)) < STEP_TOLERANCE_M
         idx = np.flatnonzero(active)
+        step, before = np.maximum(np.abs(ds), np.abs(dt)), last[idx]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rest = step * step / (before - step)  # the steps to come (linear convergence)
+        done = (step < STEP_TOLERANCE_M) | (
+            (iterations[idx] > 1) & (step < 0.5 * before) & (rest < STEP_TOLERANCE_M)
+        )
+        last[idx] = step
         active[idx[done]] = False
         if not active.any():
             break
