@@ -17,9 +17,15 @@ physics step (a `step(n=5)` call 155 us vs 147 for 5 bare steps), ideal signals 
 In the bench drive MuJoCo's own step costs 10-30 % more than in the bare loop (the Python
 between ticks evicts its working set); results: see `benchmarks/bench_plant.py`.
 
+Before each `mj_step1` the wheel contact planes are placed (`vehicle.wheel_contact_native`)
+at the foot points of the wheel centres, which `vehicle.wheel_contact_centres` computes from
+`qpos` (MuJoCo's body pass on the wheel paths only: the same `xpos` as a full `mj_kinematics`,
+which runs instead when that binding is absent).
+
 The every-few-steps tire update (`tire_slow`, `vehicle.tire_native`) runs inside
 `plant_steps` too; if `Plant._native_slow` has been replaced (a hook, e.g. a test's spy),
-`plant_steps` instead returns after each such step and the plant calls it.
+`plant_steps` instead returns (negated step count) after each such step and the plant calls
+it.
 The step is `Plant._physics_step`'s numpy/Python path line for line: the
 steering actuator (first-order lag tau_s, thesis §3.3.2.1, rate limit, Ackermann), the tire
 kernel, `pt_step` (`vehicle.powertrain_native`), the driveline inertia as armature, half the

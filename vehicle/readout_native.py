@@ -8,11 +8,15 @@ over the 5 physics steps of a tick that was more than the whole per-step budget 
 in Python: the IMU specific force at the sprung CG (a_o + alpha x r + omega x (omega x r) - g
 in body axes), rates, wheel speeds, road-wheel angle, and, given the road normal under the
 car, the road-plane kinematics of `GroundTruth` (same formulas, same operation order, the
-body rotation from MuJoCo's own `mju_quat2Mat`). The road projection stays in Python
-(`world.road`); of the road frame only the normal and angles are evaluated (the formula of
-`vehicle.truth.road_frame_fast`, which remains the path for other road types).
+body rotation from MuJoCo's own `mju_quat2Mat`). On the roads `vehicle.plant_truth_native`
+covers, the road projection and angles run in C too (`plant_truth_road`); elsewhere the
+projection stays in Python (`world.road`) and of the road frame only the normal and angles
+are evaluated (the formula of `vehicle.truth.road_frame_fast`). `plant_sense` is
+`Plant.sense` in one call: the ring advance of the bus (`vehicle.sensor_native`), the
+readout, the bus's ideal row and its corruption.
 `vehicle.plant_truth` remains the reference and the path with `MJDRIVE_NO_NATIVE=1`;
-tests/test_powertrain_native.py checks that both give the same signals and truth.
+tests/test_powertrain_native.py and tests/test_plant_truth_native.py check that both give the
+same signals, bus samples and truth.
 """
 
 from __future__ import annotations

@@ -1,14 +1,19 @@
 """The wheel contact planes placed in C: `world.road.Road.frame` and `world.road_contact`'s
 foot-point solver, compiled into the plant's kernel library.
 
-`contact_place` reads each wheel body's centre from `mjData.xpos` (current after
-`mj_kinematics`), solves the foot point on the analytic road from the packed road
-(`world.road_contact.pack_road`: plan-view knots with their 8-point Gauss-Legendre
-quadrature, cubic elevation and superelevation records, the crossfall records and the lateral
-shape's pieces, groups and rows) and writes the plane's mocap pose.
-`plant_steps` (`vehicle.plant_native`) calls `mj_kinematics` and `contact_place` before every
-`mj_step1`, so the planes follow the wheels without leaving C. The arithmetic is the Python
-reference's (same formulas, same order; `tests/test_wheel_contact.py` checks agreement).
+`contact_place` reads each wheel body's centre (`mjData.xpos` after `mj_kinematics`, or the
+centres `vehicle.wheel_contact_centres` computes), solves the foot point on the analytic road
+from the packed road (`world.road_contact.pack_road`: plan-view knots, cubic elevation and
+superelevation records, the crossfall records and the lateral shape's pieces, groups and
+rows) and writes the plane's mocap pose. `plant_steps` (`vehicle.plant_native`) places the
+planes before every `mj_step1`, so they follow the wheels without leaving C. The arithmetic
+is the Python reference's (same formulas; `tests/test_wheel_contact*.py` check agreement),
+with three shortcuts (docs/speed.md, "Plant wrapper"): a line or arc knot's position is the
+closed form of the quadrature's integral, (cos, sin)(h0 + w) sin(w) / w, and its heading the
+angle sum (the 8-point Gauss-Legendre quadrature stays for clothoid knots; they agree to
+1e-9 m); each wheel's solve starts with the frame its last solve ended on (a one-point
+cache: the road is immutable, so the same (s, t) is the same frame to the last bit); the
+grade's atan/sin/cos and the bank's sin/cos are reused while the slope and bank repeat.
 """
 
 from __future__ import annotations
