@@ -12,7 +12,10 @@ road: without tire forces it slides straight off the curve). So plant and bare r
 same road, contacts, cache state and machine load. `bare_step_rtf_end` is the rate from the
 final state alone, in a hot loop (the first method). Rates are simulated seconds per wall
 second on one core; `*_cpu` variants use process CPU time, less disturbed by other processes
-on a shared machine.
+on a shared machine. The wall windows hold only the plant's calls and `perf_counter` reads;
+process CPU time is read once per driver period (5 ticks), outside them: on this virtual
+machine `time.process_time` is a system call of 1-5 us, which the per-tick reads before
+(one inside each tick's wall window) added to the plant's time.
 
 Issue 3 asks for `plant_rtf >= 0.5 * bare_step_rtf`. Measured on the 2-core shared machine,
 quiet (us per 2 ms physics step, wall; breakdown in `vehicle.plant_native`'s docstring):
@@ -91,27 +94,32 @@ def bench_plant(
     bare_steps = 0
     truth = plant.truth()
     command = driver.command(truth)
-    clock = time.perf_counter
+    clock, cpu_clock = time.perf_counter, time.process_time
+    c0 = cpu_clock()
     for tick in range(ticks):
-        w0, c0 = clock(), time.process_time()
+        w0 = clock()
         plant.step(command, n_steps=n)
         w1 = clock()
         plant.sense()
         w2 = clock()
-        if (tick + 1) % driver_every == 0:
+        driver_tick = (tick + 1) % driver_every == 0
+        if driver_tick:
             truth = plant.truth()
         w3 = clock()
         wall += w3 - w0
-        cpu += time.process_time() - c0
         parts[0] += w1 - w0
         parts[1] += w2 - w1
         parts[2] += w3 - w2
-        if (tick + 1) % driver_every == 0:
+        if driver_tick or tick == ticks - 1:  # CPU time over the ticks since the driver ran
+            cpu += cpu_clock() - c0
+        if driver_tick:
             command = driver.command(truth)
         if (tick + 1) % sample_every == 0 and bare_steps < SAMPLES * BARE_STEPS_PER_SAMPLE:
             bw, bc = _time_bare(plant.model, plant.data, scratch, BARE_STEPS_PER_SAMPLE)
             bare_wall, bare_cpu = bare_wall + bw, bare_cpu + bc
             bare_steps += BARE_STEPS_PER_SAMPLE
+        if driver_tick:
+            c0 = cpu_clock()
     simulated = plant.time_s
     physics_steps = ticks * n
     end_steps = SAMPLES * BARE_STEPS_PER_SAMPLE
