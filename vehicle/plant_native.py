@@ -42,6 +42,7 @@ import ctypes
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from mjdrive.vehicle import (
     plant_truth_native,
@@ -379,6 +380,11 @@ class NativeLoop:
             refresh=refresh_steps,
         )
         self.args = a
+        # steer, steer_target, driveline_inertia, rr_torque, time: adjacent doubles of the struct
+        if LoopArgs.time.offset - LoopArgs.steer.offset != 4 * ctypes.sizeof(ctypes.c_double):
+            raise RuntimeError("LoopArgs: steer .. time are no longer adjacent doubles")
+        first = ctypes.addressof(a) + LoopArgs.steer.offset
+        self._state = np.ctypeslib.as_array((ctypes.c_double * 5).from_address(first))
         self.out = a.out  # the last step's PtOut (shares the struct's memory)
         self._keep = (arrays, m, d)
         self._pointer = ctypes.byref(a)
@@ -441,9 +447,10 @@ class NativeLoop:
         self.runs += 1
         if self._contact_args is not None and self._contact_args.failures:
             self._contacts.check()
-        self._pulled = pulled = (a.steer, a.steer_target, a.steps, a.driveline_inertia)
+        steer, target, inertia, _, time_s = self._state.tolist()  # one read for five fields
+        self._pulled = pulled = (steer, target, a.steps, inertia)
         plant._steer, plant._steer_target, plant._steps, plant._driveline_inertia = pulled
-        plant.time_s = a.time  # mjData.time after the last step
+        plant.time_s = time_s  # mjData.time after the last step
 
     def sync_powertrain(self) -> None:
         """Copy the C powertrain state into the Python `Powertrain` if it lags."""

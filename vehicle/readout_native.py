@@ -252,6 +252,7 @@ class NativeReader:
     def _bind_sense(self, suite) -> None:
         """Bind `plant_sense` to `suite`'s buffers (when its bus arithmetic is compiled)."""
         self._suite, self._sense, self._sense_command = suite, None, None
+        self._stepped = False  # a compiled step has run (the powertrain outputs are C's)
         if not suite.compiled:
             return
         columns = tuple((field, index) for _, field, index in BUS_COLUMNS)
@@ -277,8 +278,9 @@ class NativeReader:
         suite = plant.sensor_suite
         if suite is not self._suite:
             self._bind_sense(suite)
-        if self._sense is None or not plant._loop.runs:
+        if self._sense is None or not (self._stepped or plant._loop.runs):
             return None
+        self._stepped = True
         command = plant._command
         if command is not self._sense_command:  # the brake pressure the bus reports
             self._sense_command = command

@@ -150,6 +150,7 @@ class SensorSuite:
         self._noise = self._std * normals  # N(0, std^2) per sample, elementwise as before
         self._lost = uniforms < self._dropout
         self._any_lost = self._lost.any(axis=1)
+        self._gear_lost = self._lost[:, _GEAR].tolist()  # per sample, as Python bools
         self._ring.i = 0
         if self._advance_c is not None:
             self.bus_args.noise0 = self._noise.ctypes.data
@@ -243,12 +244,12 @@ class SensorSuite:
         (`vehicle.readout_native.plant_sense` does all three). Only with the compiled bus
         (`compiled` is True)."""
         self._check_period(time_s)
-        a = self.bus_args
-        if a.i == _BLOCK:
+        i = self.bus_args.i  # the block row `bus_advance` takes
+        if i == _BLOCK:
             self._refill()
+            i = 0
         fill()
-        buf = self._out
-        return _publish(time_s, buf, -1 if self._lost[a.i - 1, _GEAR] else int(buf[_GEAR]))
+        return _publish(time_s, self._out, -1 if self._gear_lost[i] else None)
 
     @property
     def compiled(self) -> bool:
@@ -280,10 +281,13 @@ SAMPLE_FIELDS = (
 )
 
 
-def _publish(time_s: float, out: np.ndarray, gear: int) -> SensorSample:
-    """The `SensorSample` of the corrupted bus values `out` (in `_COLUMNS` order)."""
+def _publish(time_s: float, out: np.ndarray, gear: int | None) -> SensorSample:
+    """The `SensorSample` of the corrupted bus values `out` (in `_COLUMNS` order); `gear`
+    None: the gear column's value."""
     v = out.tolist()
     fresh = out.copy()  # the sample's own arrays: two views of one copy
+    if gear is None:
+        gear = int(v[_GEAR])
     return SensorSample(
         float(time_s), fresh[0:3], v[3], v[4], fresh[_WHEELS], v[5], v[6], v[7], v[8], v[9], gear
     )
