@@ -67,6 +67,7 @@ def road_args(pk: PackedRoad) -> ContactArgs:
     outlive it: the struct points into its arrays)."""
     args = ContactArgs(
         knots=pk.knots.ctypes.data,
+        ktrig=pk.heading_trig.ctypes.data if len(pk.heading_trig) == len(pk.knots) else None,
         elev=pk.elevation.ctypes.data,
         sup=pk.superelevation.ctypes.data,
         gl=pk.quadrature.ctypes.data,

@@ -8,12 +8,14 @@ superelevation records, the crossfall records and the lateral shape's pieces, gr
 rows) and writes the plane's mocap pose. `plant_steps` (`vehicle.plant_native`) places the
 planes before every `mj_step1`, so they follow the wheels without leaving C. The arithmetic
 is the Python reference's (same formulas; `tests/test_wheel_contact*.py` check agreement),
-with three shortcuts (docs/speed.md, "Plant wrapper"): a line or arc knot's position is the
-closed form of the quadrature's integral, (cos, sin)(h0 + w) sin(w) / w, and its heading the
-angle sum (the 8-point Gauss-Legendre quadrature stays for clothoid knots; they agree to
-1e-9 m); each wheel's solve starts with the frame its last solve ended on (a one-point
-cache: the road is immutable, so the same (s, t) is the same frame to the last bit); the
-grade's atan/sin/cos and the bank's sin/cos are reused while the slope and bank repeat.
+with shortcuts (docs/speed.md, "Plant wrapper"): a line or arc knot's position is the closed
+form of the quadrature's integral, (cos, sin)(h0 + w) sin(w) / w, and its heading the angle
+sum, both from the knot heading's cosine and sine (packed once): one sincos a frame (the
+8-point Gauss-Legendre quadrature stays for clothoid knots; they agree to 1e-9 m); each
+wheel's solve starts with the frame its last solve ended on (a one-point cache: the road is
+immutable, so the same (s, t) is the same frame to the last bit); the grade's atan/sin/cos
+and the bank's sin/cos are reused while the slope and bank repeat; the iteration stops when
+the steps still to come are below the tolerance (`world.road_contact.foot_points`).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ typedef struct {
     int nlh, nlhb;
     double *cache;          /* per wheel the last frame (s, t, P, dP/ds, dP/dt), or NULL */
     double *trig;           /* the last grade slope and bank with their atan, sin, cos, or NULL */
+    const double *ktrig;    /* per knot (cos, sin) of its heading, or NULL */
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -201,7 +204,8 @@ static int same(double x, double y) { return x == y && signbit(x) == signbit(y);
 static void road_frame(const ContactArgs *a, double s, double t, double *P, double *Ps,
                        double *Pt) {
     /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
-    const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
+    int ki = last_le(a->knots, 7, a->nk, s);
+    const double *kn = a->knots + 7 * ki;
     double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
     double cx = 0.0, cy = 0.0, ch, sh;  /* ch, sh: cos, sin of the heading at s */
     double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
@@ -209,9 +213,16 @@ static void road_frame(const ContactArgs *a, double s, double t, double *P, doub
         /* a line or an arc: the quadrature's integral in closed form, (1/u) int_0^u
            (cos, sin)(h0 + sc k0 v) dv = (cos, sin)(h0 + w) sin(w) / w, w = sc k0 u / 2;
            the heading h0 + 2 w by the angle sum */
-        double w = 0.5 * sc * k0 * u, cw = cos(w), sw = sin(w);
+        double w = 0.5 * sc * k0 * u, cw = cos(w), sw = sin(w), cm, sm;
         double sinc = fabs(w) < 1e-4 ? 1.0 - w * w / 6.0 : sw / w;
-        double cm = cos(h0 + w), sm = sin(h0 + w);
+        if (a->ktrig) {  /* (cos, sin)(h0 + w) by the angle sum from the knot's heading */
+            const double *kt = a->ktrig + 2 * ki;
+            cm = kt[0] * cw - kt[1] * sw;
+            sm = kt[1] * cw + kt[0] * sw;
+        } else {
+            cm = cos(h0 + w);
+            sm = sin(h0 + w);
+        }
         cx = sinc * cm;
         cy = sinc * sm;
         ch = cm * cw - sm * sw;
@@ -439,7 +450,7 @@ class ContactArgs(ctypes.Structure):
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
         + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
-        + [("cache", _P), ("trig", _P)]
+        + [("cache", _P), ("trig", _P), ("ktrig", _P)]
     )
 
 

@@ -25,6 +25,7 @@ tessellation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -165,6 +166,9 @@ class PackedRoad:
     shape_rows: np.ndarray = field(default_factory=lambda: np.zeros((1, 5)))
     shape_count: int = 0
     lane_heights: tuple = ()  # (pieces, map, offsets, sections, lanes, widths, heights, steps)
+    # (n, 2) rows (cos, sin) of each knot's heading: a line or arc knot's frame then needs
+    # only the sine and cosine of its turn w (vehicle.wheel_contact_native)
+    heading_trig: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 # The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
@@ -298,8 +302,10 @@ def pack_road(road: Road) -> PackedRoad | None:
     for i in reversed(pv._curve_knots):
         rows[i : i + 1] = _curve_knots(pv, i)
     knots = np.ascontiguousarray(np.array(rows, dtype=float))
+    trig = [(math.cos(h), math.sin(h)) for h in knots[:, 3].tolist()]
     packed = PackedRoad(
         knots=knots,
+        heading_trig=np.ascontiguousarray(np.array(trig, dtype=float).reshape(-1, 2)),
         elevation=_records(road.elevation),
         superelevation=_records(road.superelevation),
         quadrature=np.ascontiguousarray(np.stack([planview._GL_X, planview._GL_W]), dtype=float),
