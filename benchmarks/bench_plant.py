@@ -13,9 +13,9 @@ same road, contacts, cache state and machine load. `bare_step_rtf_end` is the ra
 final state alone, in a hot loop (the first method). Rates are simulated seconds per wall
 second on one core; `*_cpu` variants use process CPU time, less disturbed by other processes
 on a shared machine. The wall windows hold only the plant's calls and `perf_counter` reads;
-process CPU time is read once per driver period (5 ticks), outside them: on this virtual
-machine `time.process_time` is a system call of 1-5 us, which the per-tick reads before
-(one inside each tick's wall window) added to the plant's time.
+process CPU time is read around the driver and bare-step calls (every 5 ticks), outside the
+wall windows: on this virtual machine `time.process_time` is a system call of 1-5 us, which
+the per-tick reads before (one inside each tick's wall window) added to the plant's time.
 
 Issue 3 asks for `plant_rtf >= 0.5 * bare_step_rtf`. Measured on the 2-core shared machine,
 quiet (us per 2 ms physics step, wall; breakdown in `vehicle.plant_native`'s docstring):
@@ -110,15 +110,17 @@ def bench_plant(
         parts[0] += w1 - w0
         parts[1] += w2 - w1
         parts[2] += w3 - w2
-        if driver_tick or tick == ticks - 1:  # CPU time over the ticks since the driver ran
+        sample = (tick + 1) % sample_every == 0 and bare_steps < SAMPLES * BARE_STEPS_PER_SAMPLE
+        pause = driver_tick or sample or tick == ticks - 1  # the driver or bare steps run next
+        if pause:  # CPU time over the plant's calls since the last pause
             cpu += cpu_clock() - c0
         if driver_tick:
             command = driver.command(truth)
-        if (tick + 1) % sample_every == 0 and bare_steps < SAMPLES * BARE_STEPS_PER_SAMPLE:
+        if sample:
             bw, bc = _time_bare(plant.model, plant.data, scratch, BARE_STEPS_PER_SAMPLE)
             bare_wall, bare_cpu = bare_wall + bw, bare_cpu + bc
             bare_steps += BARE_STEPS_PER_SAMPLE
-        if driver_tick:
+        if pause:
             c0 = cpu_clock()
     simulated = plant.time_s
     physics_steps = ticks * n
