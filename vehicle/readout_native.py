@@ -8,22 +8,29 @@ over the 5 physics steps of a tick that was more than the whole per-step budget 
 in Python: the IMU specific force at the sprung CG (a_o + alpha x r + omega x (omega x r) - g
 in body axes), rates, wheel speeds, road-wheel angle, and, given the road normal under the
 car, the road-plane kinematics of `GroundTruth` (same formulas, same operation order, the
-body rotation from MuJoCo's own `mju_quat2Mat`). The road projection stays in Python
-(`world.road`); of the road frame only the normal and angles are evaluated (the formula of
-`vehicle.truth.road_frame_fast`, which remains the path for other road types).
+body rotation from MuJoCo's own `mju_quat2Mat`). On the roads `vehicle.plant_truth_native`
+covers, the road projection and angles run in C too (`plant_truth_road`); elsewhere the
+projection stays in Python (`world.road`) and of the road frame only the normal and angles
+are evaluated (the formula of `vehicle.truth.road_frame_fast`). `plant_sense` is
+`Plant.sense` in one call: the ring advance of the bus (`vehicle.sensor_native`), the
+readout, the bus's ideal row and its corruption.
 `vehicle.plant_truth` remains the reference and the path with `MJDRIVE_NO_NATIVE=1`;
-tests/test_powertrain_native.py checks that both give the same signals and truth.
+tests/test_powertrain_native.py and tests/test_plant_truth_native.py check that both give the
+same signals, bus samples and truth.
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+from functools import partial
 
 import numpy as np
 
+from mjdrive.vehicle.bus import SensorSample
 from mjdrive.vehicle.plant_truth import _powertrain_values
-from mjdrive.vehicle.sensors import IdealSignals
+from mjdrive.vehicle.plant_truth_native import pack_projection
+from mjdrive.vehicle.sensors import BUS_COLUMNS, IdealSignals
 from mjdrive.vehicle.truth import GroundTruth, road_frame_fast, wrap_angle
 
 READ_SOURCE = r"""
@@ -68,6 +75,31 @@ void plant_readout(ReadArgs *a) {
 
 static double dot3(const double *a, const double *b) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* bus_advance, plant_readout, then the bus's ideal row (vehicle.sensors._COLUMNS: specific
+   force, yaw and roll rates, hand-wheel angle, engine and turbine speeds, engine torque,
+   brake pressure, the four wheel speeds, gear) written into history row bus->head, then
+   bus_corrupt (the bus sample of SensorSuite.sample_filled). */
+typedef struct {
+    ReadArgs *read; const PtOut *pt; BusArgs *bus; double steer_ratio, brake_bar;
+} SenseArgs;
+
+int sense_struct_size(void) { return (int)sizeof(SenseArgs); }
+
+void plant_sense(SenseArgs *s) {
+    bus_advance(s->bus);
+    plant_readout(s->read);
+    const double *o = s->read->out;
+    const PtOut *pt = s->pt;
+    BusArgs *b = s->bus;
+    double *row = b->hist + (long)b->head * b->n;
+    row[0] = o[1]; row[1] = o[2]; row[2] = o[3];
+    row[3] = o[4]; row[4] = o[5]; row[5] = o[10] * s->steer_ratio;
+    row[6] = pt->w_e; row[7] = pt->w_t; row[8] = pt->t_eng; row[9] = s->brake_bar;
+    for (int k = 0; k < 4; ++k) row[10 + k] = o[6 + k];
+    row[14] = (double)pt->gear;
+    bus_sample(b);
 }
 
 /* After plant_readout, with normal[] the road normal: tout = vx, vy, speed, yaw rate,
@@ -123,6 +155,30 @@ class ReadArgs(ctypes.Structure):
     ]
 
 
+class SenseArgs(ctypes.Structure):
+    """Mirror of the C `SenseArgs`."""
+
+    _fields_ = [(name, ctypes.c_void_p) for name in ("read", "pt", "bus")] + [
+        (name, ctypes.c_double) for name in ("steer_ratio", "brake_bar")
+    ]
+
+
+# The IdealSignals fields (and index) of the bus row `plant_sense` writes, in its order; must
+# be `vehicle.sensors.BUS_COLUMNS`'s (checked when a reader binds a suite).
+SENSE_ROW = (
+    *(("specific_force_mps2", i) for i in range(3)),
+    ("yaw_rate_radps", None),
+    ("roll_rate_radps", None),
+    ("steering_wheel_angle_rad", None),
+    ("engine_speed_radps", None),
+    ("turbine_speed_radps", None),
+    ("engine_torque_nm", None),
+    ("brake_pressure_bar", None),
+    *(("wheel_speed_mps", i) for i in range(4)),
+    ("gear", None),
+)
+
+
 class NativeReader:
     """`plant_readout`/`plant_truth_fill` bound to one `Plant`."""
 
@@ -144,13 +200,23 @@ class NativeReader:
         )
         pointer = ctypes.byref(self.args)
         read, fill = lib.plant_readout, lib.plant_truth_fill
-        self._read = lambda: read(pointer)
-        self._fill = lambda: fill(pointer)
+        self._read = partial(read, pointer)  # (partial: no Python frame per call)
+        self._fill = partial(fill, pointer)
         self._out = np.ctypeslib.as_array(self.args.out)
         self._tout = np.ctypeslib.as_array(self.args.tout)
         self._normal = np.ctypeslib.as_array(self.args.normal)
         self._touch = plant.data.sensordata[ix.touch_slice]  # a view: loads after mj_step2
         self._steer_ratio = plant.params.steering.ratio
+        self._lib = lib
+        packed = pack_projection(plant.road)  # the road projection in C, where it applies
+        self._proj = None
+        if packed is not None:
+            self._proj, self._proj_keep = packed
+            self._res = np.ctypeslib.as_array(self._proj.res)
+            truth_road, proj = lib.plant_truth_road, ctypes.byref(self._proj)
+            self._truth_road = partial(truth_road, pointer, proj)
+        self._suite = None  # the SensorSuite `sense` is bound to
+        self._sense = None  # its compiled fill (`plant_sense`), or None
         pv = getattr(plant.road, "plan_view", None)  # as road_frame_fast decides
         self._scalar_road = (
             pv is not None and hasattr(pv, "pose") and hasattr(plant.road, "elevation")
@@ -183,6 +249,44 @@ class NativeReader:
         out = loop.out
         return out.w_e, out.w_t, out.t_eng, out.gear, out.fuel
 
+    def _bind_sense(self, suite) -> None:
+        """Bind `plant_sense` to `suite`'s buffers (when its bus arithmetic is compiled)."""
+        self._suite, self._sense, self._sense_command = suite, None, None
+        self._stepped = False  # a compiled step has run (the powertrain outputs are C's)
+        if not suite.compiled:
+            return
+        columns = tuple((field, index) for _, field, index in BUS_COLUMNS)
+        if columns != SENSE_ROW:
+            raise RuntimeError("plant_sense writes a bus row that is not vehicle.sensors'")
+        loop = self._plant._loop
+        self._sense_args = args = SenseArgs(
+            read=ctypes.addressof(self.args),
+            pt=ctypes.addressof(loop.out),
+            bus=ctypes.addressof(suite.bus_args),
+            steer_ratio=self._steer_ratio,
+        )
+        fn, pointer = self._lib.plant_sense, ctypes.byref(args)
+        self._sense = partial(fn, pointer)
+
+    def sense(self) -> SensorSample | None:
+        """`Plant.sense` with the readout, the bus's ideal row and its corruption in one C
+        call (`plant_sense`, into `SensorSuite.sample_filled`): the numbers of
+        `suite.sample(ideal_signals())`. None where that does not apply (the suite's bus
+        arithmetic not compiled, or no compiled step run yet: the powertrain outputs are
+        the Python ones)."""
+        plant = self._plant
+        suite = plant.sensor_suite
+        if suite is not self._suite:
+            self._bind_sense(suite)
+        if self._sense is None or not (self._stepped or plant._loop.runs):
+            return None
+        self._stepped = True
+        command = plant._command
+        if command is not self._sense_command:  # the brake pressure the bus reports
+            self._sense_command = command
+            self._sense_args.brake_bar = command.brake_pressure_bar
+        return suite.sample_filled(plant.data.time, self._sense)
+
     def ideal_signals(self) -> IdealSignals:
         """`vehicle.plant_truth.ideal_signals`, the arithmetic compiled."""
         plant = self._plant
@@ -205,48 +309,85 @@ class NativeReader:
         )
 
     def truth(self, *, s_guess: float | None) -> GroundTruth:
-        """`vehicle.plant_truth.vehicle_truth`, the body-frame arithmetic compiled."""
+        """`vehicle.plant_truth.vehicle_truth`, the body-frame arithmetic compiled; on the
+        roads `vehicle.plant_truth_native` covers, the road projection and angles too."""
         plant = self._plant
-        self._read()
-        time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
-        road = plant.road
-        proj = road.project(x, y, s_guess=s_guess)
-        station, offset = float(proj.s_m), float(proj.t_m)
-        if self._scalar_road:
-            heading, bank, grade = self._road_angles(road, station, offset)
+        if self._proj is not None and s_guess is not None:
+            self._proj.s_guess = s_guess
+            self._truth_road()
+            time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
+            station, offset, heading, bank, grade = self._res.tolist()
         else:
-            frame = road_frame_fast(road, station_m=station, offset_m=offset)
-            self._normal[:] = frame.normal
-            heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
-        self._fill()
+            self._read()
+            time_s, _, _, _, _, _, _, _, _, _, rwa, x, y, z = self._out[:14].tolist()
+            road = plant.road
+            proj = road.project(x, y, s_guess=s_guess)
+            station, offset = float(proj.s_m), float(proj.t_m)
+            if self._scalar_road:
+                heading, bank, grade = self._road_angles(road, station, offset)
+            else:
+                frame = road_frame_fast(road, station_m=station, offset_m=offset)
+                self._normal[:] = frame.normal
+                heading, bank, grade = frame.heading_rad, frame.bank_rad, frame.grade_rad
+            self._fill()
         vx, vy, speed, yaw_rate, sideslip, ax, ay, roll, roll_rate, yaw = self._tout[:10].tolist()
         engine_speed, _, _, gear, fuel = self._powertrain_values()
-        return GroundTruth(
-            time_s=time_s,
-            x_m=x,
-            y_m=y,
-            z_m=z,
-            yaw_rad=yaw,
-            vx_mps=vx,
-            vy_mps=vy,
-            speed_mps=speed,
-            yaw_rate_radps=yaw_rate,
-            sideslip_rad=sideslip,
-            ax_mps2=ax,
-            ay_mps2=ay,
-            roll_rad=roll,
-            roll_rate_radps=roll_rate,
-            road_bank_rad=bank,
-            road_grade_rad=grade,
-            station_m=station,
-            lateral_offset_m=offset,
-            heading_error_rad=wrap_angle(yaw - heading),
-            road_wheel_angle_rad=rwa,
-            engine_speed_radps=engine_speed,
-            gear=gear,
-            fuel_rate_gps=fuel,
-            wheel_normal_load_n=self._touch.copy(),
+        return GroundTruth(  # positionally, in TRUTH_FIELDS order (half a keyword call's cost)
+            time_s,
+            x,
+            y,
+            z,
+            yaw,
+            vx,
+            vy,
+            speed,
+            yaw_rate,
+            sideslip,
+            ax,
+            ay,
+            roll,
+            roll_rate,
+            bank,
+            grade,
+            station,
+            offset,
+            wrap_angle(yaw - heading),
+            rwa,
+            engine_speed,
+            gear,
+            fuel,
+            self._touch.copy(),
         )
 
 
-__all__ = ["READ_SOURCE", "NativeReader", "ReadArgs"]
+# GroundTruth's fields in their order, as `NativeReader.truth` passes them (checked against the
+# dataclass by tests/test_plant_truth_native.py).
+TRUTH_FIELDS = (
+    "time_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "yaw_rad",
+    "vx_mps",
+    "vy_mps",
+    "speed_mps",
+    "yaw_rate_radps",
+    "sideslip_rad",
+    "ax_mps2",
+    "ay_mps2",
+    "roll_rad",
+    "roll_rate_radps",
+    "road_bank_rad",
+    "road_grade_rad",
+    "station_m",
+    "lateral_offset_m",
+    "heading_error_rad",
+    "road_wheel_angle_rad",
+    "engine_speed_radps",
+    "gear",
+    "fuel_rate_gps",
+    "wheel_normal_load_n",
+)
+
+
+__all__ = ["READ_SOURCE", "SENSE_ROW", "TRUTH_FIELDS", "NativeReader", "ReadArgs", "SenseArgs"]

@@ -1,14 +1,21 @@
 """The wheel contact planes placed in C: `world.road.Road.frame` and `world.road_contact`'s
 foot-point solver, compiled into the plant's kernel library.
 
-`contact_place` reads each wheel body's centre from `mjData.xpos` (current after
-`mj_kinematics`), solves the foot point on the analytic road from the packed road
-(`world.road_contact.pack_road`: plan-view knots with their 8-point Gauss-Legendre
-quadrature, cubic elevation and superelevation records, the crossfall records and the lateral
-shape's pieces, groups and rows) and writes the plane's mocap pose.
-`plant_steps` (`vehicle.plant_native`) calls `mj_kinematics` and `contact_place` before every
-`mj_step1`, so the planes follow the wheels without leaving C. The arithmetic is the Python
-reference's (same formulas, same order; `tests/test_wheel_contact.py` checks agreement).
+`contact_place` reads each wheel body's centre (`mjData.xpos` after `mj_kinematics`, or the
+centres `vehicle.wheel_contact_centres` computes), solves the foot point on the analytic road
+from the packed road (`world.road_contact.pack_road`: plan-view knots, cubic elevation and
+superelevation records, the crossfall records and the lateral shape's pieces, groups and
+rows) and writes the plane's mocap pose. `plant_steps` (`vehicle.plant_native`) places the
+planes before every `mj_step1`, so they follow the wheels without leaving C. The arithmetic
+is the Python reference's (same formulas; `tests/test_wheel_contact*.py` check agreement),
+with shortcuts (docs/speed.md, "Plant wrapper"): a line or arc knot's position is the closed
+form of the quadrature's integral, (cos, sin)(h0 + w) sin(w) / w, and its heading the angle
+sum, both from the knot heading's cosine and sine (packed once): one sincos a frame (the
+8-point Gauss-Legendre quadrature stays for clothoid knots; they agree to 1e-9 m); each
+wheel's solve starts with the frame its last solve ended on (a one-point cache: the road is
+immutable, so the same (s, t) is the same frame to the last bit); the grade's atan/sin/cos
+and the bank's sin/cos are reused while the slope and bank repeat; the iteration stops when
+the steps still to come are below the tolerance (`world.road_contact.foot_points`).
 """
 
 from __future__ import annotations
@@ -40,6 +47,9 @@ typedef struct {
     const double *lhp, *lhm, *lho, *lhs, *lhl, *lhw, *lhh;
     const double *lhb;      /* route stations where a lane height may jump along s, sorted */
     int nlh, nlhb;
+    double *cache;          /* per wheel the last frame (s, t, P, dP/ds, dP/dt), or NULL */
+    double *trig;           /* the last grade slope and bank with their atan, sin, cos, or NULL */
+    const double *ktrig;    /* per knot (cos, sin) of its heading, or NULL */
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -187,28 +197,65 @@ static void lateral_height(const ContactArgs *a, double s, double t, double *h, 
     }
 }
 
+/* x and y the same double, sign of zero included (a cache key) */
+static int same(double x, double y) { return x == y && signbit(x) == signbit(y); }
+
 /* Road.frame: P(s, t), dP/ds, dP/dt. */
 static void road_frame(const ContactArgs *a, double s, double t, double *P, double *Ps,
                        double *Pt) {
     /* knot (s, x, y, heading, curvature, curvature rate, arc length per station) */
-    const double *kn = a->knots + 7 * last_le(a->knots, 7, a->nk, s);
+    int ki = last_le(a->knots, 7, a->nk, s);
+    const double *kn = a->knots + 7 * ki;
     double u = s - kn[0], h0 = kn[3], k0 = kn[4], dk = kn[5], sc = kn[6];
-    double cx = 0.0, cy = 0.0;
-    for (int j = 0; j < 8; ++j) {
-        double uu = u * a->gl[j];
-        double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
-        cx += a->gl[8 + j] * cos(th);
-        cy += a->gl[8 + j] * sin(th);
+    double cx = 0.0, cy = 0.0, ch, sh;  /* ch, sh: cos, sin of the heading at s */
+    double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
+    if (dk == 0.0) {
+        /* a line or an arc: the quadrature's integral in closed form, (1/u) int_0^u
+           (cos, sin)(h0 + sc k0 v) dv = (cos, sin)(h0 + w) sin(w) / w, w = sc k0 u / 2;
+           the heading h0 + 2 w by the angle sum */
+        double w = 0.5 * sc * k0 * u, cw = cos(w), sw = sin(w), cm, sm;
+        double sinc = fabs(w) < 1e-4 ? 1.0 - w * w / 6.0 : sw / w;
+        if (a->ktrig) {  /* (cos, sin)(h0 + w) by the angle sum from the knot's heading */
+            const double *kt = a->ktrig + 2 * ki;
+            cm = kt[0] * cw - kt[1] * sw;
+            sm = kt[1] * cw + kt[0] * sw;
+        } else {
+            cm = cos(h0 + w);
+            sm = sin(h0 + w);
+        }
+        cx = sinc * cm;
+        cy = sinc * sm;
+        ch = cm * cw - sm * sw;
+        sh = sm * cw + cm * sw;
+    } else {
+        for (int j = 0; j < 8; ++j) {
+            double uu = u * a->gl[j];
+            double th = h0 + sc * (k0 * uu + 0.5 * dk * uu * uu);
+            cx += a->gl[8 + j] * cos(th);
+            cy += a->gl[8 + j] * sin(th);
+        }
+        ch = cos(heading);
+        sh = sin(heading);
     }
     double x = kn[1] + sc * u * cx, y = kn[2] + sc * u * cy;
-    double heading = h0 + sc * (k0 * u + 0.5 * dk * u * u), k = k0 + dk * u;
     double z, dz, ddz, phi, dphi;
     profile(a->elev, a->ne, s, &z, &dz, &ddz);
     profile(a->sup, a->ns, s, &phi, &dphi, NULL);
-    double g = atan(dz), dg = ddz / (1.0 + dz * dz);
-    double ch = cos(heading), sh = sin(heading);
+    double dg = ddz / (1.0 + dz * dz), g, sg, cg, sp, cp;
+    double *tc = a->trig;  /* grade and bank repeat along a constant-grade / -bank stretch */
+    if (tc && same(tc[0], dz)) {
+        g = tc[1]; sg = tc[2]; cg = tc[3];
+    } else {
+        g = atan(dz); sg = sin(g); cg = cos(g);
+        if (tc) { tc[0] = dz; tc[1] = g; tc[2] = sg; tc[3] = cg; }
+    }
+    if (tc && same(tc[4], phi)) {
+        sp = tc[5]; cp = tc[6];
+    } else {
+        sp = sin(phi); cp = cos(phi);
+        if (tc) { tc[4] = phi; tc[5] = sp; tc[6] = cp; }
+    }
     double tx = ch, ty = sh, nx = -sh, ny = ch;
-    double sg = sin(g), cg = cos(g), sp = sin(phi), cp = cos(phi);
     double ea = -sg * sp, eb = cp, ec = cg * sp;
     double da = -cg * dg * sp - sg * cp * dphi;
     double db = -sp * dphi;
@@ -306,14 +353,34 @@ static void nearest_step(const ContactArgs *a, const double *c, double s, double
 
 static double clip_step(double x) { return x < -5.0 ? -5.0 : (x > 5.0 ? 5.0 : x); }
 
+/* road_frame through a one-point cache (s, t, P, Ps, Pt: 11 doubles, or NULL): a wheel's
+   solve starts where its last one ended, so its first frame is the last one's final frame
+   (the road is immutable: the same (s, t) gives the same frame to the last bit). */
+static void frame_cached(const ContactArgs *a, double *cache, double s, double t, double *P,
+                         double *Ps, double *Pt) {
+    if (cache && same(cache[0], s) && same(cache[1], t)) {
+        for (int i = 0; i < 3; ++i) {
+            P[i] = cache[2 + i]; Ps[i] = cache[5 + i]; Pt[i] = cache[8 + i];
+        }
+        return;
+    }
+    road_frame(a, s, t, P, Ps, Pt);
+    if (cache) {
+        cache[0] = s; cache[1] = t;
+        for (int i = 0; i < 3; ++i) {
+            cache[2 + i] = P[i]; cache[5 + i] = Ps[i]; cache[8 + i] = Pt[i];
+        }
+    }
+}
+
 /* world.road_contact.foot_points for one centre; returns iterations, negated if the step
    never fell below the tolerance. */
-int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
-                 double *n) {
-    double Ps[3], Pt[3];
+static int foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+                double *n, double *cache) {
+    double Ps[3], Pt[3], last = 0.0;
     int it = 0, ok = 0;
     while (it < 20) {
-        road_frame(a, *s, *t, P, Ps, Pt);
+        frame_cached(a, cache, *s, *t, P, Ps, Pt);
         double d[3] = {c[0] - P[0], c[1] - P[1], c[2] - P[2]};
         double a11 = Ps[0] * Ps[0] + Ps[1] * Ps[1] + Ps[2] * Ps[2];
         double a12 = Ps[0] * Pt[0] + Ps[1] * Pt[1] + Ps[2] * Pt[2];
@@ -326,9 +393,17 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
         *s += ds;
         *t += dt;
         ++it;
-        if (fabs(ds) < 1e-10 && fabs(dt) < 1e-10) { ok = 1; break; }
+        double step = fabs(ds) > fabs(dt) ? fabs(ds) : fabs(dt);
+        if (step < 1e-10) { ok = 1; break; }
+        /* converging linearly at the ratio r = step / last: the steps still to come sum to
+           about step r / (1 - r) (world.road_contact.foot_points) */
+        if (it > 1 && step < 0.5 * last && step * step / (last - step) < 1e-10) {
+            ok = 1;
+            break;
+        }
+        last = step;
     }
-    road_frame(a, *s, *t, P, Ps, Pt);
+    frame_cached(a, cache, *s, *t, P, Ps, Pt);
     n[0] = Ps[1] * Pt[2] - Ps[2] * Pt[1];
     n[1] = Ps[2] * Pt[0] - Ps[0] * Pt[2];
     n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
@@ -338,11 +413,17 @@ int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, do
     return ok ? it : -it;
 }
 
+int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+                 double *n) {
+    return foot(a, c, s, t, P, n, NULL);
+}
+
 /* Place every wheel's plane at its foot point (mjData.xpos must be current). */
 void contact_place(ContactArgs *a, const double *xpos, double *mocap_pos, double *mocap_quat) {
     for (int w = 0; w < a->nwheel; ++w) {
         double *P = a->pos + 3 * w, *n = a->normal + 3 * w;
-        int it = contact_foot(a, xpos + 3 * a->body[w], a->s + w, a->t + w, P, n);
+        double *cache = a->cache ? a->cache + 11 * w : NULL;
+        int it = foot(a, xpos + 3 * a->body[w], a->s + w, a->t + w, P, n, cache);
         a->iterations[w] = it;
         if (it < 0) a->failures += 1;
         double *mp = mocap_pos + 3 * a->mocap[w], *mq = mocap_quat + 4 * a->mocap[w];
@@ -369,6 +450,7 @@ class ContactArgs(ctypes.Structure):
         + [(name, ctypes.c_int) for name in ("ncl", "ncr", "nsp", "lateral")]
         + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
+        + [("cache", _P), ("trig", _P), ("ktrig", _P)]
     )
 
 
