@@ -20,8 +20,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import statistics
-from collections import deque
 from dataclasses import dataclass
+from math import isfinite
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from mjdrive.vehicle.bus import WHEEL_ORDER, SensorSample
 
 _INERTIAL = {"ax": 0, "ay": 1, "az": 2, "yaw_rate": None, "roll_rate": None}
 _FIELD = {"yaw_rate": "yaw_rate_radps", "roll_rate": "roll_rate_radps"}
+_NAMES = tuple(_INERTIAL)
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,55 +50,72 @@ class ScreenConfig:
 
 class SensorScreen:
     """Call `screen(sample)` with every bus sample; returns the sample with implausible values
-    set to NaN."""
+    set to NaN.
+
+    Per-channel state lives in flat lists indexed like `_INERTIAL` (one loop of plain floats
+    per sample: this runs at 100 Hz in every run); the liveness window is a ring of 0/1 with a
+    running sum, the same arithmetic as a bounded deque."""
 
     def __init__(self, config: ScreenConfig | None = None) -> None:
         self.config = cfg = config or ScreenConfig()
-        window = max(2, round(cfg.live_window_s * cfg.rate_hz))
-        self._changes = {name: deque(maxlen=window) for name in _INERTIAL}
-        self._changed_count = dict.fromkeys(_INERTIAL, 0)  # sum of each deque, kept running
-        self._last: dict[str, float] = {}
-        self._repeats = dict.fromkeys(_INERTIAL, 0)
-        self._frozen: set[str] = set()
+        n = len(_INERTIAL)
+        self._window = window = max(2, round(cfg.live_window_s * cfg.rate_hz))
+        self._ring = [[0] * window for _ in range(n)]  # changed flags, oldest at `_pos`
+        self._pos = [0] * n
+        self._filled = [0] * n  # entries in the ring (up to `window`)
+        self._changed_count = [0] * n  # sum of each ring, kept running
+        self._last: list[float | None] = [None] * n
+        self._repeats = [0] * n
+        self._frozen = [False] * n
         self._frozen_after = max(1, round(cfg.frozen_s * cfg.rate_hz))
+        self._live_need = cfg.live_fraction  # times the ring's fill
         self.flags: tuple[str, ...] = ()
 
-    @staticmethod
-    def _value(sample: SensorSample, name: str) -> float:
-        index = _INERTIAL[name]
-        if index is not None:
-            return float(sample.specific_force_mps2[index])
-        return float(getattr(sample, _FIELD[name]))
-
-    def _frozen_check(self, name: str, value: float) -> bool:
-        """True when the channel is stuck (see the module docstring)."""
-        cfg, changes = self.config, self._changes[name]
-        last = self._last.get(name)
-        self._last[name] = value
-        if last is None or not math.isfinite(value):
+    def _frozen_check(self, k: int, value: float) -> bool:
+        """True when channel `k` (finite `value`) is stuck (see the module docstring)."""
+        last = self._last[k]
+        self._last[k] = value
+        if last is None:
             return False
         changed = value != last
+        frozen = self._frozen
         if changed:
-            self._repeats[name] = 0
-            self._frozen.discard(name)
+            self._repeats[k] = repeats = 0
+            frozen[k] = False
         else:
-            self._repeats[name] += 1
-        count = self._changed_count[name]
-        live = len(changes) == changes.maxlen and count >= cfg.live_fraction * len(changes)
-        if name not in self._frozen:
-            if len(changes) == changes.maxlen:
-                count -= changes[0]
-            changes.append(changed)
-            self._changed_count[name] = count + changed
-        if self._repeats[name] >= self._frozen_after and (live or name in self._frozen):
-            self._frozen.add(name)
-        return name in self._frozen
+            self._repeats[k] = repeats = self._repeats[k] + 1
+        count, filled, window = self._changed_count[k], self._filled[k], self._window
+        live = filled == window and count >= self._live_need * filled
+        if not frozen[k]:
+            ring, pos = self._ring[k], self._pos[k]
+            if filled == window:
+                count -= ring[pos]
+            else:
+                self._filled[k] = filled + 1
+            ring[pos] = 1 if changed else 0
+            self._pos[k] = pos + 1 if pos + 1 < window else 0
+            self._changed_count[k] = count + changed
+        if repeats >= self._frozen_after and (live or frozen[k]):
+            frozen[k] = True
+        return frozen[k]
 
-    def _wheel_outliers(self, wheels: list[float]) -> list[int]:
-        cfg, bad = self.config, []
+    def _wheel_outliers(self, wheels: list[float], complete: bool) -> list[int]:
+        """The one wheel far from the median of the others (`complete`: all four finite)."""
+        cfg = self.config
+        if complete:
+            # all four finite: the median of the other three is the 3rd smallest of the four
+            # for a wheel below it, else the 2nd (equal values where both apply)
+            _, low, high, _ = sorted(wheels)
+            bad = []
+            for i, w in enumerate(wheels):
+                ref = high if w < high else low
+                if abs(w - ref) > cfg.wheel_tolerance_mps + cfg.wheel_tolerance_ratio * abs(ref):
+                    bad.append(i)
+            return bad if len(bad) == 1 else []
+        bad = []
         for i in range(4):
-            others = [w for j, w in enumerate(wheels) if j != i and math.isfinite(w)]
-            if len(others) < 2 or not math.isfinite(wheels[i]):
+            others = [w for j, w in enumerate(wheels) if j != i and isfinite(w)]
+            if len(others) < 2 or not isfinite(wheels[i]):
                 continue
             ref = statistics.median(others)
             tolerance = cfg.wheel_tolerance_mps + cfg.wheel_tolerance_ratio * abs(ref)
@@ -108,22 +126,31 @@ class SensorScreen:
     def screen(self, sample: SensorSample) -> SensorSample:
         flags: list[str] = []
         force = sample.specific_force_mps2
+        values = (
+            float(force[0]),
+            float(force[1]),
+            float(force[2]),
+            float(sample.yaw_rate_radps),
+            float(sample.roll_rate_radps),
+        )
         changes: dict[str, float] = {}
-        for name, index in _INERTIAL.items():
-            value = self._value(sample, name)
-            if not math.isfinite(value):
-                flags.append(f"{name} missing")
-            elif self._frozen_check(name, value):
+        for k, value in enumerate(values):
+            if not isfinite(value):
+                flags.append(f"{_NAMES[k]} missing")
+            elif self._frozen_check(k, value):
+                name = _NAMES[k]
                 flags.append(f"{name} frozen")
+                index = _INERTIAL[name]
                 if index is not None:
                     force = np.array(force, dtype=float)  # a copy: the sample stays unchanged
                     force[index] = math.nan
                 else:
                     changes[_FIELD[name]] = math.nan
         wheels = [float(w) for w in sample.wheel_speed_mps]
-        if not all(math.isfinite(w) for w in wheels):
+        complete = all(map(isfinite, wheels))
+        if not complete:
             flags.append("wheel_speed missing")
-        outliers = self._wheel_outliers(wheels)
+        outliers = self._wheel_outliers(wheels, complete)
         for i in outliers:
             flags.append(f"wheel_speed {WHEEL_ORDER[i]} implausible")
             wheels[i] = math.nan
