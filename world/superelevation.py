@@ -102,10 +102,14 @@ def design_superelevation_rate(
     """Design superelevation rate e (m/m, unsigned) for a curve of radius R (method 5)."""
     if not (np.isfinite(radius_m) and radius_m > 0):
         raise ValueError(f"radius_m must be a positive finite number of metres, got {radius_m}")
-    v_kph, d_pi, d_max, h_pi, s1, s2, m_o = _method5_constants(
-        float(design_speed_mps), float(e_max)
+    return _method5_rate(
+        1.0 / radius_m, _method5_constants(float(design_speed_mps), float(e_max)), e_max
     )
-    d = 1.0 / radius_m
+
+
+def _method5_rate(d: float, constants: tuple[float, ...], e_max: float) -> float:
+    """Method 5's e at curvature d = 1/R from `_method5_constants`."""
+    v_kph, d_pi, d_max, h_pi, s1, s2, m_o = constants
     if d >= d_max:
         return e_max
     if d <= d_pi:
@@ -122,10 +126,17 @@ def design_bank_rad(curvature_1pm, design_speed_mps: float, e_max: float = 0.08)
     ISO / OpenDRIVE sign (docs/conventions.md). Straight (kappa = 0) gives 0.
     """
     k = np.asarray(curvature_1pm, dtype=float)
-    out = np.zeros_like(k)
-    for idx in np.ndindex(k.shape):
-        kk = float(k[idx])
+    out = np.zeros(k.size)
+    constants = None  # looked up (and e_max checked) at the first curved point
+    for i, kk in enumerate(k.ravel().tolist()):  # plain floats: a lane keeper's 40-point horizon
         if kk != 0.0:
-            e = design_superelevation_rate(1.0 / abs(kk), design_speed_mps, e_max)
-            out[idx] = -math.copysign(math.atan(e), kk)
-    return out
+            radius = 1.0 / abs(kk)
+            if not (math.isfinite(radius) and radius > 0):
+                raise ValueError(
+                    f"radius_m must be a positive finite number of metres, got {radius}"
+                )
+            if constants is None:
+                constants = _method5_constants(float(design_speed_mps), float(e_max))
+            e = _method5_rate(1.0 / radius, constants, e_max)
+            out[i] = -math.copysign(math.atan(e), kk)
+    return out.reshape(k.shape)
