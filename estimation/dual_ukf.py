@@ -9,7 +9,6 @@ corrections to eq. 2.24-2.29: docs/dual-ukf.md.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
@@ -181,8 +180,8 @@ class DualUkf:
         scale = dt / cfg.step_s
         # previous-step estimates exchanged between the filters (Fig. 2.2)
         vx, _, grade, grade_rate = self._long.x.tolist()[:4]
-        vy, r = self._lat.x[0], self._lat.x[1]
-        rvy = float(r * vy)
+        vy, r = self._lat.x.tolist()[:2]
+        rvy = r * vy
         long_in = rm.LongitudinalInputs(
             accel_increment_mps2=self._force_increment(gear, engine, locked)
             + (rvy - self._prev_rvy),
@@ -219,26 +218,33 @@ class DualUkf:
             self._start_lat(z_lat, t)
             reinit = True
         bound = cfg.max_road_angle_rad
-        if self._long.diverged or abs(self._long.x[2]) > bound:
+        if self._long.diverged or abs(self._long.x.item(2)) > bound:
             LOG.warning("dual UKF: longitudinal filter diverged at t=%.2f s; re-initialised", t)
             self._start_long(z_long, t)
             reinit = True
-        x_lat = self._lat.x
+        x_lat = self._lat.x.tolist()
         roll_bad = not cfg.lumped_bank_roll and abs(x_lat[4]) > cfg.max_roll_rad
         if self._lat.diverged or abs(x_lat[2]) > bound or roll_bad:
             LOG.warning("dual UKF: lateral filter diverged at t=%.2f s; re-initialised", t)
             self._start_lat(z_lat, t)
             reinit = True
         self.reinitialisations += int(reinit)
-        estimate = self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
-        gated = up_long.gated + up_lat.gated
-        return dataclasses.replace(estimate, gated=gated) if gated else estimate
+        return self._build(
+            t,
+            up_long,
+            up_lat,
+            tuple(skipped),
+            reinitialised=reinit,
+            gated=up_long.gated + up_lat.gated,
+        )
 
     def _persistent_rejections(
         self, t: float, gated_long: tuple[str, ...], gated_lat: tuple[str, ...]
     ) -> tuple[list[str], list[str]]:
         """Track how long each measurement has been gated; the names rejected for longer than
         `gate_accept_s`, per filter (their runs restart)."""
+        if not (gated_long or gated_lat or self._gated_since):
+            return [], []  # nothing gated now or before (the usual step)
         gated = set(gated_long + gated_lat)
         for name in list(self._gated_since):
             if name not in gated:
@@ -414,6 +420,7 @@ class DualUkf:
         skipped: tuple[str, ...],
         *,
         reinitialised: bool,
+        gated: tuple[str, ...] = (),
     ) -> RoadStateEstimate:
         gyro = self._gyro_bias
         warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
@@ -430,4 +437,5 @@ class DualUkf:
             skipped=skipped,
             valid=t >= warm - 1e-9 and not reinitialised,
             reinitialised=reinitialised,
+            gated=gated,
         )

@@ -37,22 +37,23 @@ def build_estimate(
     skipped: tuple[str, ...],
     valid: bool,
     reinitialised: bool,
+    gated: tuple[str, ...] = (),
 ) -> RoadStateEstimate:
     """Public-sign estimate; the longitudinal state may lack the ax-bias entry, the lateral one
     the roll pair (lumped ablation: roll 0, bank = bank + roll). `gyro_bias` is (value, std)."""
     xl, xa = long_x.tolist(), lat_x.tolist()
-    sl = np.sqrt(long_P.diagonal()).tolist()
-    sa = np.sqrt(lat_P.diagonal()).tolist()
+    dl, da = long_P.diagonal().tolist(), lat_P.diagonal().tolist()
+    sl, sa = [_sqrt(v) for v in dl], [_sqrt(v) for v in da]
     if len(xl) == 4:
         xl.append(0.0)
         sl.append(0.0)
     if lumped:
         xa, sa = xa + [0.0, 0.0], sa + [0.0, 0.0]
-        bankroll_var = lat_P[2, 2]
+        bankroll_var = da[2]
     else:
-        bankroll_var = lat_P[2, 2] + lat_P[4, 4] + 2.0 * lat_P[2, 4]
+        bankroll_var = da[2] + da[4] + 2.0 * lat_P.item(2, 4)
     std = dict(zip(STD_KEYS, sl + [sa[0], sa[1], sa[2], sa[4], sa[5], gyro_bias[1]], strict=True))
-    std["bankroll_rad"] = math.sqrt(max(float(bankroll_var), 0.0))
+    std["bankroll_rad"] = math.sqrt(max(bankroll_var, 0.0))
     nu = (up_long.innovation.tolist() + _NAN2 if up_long else _NAN3)[:3] + (
         up_lat.innovation.tolist() if up_lat else _NAN2
     )
@@ -80,4 +81,10 @@ def build_estimate(
         skipped=tuple(dict.fromkeys(skipped)) if skipped else (),
         innovation=dict(zip(MEASUREMENT_KEYS, nu, strict=True)),
         innovation_std=dict(zip(MEASUREMENT_KEYS, nu_std, strict=True)),
+        gated=gated,
     )
+
+
+def _sqrt(v: float) -> float:
+    """`np.sqrt` of one float (NaN below zero) without a numpy call."""
+    return math.sqrt(v) if v >= 0.0 else math.nan

@@ -15,16 +15,15 @@ N_CHANNELS = 12
 
 def channels(s: SensorSample) -> list[float]:
     """The channels the estimator uses, as Python floats (wheel speeds at W0..W0+3)."""
-    fx, fy = s.specific_force_mps2[0:2]
-    fl, fr, rl, rr = s.wheel_speed_mps
+    force, wheels = s.specific_force_mps2, s.wheel_speed_mps
     return [
-        float(fx),
-        float(fy),
+        float(force[0]),
+        float(force[1]),
         float(s.yaw_rate_radps),
-        float(fl),
-        float(fr),
-        float(rl),
-        float(rr),
+        float(wheels[0]),
+        float(wheels[1]),
+        float(wheels[2]),
+        float(wheels[3]),
         float(s.steering_wheel_angle_rad),
         float(s.engine_torque_nm),
         float(s.engine_speed_radps),

@@ -48,8 +48,12 @@ def record_row(
     s("truth/engine_speed_rpm", truth.engine_speed_radps * 60.0 / (2.0 * math.pi))
     s("truth/gear", truth.gear)
     s("truth/fuel_rate_gps", truth.fuel_rate_gps)
-    for i, load in enumerate(np.asarray(truth.wheel_normal_load_n)):
-        s(f"truth/normal_load_{i}_n", load)
+    loads = np.asarray(truth.wheel_normal_load_n).ravel().tolist()
+    names = (
+        _LOAD_NAMES if len(loads) == 4 else [f"truth/normal_load_{i}_n" for i in range(len(loads))]
+    )
+    for name, load in zip(names, loads, strict=True):
+        s(name, load)
     if sample is not None:
         s("sensors/ax_mps2", sample.specific_force_mps2[0])
         s("sensors/ay_mps2", sample.specific_force_mps2[1])
@@ -57,14 +61,14 @@ def record_row(
         s("sensors/steering_wheel_deg", sample.steering_wheel_angle_rad * DEG)
         s("sensors/engine_torque_nm", sample.engine_torque_nm)
         s("sensors/brake_pressure_bar", sample.brake_pressure_bar)
-        s("sensors/wheel_speed_mean_kph", float(np.nanmean(sample.wheel_speed_mps)) * KPH_PER_MPS)
+        s("sensors/wheel_speed_mean_kph", _nanmean(sample.wheel_speed_mps) * KPH_PER_MPS)
     if command is not None:
         s("commands/steering_wheel_deg", command.road_wheel_angle_rad * steering_ratio * DEG)
         s("commands/throttle", command.throttle)
         s("commands/brake_pressure_bar", command.brake_pressure_bar)
     s("commands/acceleration_mps2", accel_cmd_mps2)
     for key, value in lateral_details.items():
-        s(f"control/{key}", value)
+        s(_CONTROL_NAMES.get(key) or _control_name(key), value)
     _record_pairs(trace, truth, estimate)
     if pose is not None:
         trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quat_wxyz]))
@@ -103,12 +107,13 @@ def _record_pairs(trace: Trace, truth, estimate) -> None:
     stds = _estimate_stds(estimate)
     for name, value in truth_values.items():
         trace.pair(name, estimate=estimates[name], truth=value, std=stds.get(name, np.nan))
+    innovation_std = getattr(estimate, "innovation_std", {})
     for key, value in getattr(estimate, "innovation", {}).items():
-        name, scale = INNOVATION_CHANNELS.get(key, (key, 1.0))
-        std = getattr(estimate, "innovation_std", {}).get(key, np.nan)
-        trace.scalar(f"innovations/{name}/value", scale * value)
-        trace.scalar(f"innovations/{name}/plus_3sigma", 3.0 * scale * std)
-        trace.scalar(f"innovations/{name}/minus_3sigma", -3.0 * scale * std)
+        names, scale = _INNOVATION_NAMES.get(key) or _innovation_names(key)
+        std = innovation_std.get(key, np.nan)
+        trace.scalar(names[0], scale * value)
+        trace.scalar(names[1], 3.0 * scale * std)
+        trace.scalar(names[2], -3.0 * scale * std)
 
 
 # Innovation keys of estimation.estimate_builder.MEASUREMENT_KEYS -> channel name with its unit,
@@ -121,6 +126,38 @@ INNOVATION_CHANNELS = {
     "yaw_rate": ("yaw_rate_degps", DEG),
     "yaw_rate_wheels": ("yaw_rate_wheels_degps", DEG),
 }
+
+
+_LOAD_NAMES = tuple(f"truth/normal_load_{i}_n" for i in range(4))
+_CONTROL_NAMES: dict[str, str] = {}  # controller detail key -> channel name, made once
+_INNOVATION_NAMES: dict[str, tuple[tuple[str, str, str], float]] = {}
+
+
+def _control_name(key: str) -> str:
+    name = _CONTROL_NAMES[key] = f"control/{key}"
+    return name
+
+
+def _innovation_names(key: str) -> tuple[tuple[str, str, str], float]:
+    """The value and +-3 sigma channel names of an innovation key, and its display factor."""
+    name, scale = INNOVATION_CHANNELS.get(key, (key, 1.0))
+    entry = _INNOVATION_NAMES[key] = (
+        (f"innovations/{name}/value", f"innovations/{name}/plus_3sigma",
+         f"innovations/{name}/minus_3sigma"),
+        scale,
+    )  # fmt: skip
+    return entry
+
+
+def _nanmean(values) -> float:
+    """`np.nanmean` of a few values (the four wheel speeds) in plain floats: the same sum in
+    the same order, NaN (without numpy's warning) when all are NaN."""
+    total, count = 0.0, 0
+    for v in np.asarray(values, dtype=float).ravel().tolist():
+        if v == v:
+            total += v
+            count += 1
+    return total / count if count else math.nan
 
 
 def _estimate_stds(estimate) -> dict[str, float]:

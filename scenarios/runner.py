@@ -483,8 +483,12 @@ the loop spends outside these and the stack is the runner's own overhead (`mjdri
 
 def _finite_mean(values) -> float:
     """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    finite = [v for v in values if math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else 0.0
+    total, count = 0, 0
+    for v in np.asarray(values, dtype=float).ravel().tolist():  # plain floats, summed in order
+        if math.isfinite(v):
+            total += v
+            count += 1
+    return total / count if count else 0.0
 
 
 @dataclass

@@ -9,7 +9,9 @@ order. Integer arithmetic keeps the schedule free of floating-point drift over l
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+MAX_CYCLE_TICKS = 4096  # `due_at` tables a schedule whose pattern repeats within this many ticks
 
 
 class ScheduleError(ValueError):
@@ -21,6 +23,9 @@ class MultiRateSchedule:
     physics_step_s: float
     period_steps: dict[str, int]  # component name -> period in physics steps
     tick_steps: int  # physics steps per schedule tick (gcd of all periods)
+    # `due_at` of one whole cycle (the ticks after which every component is due again), made
+    # at the first call; empty when the cycle is longer than MAX_CYCLE_TICKS
+    _cycle: list[dict[str, bool]] | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def build(cls, *, physics_step_s: float, rates_hz: dict[str, float]) -> MultiRateSchedule:
@@ -54,6 +59,22 @@ class MultiRateSchedule:
         return (tick * self.tick_steps) % self.period_steps[name] == 0
 
     def due_at(self, tick: int) -> dict[str, bool]:
-        """`due` of every component at this tick, in one pass (the runner asks every tick)."""
+        """`due` of every component at this tick, in one pass (the runner asks every tick;
+        a copy of the cycle's table entry where the cycle is short)."""
+        cycle = self._cycle
+        if cycle is None:
+            cycle = self._make_cycle()
+        if cycle:
+            return dict(cycle[tick % len(cycle)])
+        return self._due_at(tick)
+
+    def _due_at(self, tick: int) -> dict[str, bool]:
         phase = tick * self.tick_steps
         return {name: phase % steps == 0 for name, steps in self.period_steps.items()}
+
+    def _make_cycle(self) -> list[dict[str, bool]]:
+        period = math.lcm(*self.period_steps.values()) if self.period_steps else 1
+        ticks = period // self.tick_steps  # tick_steps divides every period, so the lcm too
+        cycle = [self._due_at(t) for t in range(ticks)] if ticks <= MAX_CYCLE_TICKS else []
+        object.__setattr__(self, "_cycle", cycle)
+        return cycle

@@ -24,6 +24,19 @@ import numpy as np
 _NAN_BLOCK = array("d", [math.nan]) * 1024
 
 
+_PAIR_NAMES: dict[str, tuple[str, str, str]] = {}
+
+
+def _pair_names(name: str) -> tuple[str, str, str]:
+    """The channel names of `Trace.pair(name)` (made once per name)."""
+    names = _PAIR_NAMES[name] = (
+        f"pairs/{name}/estimate",
+        f"pairs/{name}/truth",
+        f"pairs/{name}/std",
+    )
+    return names
+
+
 def _pad(column: array, length: int) -> None:
     """Extend `column` with NaN up to `length` values."""
     while len(column) < length:
@@ -66,6 +79,10 @@ class Trace:
         self._columns: dict[str, array] = {}
         self._vectors: dict[str, _VectorChannel] = {}
         self._row: dict[str, float] = {}
+        # the last flushed row's channel names and columns: a row with the same names in the
+        # same order (the usual case) appends without a lookup or a length check
+        self._row_keys: tuple[str, ...] = ()
+        self._row_columns: list[array] = []
         self.events: list[tuple[float, str]] = []
         self.static: dict[str, Any] = {}
 
@@ -78,10 +95,12 @@ class Trace:
 
     def pair(self, name: str, *, estimate: float, truth: float, std: float | None = None) -> None:
         """Log an estimate beside its ground truth (and its 1-sigma, if the estimator has one)."""
-        self._row[f"pairs/{name}/estimate"] = float(estimate)
-        self._row[f"pairs/{name}/truth"] = float(truth)
+        names = _PAIR_NAMES.get(name) or _pair_names(name)
+        row = self._row
+        row[names[0]] = float(estimate)
+        row[names[1]] = float(truth)
         if std is not None:
-            self._row[f"pairs/{name}/std"] = float(std)
+            row[names[2]] = float(std)
 
     def vector(self, name: str, value: np.ndarray) -> None:
         """A fixed-size vector channel (poses, predicted paths), stamped with the row's time."""
@@ -96,16 +115,23 @@ class Trace:
     def _flush_row(self) -> None:
         if not self._time:
             return
+        row = self._row
+        self._row = {}
+        keys = tuple(row)
+        if keys == self._row_keys:  # every column was appended by the previous row: length n
+            for column, value in zip(self._row_columns, row.values(), strict=True):
+                column.append(value)
+            return
         n = len(self._time) - 1  # the row being closed; columns it skips are padded lazily
         columns = self._columns
-        for name, value in self._row.items():
+        for name, value in row.items():
             column = columns.get(name)
             if column is None:
                 column = columns[name] = array("d")
             if len(column) < n:
                 _pad(column, n)
             column.append(value)
-        self._row = {}
+        self._row_keys, self._row_columns = keys, [columns[name] for name in keys]
 
     def finish(self) -> None:
         """Close the current row (call before reading)."""
