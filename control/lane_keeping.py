@@ -72,6 +72,15 @@ def _default_design_bank() -> DesignBankFn:
     return design_bank_rad
 
 
+def _clip(value: float, low: float, high: float) -> float:
+    """`float(np.clip(value, low, high))` without the numpy call when value lies strictly
+    between the bounds (the usual case); numpy's rules (NaN, signed zeros, crossed bounds)
+    otherwise."""
+    if low < value < high:
+        return float(value)
+    return float(np.clip(value, low, high))
+
+
 class LaneKeeper:
     """RHSC lane keeper. `use_bank_estimate=False` is the thesis's "no bank information" case:
     the prediction then assumes a flat road (neither the estimate nor the design table)."""
@@ -102,6 +111,7 @@ class LaneKeeper:
             else None
         )
         self.last_problem: RhscProblem | None = None
+        self._steps = np.arange(cfg.horizon_steps + 1)  # prediction step indices 0..N
         self.reset()
 
     def reset(self) -> None:
@@ -125,10 +135,9 @@ class LaneKeeper:
         if self._design_bank is None:
             return np.full_like(kappa, est if est is not None and math.isfinite(est) else 0.0)
         cfg = self.config
-        design = np.broadcast_to(
-            np.asarray(self._design_bank(kappa, cfg.design_speed_mps, cfg.design_e_max), float),
-            kappa.shape,
-        )
+        design = np.asarray(self._design_bank(kappa, cfg.design_speed_mps, cfg.design_e_max), float)
+        if design.shape != kappa.shape:
+            design = np.broadcast_to(design, kappa.shape)
         if est is None or not math.isfinite(est):
             return design
         return self._xi * est + (1.0 - self._xi) * design
@@ -162,7 +171,7 @@ class LaneKeeper:
             dt_s=dt,
         )
         step = self.max_rate * dt
-        self._delta_hat = float(np.clip(lagged, self._delta_hat - step, self._delta_hat + step))
+        self._delta_hat = _clip(lagged, self._delta_hat - step, self._delta_hat + step)
         if math.isfinite(delta) and abs(delta - self._delta_hat) > cfg.steer_resync_rad:
             self._delta_hat = delta
         disturbance = 0.0
@@ -171,7 +180,7 @@ class LaneKeeper:
                 disturbance = self._steer_disturbance(delta - self._delta_hat)
             delta = self._delta_hat + disturbance
         n, tp = cfg.horizon_steps, cfg.prediction_step_s
-        dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
+        dist = (v if math.isfinite(v) else 0.0) * tp * self._steps
         kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
         kappa_end = preview.curvature_at(dist[1:])
         bank = self._bank_horizon(bank_estimate_rad, kappa_mid)
@@ -207,12 +216,12 @@ class LaneKeeper:
             r = r - est.gyro_bias_radps
         if math.isfinite(ey) and abs(ey) <= cfg.integral_zone_m:
             lim = cfg.integral_limit_ms
-            self._integral = float(np.clip(self._integral + dt * ey, -lim, lim))
+            self._integral = _clip(self._integral + dt * ey, -lim, lim)
         x0 = np.array([ey, epsi, beta, r, delta, self._integral], dtype=float)
         valid = bool(
-            np.all(np.isfinite(x0))
-            and np.all(np.isfinite(kappa_mid))
-            and np.all(np.isfinite(bank))
+            np.isfinite(x0).all()
+            and np.isfinite(kappa_mid).all()
+            and np.isfinite(bank).all()
             and math.isfinite(v)
         )
         prob = sol = None

@@ -51,7 +51,18 @@ class LaneObserver:
     """Three-state Kalman filter [e_y, e_psi, b_r]; one `step` per controller call."""
 
     def __init__(self, config: LaneFilterConfig | None = None) -> None:
-        self.config = config or LaneFilterConfig()
+        self.config = cfg = config or LaneFilterConfig()
+        # constant matrices, built once: process noise per second, measurement map and noise
+        self._q_rate = np.diag(
+            [
+                cfg.offset_process_std_mps**2,
+                cfg.heading_process_std_radps**2,
+                cfg.bias_process_std_radps2**2,
+            ]
+        )
+        self._h = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        self._r = np.diag([cfg.offset_meas_std_m**2, cfg.heading_meas_std_rad**2])
+        self._eye = np.eye(3)
         self.reset()
 
     def reset(self) -> None:
@@ -78,8 +89,9 @@ class LaneObserver:
         returns NaN errors (the lane keeper then falls back) until the camera returns."""
         cfg = self.config
         meas = np.array([offset_m, heading_rad])
+        meas_ok = math.isfinite(offset_m) and math.isfinite(heading_rad)
         if self._x is None:
-            if not np.all(np.isfinite(meas)):
+            if not meas_ok:
                 return LaneFilterState(offset_m, heading_rad, 0.0)
             self._x = np.array([offset_m, heading_rad, 0.0])
             self._p = np.diag(
@@ -101,26 +113,19 @@ class LaneObserver:
             drive = np.array(
                 [v * t * sideslip_rad + 0.5 * v * t * t * heading_rate, t * heading_rate, 0.0]
             )
-            q = np.diag(
-                [
-                    (cfg.offset_process_std_mps**2) * t,
-                    (cfg.heading_process_std_radps**2) * t,
-                    (cfg.bias_process_std_radps2**2) * t,
-                ]
-            )
+            q = self._q_rate * t  # diag(std^2 t)
             self._x = f @ self._x + drive
             self._p = f @ self._p @ f.T + q
         new = self._last_camera_t is None or camera_time_s > self._last_camera_t
         self._since_camera_s += t
-        if new and np.all(np.isfinite(meas)):
+        if new and meas_ok:
             self._last_camera_t = camera_time_s
             self._since_camera_s = 0.0
-            h = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-            r = np.diag([cfg.offset_meas_std_m**2, cfg.heading_meas_std_rad**2])
+            h, r = self._h, self._r
             s = h @ self._p @ h.T + r
             k = np.linalg.solve(s, h @ self._p).T
             self._x = self._x + k @ (meas - h @ self._x)
-            self._p = (np.eye(3) - k @ h) @ self._p
+            self._p = (self._eye - k @ h) @ self._p
             self._p = 0.5 * (self._p + self._p.T)
         elif self._since_camera_s > cfg.max_camera_gap_s:
             self.reset()

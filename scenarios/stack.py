@@ -141,7 +141,8 @@ class LaneKeepingLateral:
             "lane_lost": 1.0 if lane_lost else 0.0,  # the keeper dead-reckons, then falls back
             "yaw_rate_from_estimate": 1.0 if yaw_from_estimate else 0.0,
         }
-        path = np.stack([out.predicted_x_m, out.predicted_y_m], axis=-1)
+        path = np.empty((out.predicted_x_m.size, 2))  # [x, y] rows, as np.stack(axis=-1)
+        path[:, 0], path[:, 1] = out.predicted_x_m, out.predicted_y_m
         return LateralOutput(
             road_wheel_angle_rad=out.road_wheel_angle_rad,
             details=details,
