@@ -8,6 +8,7 @@ sits in `vehicle/` because it reads the true road and pose; what it publishes is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,10 @@ class LaneCamera:
         self._rng = rng
         self._noise = np.zeros(3)
         self._last_time: float | None = None
+        self._ramp = np.arange(0, config.preview_points, dtype=float)  # np.linspace's ramp
+        # the Gauss-Markov step of the last interval (the camera's period, mostly): (dt, decay,
+        # std * sqrt(1 - decay^2))
+        self._step_for: tuple[float, np.ndarray, np.ndarray] | None = None
         self._std = np.array(
             [
                 config.offset_noise_std_m,
@@ -97,9 +102,13 @@ class LaneCamera:
         if self._last_time is None:
             self._noise = self._std * self._rng.standard_normal(3)
         else:
-            decay = np.exp(-(time_s - self._last_time) / self._config.noise_correlation_s)
-            drive = self._std * np.sqrt(1.0 - decay**2) * self._rng.standard_normal(3)
-            self._noise = decay * self._noise + drive
+            dt = time_s - self._last_time
+            step = self._step_for
+            if step is None or step[0] != dt:
+                decay = np.exp(-dt / self._config.noise_correlation_s)
+                step = self._step_for = (dt, decay, self._std * np.sqrt(1.0 - decay**2))
+            drive = step[2] * self._rng.standard_normal(3)
+            self._noise = step[1] * self._noise + drive
         self._last_time = time_s
         return self._noise
 
@@ -110,8 +119,10 @@ class LaneCamera:
         lane = self._lane
         speed_mps = truth.speed_mps
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
-        distances = np.linspace(0.0, horizon, cfg.preview_points)
-        stations = np.clip(truth.station_m + distances, 0.0, self._road.length_m)
+        distances = self._distances(horizon)
+        stations = truth.station_m + distances
+        if not (stations[0] > 0.0 and stations[-1] < self._road.length_m):  # else unchanged
+            stations = np.clip(stations, 0.0, self._road.length_m)
         kappa = self._road.plan_view.curvature(stations)
         if lane.lanes is None:
             offset = truth.lateral_offset_m - lane.centre_offset_m
@@ -134,6 +145,18 @@ class LaneCamera:
             curvature_1pm=kappa_lane + noise[2],
             lane_width_m=width,
         )
+
+    def _distances(self, horizon: float) -> np.ndarray:
+        """`np.linspace(0.0, horizon, preview_points)` by linspace's own steps (ramp times
+        step, plus start, the last point set to the end) without its per-call overhead."""
+        n = self._ramp.size
+        step = horizon / (n - 1) if n > 1 else 0.0
+        if not (step > 0.0 and math.isfinite(step)):
+            return np.linspace(0.0, horizon, n)
+        y = self._ramp * step
+        y += 0.0
+        y[-1] = horizon
+        return y
 
     def _lane_centre(self, truth, stations: np.ndarray, kappa: np.ndarray):
         """Offset, heading error and curvature ahead relative to the lane's true centre

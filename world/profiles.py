@@ -34,7 +34,8 @@ class CubicProfile:
         """Value (derivative 0), slope (1) or second derivative (2) at stations s."""
         s = np.asarray(s, dtype=float)
         i = np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 1)
-        a, b, c, d = (self.coefficients[i, j] for j in range(4))
+        rows = self.coefficients[i]  # one gather of the records' rows, then views of it
+        a, b, c, d = rows[..., 0], rows[..., 1], rows[..., 2], rows[..., 3]
         u = s - self.s_m[i]
         if derivative == 0:
             return a + u * (b + u * (c + u * d))
