@@ -134,9 +134,25 @@ class SensorScreen:
             float(sample.roll_rate_radps),
         )
         changes: dict[str, float] = {}
+        lasts, frozen, window = self._last, self._frozen, self._window
         for k, value in enumerate(values):
             if not isfinite(value):
                 flags.append(f"{_NAMES[k]} missing")
+                continue
+            last = lasts[k]
+            if last is not None and value != last and not frozen[k]:
+                # the usual sample, `_frozen_check` inlined: a moving channel, not frozen; its
+                # repeat run restarts and the liveness ring takes a 1
+                lasts[k] = value
+                self._repeats[k] = 0
+                ring, pos, count = self._ring[k], self._pos[k], self._changed_count[k]
+                if self._filled[k] == window:
+                    count -= ring[pos]
+                else:
+                    self._filled[k] += 1
+                ring[pos] = 1
+                self._pos[k] = pos + 1 if pos + 1 < window else 0
+                self._changed_count[k] = count + 1
             elif self._frozen_check(k, value):
                 name = _NAMES[k]
                 flags.append(f"{name} frozen")

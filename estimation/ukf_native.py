@@ -75,8 +75,8 @@ def load_kernel() -> Any | None:
     return _library[0]
 
 
-def _inputs(model: str, inputs: Any) -> list[float]:
-    if model == "long":
+def _inputs(is_long: bool, inputs: Any) -> list[float]:
+    if is_long:
         i: LongitudinalInputs = inputs
         return [i.accel_increment_mps2, i.yaw_rate_times_vy, i.rotating_mass_ratio, 0.0]
     j: LateralInputs = inputs
@@ -93,6 +93,7 @@ class NativeUkf(VectorisedUkf):
         if model not in MODELS or n > 6 or m > 3:
             raise ValueError(f"NativeUkf: model {model!r} with {n} states, {m} measurements")
         self.model = model
+        self._is_long, self._m = model == "long", m
         self._step = lib.ukf_step
         sizes = {"inputs": 4, "wm": 2 * n + 1, "wc": 2 * n + 1, "Q": n * n, "R": m * m}
         sizes |= {"c": len(CONSTANT_FIELDS), "x": n, "P": n * n, "z": m, "gate_prev": m}
@@ -129,14 +130,13 @@ class NativeUkf(VectorisedUkf):
         gate: InnovationGate | None = None,
     ) -> UpdateResult:
         """`predict(dt, inputs, noise_scale)` then `update(z, inputs, gate)`, compiled."""
-        m = self._args.m
+        a, m = self._args, self._m
         if z is None:
             z = np.full(m, np.nan)
         elif len(z) != m:
             raise ValueError(f"measurement must have shape ({m},) {self.measurement_names}")
-        a = self._args
         a.dt, a.scale = dt, noise_scale
-        self._in[:] = _inputs(self.model, inputs)
+        self._in[:] = _inputs(self._is_long, inputs)
         self._z[:] = z
         np.copyto(self._x, self.x)
         np.copyto(self._Pbuf, self.P)

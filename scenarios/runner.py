@@ -483,12 +483,17 @@ the loop spends outside these and the stack is the runner's own overhead (`mjdri
 
 def _finite_mean(values) -> float:
     """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    total, count = 0, 0
-    for v in np.asarray(values, dtype=float).ravel().tolist():  # plain floats, summed in order
-        if math.isfinite(v):
-            total += v
-            count += 1
-    return total / count if count else 0.0
+    floats = np.asarray(values, dtype=float).ravel().tolist()
+    total = 0
+    for v in floats:  # in order, as sum() of the numpy values did (no compensated sum)
+        total += v
+    if math.isfinite(total):  # every entry finite (a NaN or an infinity would show)
+        return total / len(floats) if floats else 0.0
+    finite = [v for v in floats if math.isfinite(v)]
+    total = 0
+    for v in finite:
+        total += v
+    return total / len(finite) if finite else 0.0
 
 
 @dataclass
