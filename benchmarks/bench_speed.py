@@ -17,6 +17,8 @@ run where the loop is split per phase:
   plant, sensors (with camera, radar and fault screens), actuation, traffic and the stack's
   components, per 10 ms tick; what is left is the runner's own bookkeeping and the trace rows
   (`record_us_per_tick` of it). `*_us_per_tick` keys give every phase.
+  `loop_cpu_us_per_tick` is the same loop in process CPU time (what the loop costs however
+  loaded the machine is: a preempted process's wall time grows, its CPU time does not).
 - `trace_mb_per_sim_s`: that run's trace, bytes held per simulated second.
 - `peak_rss_mb_est_road`: peak resident memory of `mjdrive run est-road --no-rerun` (400 s,
   the whole run in a subprocess, from `wait4`'s rusage); `rss_mb_per_sim_s_est_road` the growth
@@ -86,7 +88,9 @@ def _lane_wall(folder: Path) -> dict[str, float]:
 
 def _loop_phases() -> dict[str, float]:
     run = ScenarioRun(resolve_scenario("lk-road", [f"duration_s={LANE_RUN_S}"]))
+    cpu0 = time.process_time()
     result = run.run()
+    cpu_s = time.process_time() - cpu0
     ticks = round(result.simulated_s / run.schedule.tick_s)
     stack = {name: sum(calls) for name, calls in result.timings.items()}
     measured = sum(stack.values()) + sum(v for k, v in result.phase_s.items() if k != "record")
@@ -94,6 +98,7 @@ def _loop_phases() -> dict[str, float]:
     out.update({f"{k}_us_per_tick": 1e6 * result.phase_s[k] / ticks for k in LOOP_PHASES})
     out["runner_overhead_us_per_tick"] = 1e6 * (result.wall_time_s - measured) / ticks
     out["loop_us_per_tick"] = 1e6 * result.wall_time_s / ticks
+    out["loop_cpu_us_per_tick"] = 1e6 * cpu_s / ticks
     out["trace_mb_per_sim_s"] = result.trace.nbytes() / 1e6 / result.simulated_s
     return out
 

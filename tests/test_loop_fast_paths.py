@@ -1,0 +1,158 @@
+"""The per-tick fast paths of issue 15 give what the plain computations they replace give.
+
+Each fast path (plain floats instead of numpy calls, a table instead of a recomputation)
+is held here to its reference on random inputs, to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import numpy as np
+
+from mjdrive.control.lane_keeping import _clip
+from mjdrive.estimation.estimate_builder import _sqrt
+from mjdrive.estimation.sensor_screen import SensorScreen
+from mjdrive.scenarios.recorded_channels import _nanmean
+from mjdrive.scenarios.runner import _finite_mean
+from mjdrive.scenarios.schedule import MultiRateSchedule
+from mjdrive.scenarios.trace import Trace
+from mjdrive.vehicle.bus import WHEEL_ORDER, SensorSample
+from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
+from mjdrive.world.superelevation import design_bank_rad, design_superelevation_rate
+
+
+def _sample(wheels) -> SensorSample:
+    return SensorSample(
+        time_s=0.0,
+        specific_force_mps2=np.array([0.1, 0.2, 9.8]),
+        yaw_rate_radps=0.01,
+        roll_rate_radps=0.0,
+        wheel_speed_mps=np.asarray(wheels, dtype=float),
+        steering_wheel_angle_rad=0.0,
+        engine_speed_radps=100.0,
+        turbine_speed_radps=100.0,
+        engine_torque_nm=50.0,
+        brake_pressure_bar=0.0,
+        gear=3,
+    )
+
+
+def _outlier_reference(wheels: list[float]) -> list[int]:
+    """The rule of the module docstring with `statistics.median` of the other three."""
+    bad = []
+    for i in range(4):
+        others = [w for j, w in enumerate(wheels) if j != i and math.isfinite(w)]
+        if len(others) < 2 or not math.isfinite(wheels[i]):
+            continue
+        ref = statistics.median(others)
+        if abs(wheels[i] - ref) > 2.0 + 0.1 * abs(ref):
+            bad.append(i)
+    return bad if len(bad) == 1 else []
+
+
+def test_wheel_outlier_from_one_sort_matches_the_median_of_the_others() -> None:
+    rng = np.random.default_rng(3)
+    seen = 0
+    for _ in range(3000):
+        wheels = (20.0 + rng.normal(size=4)).round(int(rng.integers(0, 3))).tolist()
+        if rng.random() < 0.3:
+            wheels[int(rng.integers(4))] = float(rng.choice([0.0, 40.0, 23.5]))
+        if rng.random() < 0.1:
+            wheels[int(rng.integers(4))] = math.nan
+        screen = SensorScreen()
+        screen.screen(_sample(wheels))
+        expected = [f"wheel_speed {WHEEL_ORDER[i]} implausible" for i in _outlier_reference(wheels)]
+        assert [f for f in screen.flags if "implausible" in f] == expected
+        seen += bool(expected)
+    assert seen > 100  # the rule fired often enough to be tested
+
+
+def test_schedule_table_matches_the_modulo_rule() -> None:
+    schedule = MultiRateSchedule.build(
+        physics_step_s=0.002,
+        rates_hz={"a": 100.0, "b": 20.0, "c": 50.0, "d": 10.0, "e": 25.0},
+    )
+    for tick in [*range(500), 10**6 + 7]:
+        phase = tick * schedule.tick_steps
+        expected = {n: phase % s == 0 for n, s in schedule.period_steps.items()}
+        assert schedule.due_at(tick) == expected
+    schedule.due_at(3)["a"] = False  # a caller's edit does not reach the table
+    assert schedule.due_at(3)["a"] is True
+
+
+def test_trace_rows_with_changing_channels_stay_aligned() -> None:
+    rng = np.random.default_rng(1)
+    trace, expected = Trace(), {n: [] for n in "abcd"}
+    for row in range(300):
+        trace.begin_row(0.05 * row)
+        names = "abcd" if rng.random() < 0.7 else "".join(n for n in "abcd" if rng.random() < 0.5)
+        for name in expected:
+            if name in names:
+                value = float(rng.normal())
+                trace.scalar(name, value)
+                expected[name].append(value)
+            else:
+                expected[name].append(math.nan)
+    trace.finish()
+    for name, values in expected.items():
+        if name in trace:
+            np.testing.assert_array_equal(trace.column(name), values)
+
+
+def test_plain_float_helpers_match_numpy() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(2000):
+        x = rng.normal(size=4) * 30.0
+        x[rng.random(4) < 0.15] = math.nan
+        x[rng.random(4) < 0.05] = math.inf
+        finite = [float(v) for v in x if math.isfinite(v)]
+        total = 0.0
+        for v in finite:  # in order
+            total += v
+        assert _finite_mean(x) == (total / len(finite) if finite else 0.0)
+        if not np.all(np.isnan(x)):
+            assert _nanmean(x) == float(np.nanmean(x)) or (
+                math.isnan(_nanmean(x)) and math.isnan(float(np.nanmean(x)))
+            )
+        v, low, high = (float(a) for a in rng.normal(size=3))
+        for value in (v, low, high, math.nan, -0.0):
+            got, want = _clip(value, low, high), float(np.clip(value, low, high))
+            assert got == want or (math.isnan(got) and math.isnan(want))
+            assert math.copysign(1.0, got) == math.copysign(1.0, want)
+        p = float(rng.normal())
+        assert _sqrt(p) == float(np.sqrt(p)) or (p < 0.0 and math.isnan(_sqrt(p)))
+    assert math.isnan(_nanmean([math.nan] * 4))
+
+
+def test_design_bank_matches_the_per_point_rate() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        kappa = rng.normal(size=40) * 10.0 ** rng.uniform(-4, -2)
+        kappa[rng.random(40) < 0.3] = 0.0
+        speed, e_max = float(rng.uniform(40, 120) / 3.6), float(rng.choice([0.06, 0.08, 0.1]))
+        expected = [
+            -math.copysign(math.atan(design_superelevation_rate(1 / abs(k), speed, e_max)), k)
+            if k != 0.0
+            else 0.0
+            for k in kappa
+        ]
+        np.testing.assert_array_equal(design_bank_rad(kappa, speed, e_max), expected)
+    assert design_bank_rad(np.float64(0.0), 27.0).shape == ()
+
+
+def test_camera_preview_distances_are_linspace() -> None:
+    class _Road:
+        length_m = 1000.0
+
+    camera = LaneCamera(
+        road=_Road(),
+        lane=LaneGeometry(centre_offset_m=0.0, width_m=3.5),
+        config=CameraConfig(),
+        rng=np.random.default_rng(0),
+    )
+    for horizon in [30.0, 83.33333333333333, *np.random.default_rng(5).uniform(30, 300, 500)]:
+        np.testing.assert_array_equal(
+            camera._distances(float(horizon)), np.linspace(0.0, float(horizon), 16)
+        )
