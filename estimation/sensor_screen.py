@@ -48,6 +48,14 @@ class ScreenConfig:
                 raise ValueError(f"ScreenConfig.{f.name} must be finite and > 0, got {value}")
 
 
+def _floats(values) -> list[float]:
+    """A bus vector as Python floats (one `tolist` for an array: numpy calls are what a
+    100 Hz screen costs)."""
+    if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype == np.float64:
+        return values.tolist()
+    return [float(v) for v in values]
+
+
 class SensorScreen:
     """Call `screen(sample)` with every bus sample; returns the sample with implausible values
     set to NaN.
@@ -126,13 +134,8 @@ class SensorScreen:
     def screen(self, sample: SensorSample) -> SensorSample:
         flags: list[str] = []
         force = sample.specific_force_mps2
-        values = (
-            float(force[0]),
-            float(force[1]),
-            float(force[2]),
-            float(sample.yaw_rate_radps),
-            float(sample.roll_rate_radps),
-        )
+        fx, fy, fz = _floats(force)[:3]
+        values = (fx, fy, fz, float(sample.yaw_rate_radps), float(sample.roll_rate_radps))
         changes: dict[str, float] = {}
         lasts, frozen, window = self._last, self._frozen, self._window
         for k, value in enumerate(values):
@@ -162,7 +165,7 @@ class SensorScreen:
                     force[index] = math.nan
                 else:
                     changes[_FIELD[name]] = math.nan
-        wheels = [float(w) for w in sample.wheel_speed_mps]
+        wheels = _floats(sample.wheel_speed_mps)
         complete = all(map(isfinite, wheels))
         if not complete:
             flags.append("wheel_speed missing")

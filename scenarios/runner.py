@@ -483,7 +483,10 @@ the loop spends outside these and the stack is the runner's own overhead (`mjdri
 
 def _finite_mean(values) -> float:
     """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    floats = np.asarray(values, dtype=float).ravel().tolist()
+    if isinstance(values, np.ndarray) and values.dtype == np.float64:
+        floats = values.ravel().tolist()
+    else:
+        floats = np.asarray(values, dtype=float).ravel().tolist()
     total = 0
     for v in floats:  # in order, as sum() of the numpy values did (no compensated sum)
         total += v
