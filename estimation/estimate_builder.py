@@ -43,7 +43,9 @@ def build_estimate(
     the roll pair (lumped ablation: roll 0, bank = bank + roll). `gyro_bias` is (value, std)."""
     xl, xa = long_x.tolist(), lat_x.tolist()
     dl, da = long_P.diagonal().tolist(), lat_P.diagonal().tolist()
-    sl, sa = [_sqrt(v) for v in dl], [_sqrt(v) for v in da]
+    sqrt, nan = math.sqrt, math.nan  # np.sqrt of each, without a numpy call: NaN below zero
+    sl = [sqrt(v) if v >= 0.0 else nan for v in dl]
+    sa = [sqrt(v) if v >= 0.0 else nan for v in da]
     if len(xl) == 4:
         xl.append(0.0)
         sl.append(0.0)
@@ -84,7 +86,3 @@ def build_estimate(
         gated=gated,
     )
 
-
-def _sqrt(v: float) -> float:
-    """`np.sqrt` of one float (NaN below zero) without a numpy call."""
-    return math.sqrt(v) if v >= 0.0 else math.nan

@@ -12,7 +12,7 @@ import statistics
 import numpy as np
 
 from mjdrive.control.lane_keeping import _clip
-from mjdrive.estimation.estimate_builder import _sqrt
+from mjdrive.estimation.estimate_builder import STD_KEYS, build_estimate
 from mjdrive.estimation.sensor_screen import SensorScreen
 from mjdrive.scenarios.recorded_channels import _nanmean
 from mjdrive.scenarios.runner import _finite_mean
@@ -121,8 +121,6 @@ def test_plain_float_helpers_match_numpy() -> None:
             got, want = _clip(value, low, high), float(np.clip(value, low, high))
             assert got == want or (math.isnan(got) and math.isnan(want))
             assert math.copysign(1.0, got) == math.copysign(1.0, want)
-        p = float(rng.normal())
-        assert _sqrt(p) == float(np.sqrt(p)) or (p < 0.0 and math.isnan(_sqrt(p)))
     assert math.isnan(_nanmean([math.nan] * 4))
 
 
@@ -156,3 +154,28 @@ def test_camera_preview_distances_are_linspace() -> None:
         np.testing.assert_array_equal(
             camera._distances(float(horizon)), np.linspace(0.0, float(horizon), 16)
         )
+
+
+def test_estimate_stds_are_numpy_square_roots() -> None:
+    rng = np.random.default_rng(6)
+    long_p, lat_p = np.diag(rng.uniform(0, 1, 5)), np.diag(rng.uniform(0, 1, 6))
+    lat_p[2, 2] = -1e-12  # a slightly negative bank variance gives NaN, as np.sqrt does
+    estimate = build_estimate(
+        time_s=1.0,
+        long_x=rng.normal(size=5),
+        long_P=long_p,
+        lat_x=rng.normal(size=6),
+        lat_P=lat_p,
+        lumped=False,
+        gyro_bias=(0.0, 0.0),
+        up_long=None,
+        up_lat=None,
+        skipped=(),
+        valid=True,
+        reinitialised=False,
+    )
+    with np.errstate(invalid="ignore"):
+        expected = np.sqrt(np.concatenate([long_p.diagonal(), lat_p.diagonal()]))
+    keys = [*STD_KEYS[:5], "vy_mps", "yaw_rate_radps", "bank_rad"]
+    np.testing.assert_array_equal([estimate.std[k] for k in keys], expected[:8])
+    assert math.isnan(estimate.std["bank_rad"])
