@@ -162,7 +162,8 @@ class PlanView:
         """(knot index, distance past that knot) of each station; beyond the ends the first
         or last knot."""
         s = np.asarray(s_m, dtype=float)
-        i = np.clip(np.searchsorted(self._ks, s, side="right") - 1, 0, len(self._ks) - 1)
+        # searchsorted gives 0..len: only the lower bound can bind (np.clip's slow wrapper)
+        i = np.maximum(np.searchsorted(self._ks, s, side="right") - 1, 0)
         return i, s - self._ks[i]
 
     def evaluate(self, s_m: np.ndarray | float) -> PlanSample:

@@ -33,7 +33,8 @@ class CubicProfile:
     def evaluate(self, s: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """Value (derivative 0), slope (1) or second derivative (2) at stations s."""
         s = np.asarray(s, dtype=float)
-        i = np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 1)
+        # searchsorted gives 0..len: only the lower bound can bind (np.clip's slow wrapper)
+        i = np.maximum(np.searchsorted(self.s_m, s, side="right") - 1, 0)
         rows = self.coefficients[i]  # one gather of the records' rows, then views of it
         a, b, c, d = rows[..., 0], rows[..., 1], rows[..., 2], rows[..., 3]
         u = s - self.s_m[i]
