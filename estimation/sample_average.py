@@ -6,7 +6,7 @@ from math import isfinite, nan
 
 import numpy as np
 
-from mjdrive.vehicle.bus import SensorSample
+from mjdrive.vehicle.bus import SensorSample, as_floats
 
 # channels of the packed vector
 FX, FY, YAW, W0, STEER, TORQUE, WE, WT, BRAKE = 0, 1, 2, 3, 7, 8, 9, 10, 11
@@ -15,15 +15,16 @@ N_CHANNELS = 12
 
 def channels(s: SensorSample) -> list[float]:
     """The channels the estimator uses, as Python floats (wheel speeds at W0..W0+3)."""
-    force, wheels = s.specific_force_mps2, s.wheel_speed_mps
+    fx, fy = as_floats(s.specific_force_mps2)[:2]
+    fl, fr, rl, rr = as_floats(s.wheel_speed_mps)
     return [
-        float(force[0]),
-        float(force[1]),
+        fx,
+        fy,
         float(s.yaw_rate_radps),
-        float(wheels[0]),
-        float(wheels[1]),
-        float(wheels[2]),
-        float(wheels[3]),
+        fl,
+        fr,
+        rl,
+        rr,
         float(s.steering_wheel_angle_rad),
         float(s.engine_torque_nm),
         float(s.engine_speed_radps),

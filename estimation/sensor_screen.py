@@ -25,7 +25,7 @@ from math import isfinite
 
 import numpy as np
 
-from mjdrive.vehicle.bus import WHEEL_ORDER, SensorSample
+from mjdrive.vehicle.bus import WHEEL_ORDER, SensorSample, as_floats
 
 _INERTIAL = {"ax": 0, "ay": 1, "az": 2, "yaw_rate": None, "roll_rate": None}
 _FIELD = {"yaw_rate": "yaw_rate_radps", "roll_rate": "roll_rate_radps"}
@@ -46,14 +46,6 @@ class ScreenConfig:
             value = getattr(self, f.name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"ScreenConfig.{f.name} must be finite and > 0, got {value}")
-
-
-def _floats(values) -> list[float]:
-    """A bus vector as Python floats (one `tolist` for an array: numpy calls are what a
-    100 Hz screen costs)."""
-    if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype == np.float64:
-        return values.tolist()
-    return [float(v) for v in values]
 
 
 class SensorScreen:
@@ -134,7 +126,7 @@ class SensorScreen:
     def screen(self, sample: SensorSample) -> SensorSample:
         flags: list[str] = []
         force = sample.specific_force_mps2
-        fx, fy, fz = _floats(force)[:3]
+        fx, fy, fz = as_floats(force)[:3]
         values = (fx, fy, fz, float(sample.yaw_rate_radps), float(sample.roll_rate_radps))
         changes: dict[str, float] = {}
         lasts, frozen, window = self._last, self._frozen, self._window
@@ -165,7 +157,7 @@ class SensorScreen:
                     force[index] = math.nan
                 else:
                     changes[_FIELD[name]] = math.nan
-        wheels = _floats(sample.wheel_speed_mps)
+        wheels = as_floats(sample.wheel_speed_mps)
         complete = all(map(isfinite, wheels))
         if not complete:
             flags.append("wheel_speed missing")

@@ -51,6 +51,7 @@ from mjdrive.vehicle.bus import (
     MotionCommand,
     RadarSample,
     SensorSample,
+    as_floats,
     finite_or_zero,
 )
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
@@ -483,10 +484,7 @@ the loop spends outside these and the stack is the runner's own overhead (`mjdri
 
 def _finite_mean(values) -> float:
     """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    if isinstance(values, np.ndarray) and values.dtype == np.float64:
-        floats = values.ravel().tolist()
-    else:
-        floats = np.asarray(values, dtype=float).ravel().tolist()
+    floats = as_floats(values)
     total = 0
     for v in floats:  # in order, as sum() of the numpy values did (no compensated sum)
         total += v

@@ -137,6 +137,14 @@ class MotionCommand:
     gear: int | None = None
 
 
+def as_floats(values) -> list[float]:
+    """A bus vector (`SensorSample.wheel_speed_mps`, `specific_force_mps2`) as Python floats:
+    one `tolist` for a 1-D float array (the 100 Hz consumers' cost is numpy calls)."""
+    if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype == np.float64:
+        return values.tolist()
+    return [float(v) for v in values]
+
+
 def finite_or_zero(value: float) -> float:
     """Zero a non-finite actuator output (openpilot's rule: never send NaN to an actuator)."""
     value = float(value)
