@@ -31,7 +31,13 @@ import math
 
 from mjdrive.models.engine_map import EngineMap
 from mjdrive.models.params import VehicleParams
-from mjdrive.vehicle.bus import DriverCommand, MotionCommand, SensorSample, finite_or_zero
+from mjdrive.vehicle.bus import (
+    DriverCommand,
+    MotionCommand,
+    SensorSample,
+    as_floats,
+    finite_or_zero,
+)
 from mjdrive.vehicle.engine import ScalarEngine
 from mjdrive.vehicle.torque_converter import TorqueConverter
 
@@ -80,9 +86,9 @@ class AccelerationTracker:
     def _track(self, sample: SensorSample, dt: float) -> float:
         """Alpha-beta tracker on the mean finite wheel speed; returns the speed estimate."""
         total, count = 0.0, 0
-        for w in sample.wheel_speed_mps:
+        for w in as_floats(sample.wheel_speed_mps):
             if math.isfinite(w):
-                total += float(w)
+                total += w
                 count += 1
         if self._v is None:
             self._v = total / count if count else 0.0
