@@ -102,11 +102,17 @@ class NativeUkf(VectorisedUkf):
         a = self._args = UkfArgs(n=n, m=m, model=MODELS[model], spread=self._spread)
         views, start = {}, 0
         for name, size in sizes.items():
+            if name == "x":
+                x_at = start
             views[name] = self._store[start : start + size]
             setattr(a, name, views[name].ctypes.data)
             start += size
         self._in, self._x, self._z = views["inputs"], views["x"], views["z"]
         self._Pbuf = views["P"].reshape(n, n)
+        # x and P are adjacent: the step's result is copied out once, `x` and `P` views of it
+        # (`_out`); while they are still those views, the next step copies the pair in at once
+        self._n, self._xP = n, self._store[x_at : x_at + n + n * n]
+        self._out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._nu, self._nu_std = views["nu"], views["nu_std"]
         self._hist = self._store[start - 5 * m : start - 2 * m]  # prev, faulted, run: adjacent
         views["wm"][:], views["wc"][:] = self.Wm, self.Wc
@@ -138,8 +144,12 @@ class NativeUkf(VectorisedUkf):
         a.dt, a.scale = dt, noise_scale
         self._in[:] = _inputs(self._is_long, inputs)
         self._z[:] = z
-        np.copyto(self._x, self.x)
-        np.copyto(self._Pbuf, self.P)
+        out = self._out
+        if out is not None and out[1] is self.x and out[2] is self.P:
+            np.copyto(self._xP, out[0])  # both, edits in place included
+        else:
+            np.copyto(self._x, self.x)
+            np.copyto(self._Pbuf, self.P)
         if gate is not self._gate:
             self._gate = gate
             a.has_gate = gate is not None
@@ -152,7 +162,10 @@ class NativeUkf(VectorisedUkf):
         if status == 1:  # a covariance to repair: the Python step, from the unchanged state
             super().predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
             return super().update(z, inputs=inputs, gate=gate)
-        self.x, self.P = x, P = self._x.copy(), self._Pbuf.copy()
+        n = self._n
+        xp = self._xP.copy()
+        self.x, self.P = x, P = xp[:n], xp[n:].reshape(n, n)
+        self._out = (xp, x, P)
         self._finite = (x, P) if a.finite else None
         self._sigmas = None
         if gate is not None:
