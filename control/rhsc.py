@@ -217,6 +217,7 @@ class RhscQp:
         self._lo0 = np.concatenate([-angle, -step, -big, zero, zero, [-inf]])
         self._hi0 = np.concatenate([angle, step, zero, big, big, [inf]])
         self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
+        self._shift_index = np.minimum(np.arange(1, n_u + 1), n_u - 1)  # 1..N-1, N-1
 
     def _build_maps(self, phi: np.ndarray, gam: np.ndarray, psi: np.ndarray) -> None:
         """The per-solve data as linear maps of v = [x0, exogenous (row-major), yaw-rate
@@ -296,9 +297,8 @@ class RhscQp:
         if cfg.terminal_sliding:
             lo[-1] = hi[-1] = -data[-1]
         self._solver.update_vectors(q=q, l=lo, u=hi)
-        shifted = self._shifted
-        shifted[: n_u - 1] = self._prev_z[1:n_u]
-        shifted[n_u - 1] = self._prev_z[n_u - 1]
+        shifted = self._shifted  # the plan shifted by one (its last command held), slacks 0
+        self._prev_z.take(self._shift_index, out=shifted[:n_u])
         self._solver.warm_start(shifted)
         x, status_val, status, iterations = self._solver.solve()
         # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
