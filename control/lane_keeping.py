@@ -217,9 +217,10 @@ class LaneKeeper:
         if math.isfinite(ey) and abs(ey) <= cfg.integral_zone_m:
             lim = cfg.integral_limit_ms
             self._integral = _clip(self._integral + dt * ey, -lim, lim)
-        x0 = np.array([ey, epsi, beta, r, delta, self._integral], dtype=float)
+        state = (ey, epsi, beta, r, delta, self._integral)
+        x0 = np.array(state, dtype=float)
         valid = bool(
-            np.isfinite(x0).all()
+            all(map(math.isfinite, state))
             and np.isfinite(kappa_mid).all()
             and np.isfinite(bank).all()
             and math.isfinite(v)

@@ -126,7 +126,7 @@ def design_bank_rad(curvature_1pm, design_speed_mps: float, e_max: float = 0.08)
     ISO / OpenDRIVE sign (docs/conventions.md). Straight (kappa = 0) gives 0.
     """
     k = np.asarray(curvature_1pm, dtype=float)
-    out = np.zeros(k.size)
+    out = [0.0] * k.size
     constants = None  # looked up (and e_max checked) at the first curved point
     for i, kk in enumerate(k.ravel().tolist()):  # plain floats: a lane keeper's 40-point horizon
         if kk != 0.0:
@@ -139,4 +139,4 @@ def design_bank_rad(curvature_1pm, design_speed_mps: float, e_max: float = 0.08)
                 constants = _method5_constants(float(design_speed_mps), float(e_max))
             e = _method5_rate(1.0 / radius, constants, e_max)
             out[i] = -math.copysign(math.atan(e), kk)
-    return out.reshape(k.shape)
+    return np.array(out).reshape(k.shape)
