@@ -98,18 +98,19 @@ class DualUkf:
 
     def step(self, sample: SensorSample) -> RoadStateEstimate:
         """Accumulate a sample; run both filters when `step_s` has elapsed since the last run."""
-        self._samples.add(sample)
         if sample.gear is not None:
             self._gear_reported = int(sample.gear)
         t = float(sample.time_s)
         if not math.isfinite(t) or t < self._last_run_s - 1e-9:
+            self._samples.add(sample)
             raise ValueError(
                 f"SensorSample.time_s must be finite and not go backwards: got {t} after "
                 f"{self._last_run_s}; use a new DualUkf for a new run"
             )
         if self._estimate is not None and t - self._last_run_s < self.config.step_s - 1e-3:
+            self._samples.add(sample)
             return self._estimate
-        self._estimate = self._run(self._samples.take(), t)
+        self._estimate = self._run(self._samples.add_and_take(sample), t)
         return self._estimate
 
     @property

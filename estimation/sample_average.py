@@ -46,8 +46,10 @@ class SampleAverager:
     def __init__(self) -> None:
         self._sum = [0.0] * N_CHANNELS
         self._count = [0] * N_CHANNELS
+        self._empty = True  # nothing added since the last `take`
 
     def add(self, sample: SensorSample) -> None:
+        self._empty = False
         total, count = self._sum, self._count
         for i, v in enumerate(channels(sample)):
             if isfinite(v):
@@ -59,4 +61,13 @@ class SampleAverager:
         avg = [t / n if n else nan for t, n in zip(self._sum, self._count, strict=True)]
         self._sum = [0.0] * N_CHANNELS
         self._count = [0] * N_CHANNELS
+        self._empty = True
         return avg
+
+    def add_and_take(self, sample: SensorSample) -> list[float]:
+        """`add(sample)` then `take()`; with nothing added before, the one sample's channels as
+        the sum and count of one would give them ((0 + v) / 1 = 0 + v; NaN where not finite)."""
+        if not self._empty:
+            self.add(sample)
+            return self.take()
+        return [0.0 + v if isfinite(v) else nan for v in channels(sample)]

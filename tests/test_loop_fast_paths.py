@@ -13,6 +13,7 @@ import numpy as np
 
 from mjdrive.control.lane_keeping import _clip
 from mjdrive.estimation.estimate_builder import STD_KEYS, build_estimate
+from mjdrive.estimation.sample_average import SampleAverager
 from mjdrive.estimation.sensor_screen import SensorScreen
 from mjdrive.scenarios.recorded_channels import _nanmean
 from mjdrive.scenarios.runner import _finite_mean
@@ -179,3 +180,24 @@ def test_estimate_stds_are_numpy_square_roots() -> None:
     keys = [*STD_KEYS[:5], "vy_mps", "yaw_rate_radps", "bank_rad"]
     np.testing.assert_array_equal([estimate.std[k] for k in keys], expected[:8])
     assert math.isnan(estimate.std["bank_rad"])
+
+
+def test_add_and_take_is_add_then_take() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        samples = []
+        for _ in range(int(rng.integers(1, 4))):
+            wheels = rng.normal(size=4) * 20.0
+            wheels[rng.random(4) < 0.2] = math.nan
+            wheels[rng.random(4) < 0.1] = -0.0
+            samples.append(_sample(wheels))
+        a, b = SampleAverager(), SampleAverager()
+        for s in samples:
+            a.add(s)
+        expected = a.take()
+        for s in samples[:-1]:
+            b.add(s)
+        got = b.add_and_take(samples[-1])
+        assert [math.copysign(1.0, v) for v in got] == [math.copysign(1.0, v) for v in expected]
+        np.testing.assert_array_equal(got, expected)
+        np.testing.assert_array_equal(b.take(), a.take())  # both fresh again
