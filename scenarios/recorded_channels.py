@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from mjdrive.scenarios.trace import Trace
+from mjdrive.vehicle.bus import as_floats
 
 DEG = 180.0 / math.pi
 KPH_PER_MPS = 3.6
@@ -48,15 +49,16 @@ def record_row(
     s("truth/engine_speed_rpm", truth.engine_speed_radps * 60.0 / (2.0 * math.pi))
     s("truth/gear", truth.gear)
     s("truth/fuel_rate_gps", truth.fuel_rate_gps)
-    loads = np.asarray(truth.wheel_normal_load_n).ravel().tolist()
+    loads = as_floats(truth.wheel_normal_load_n)
     names = (
         _LOAD_NAMES if len(loads) == 4 else [f"truth/normal_load_{i}_n" for i in range(len(loads))]
     )
     for name, load in zip(names, loads, strict=True):
         s(name, load)
     if sample is not None:
-        s("sensors/ax_mps2", sample.specific_force_mps2[0])
-        s("sensors/ay_mps2", sample.specific_force_mps2[1])
+        ax, ay = as_floats(sample.specific_force_mps2)[:2]
+        s("sensors/ax_mps2", ax)
+        s("sensors/ay_mps2", ay)
         s("sensors/yaw_rate_degps", sample.yaw_rate_radps * DEG)
         s("sensors/steering_wheel_deg", sample.steering_wheel_angle_rad * DEG)
         s("sensors/engine_torque_nm", sample.engine_torque_nm)
@@ -153,7 +155,7 @@ def _nanmean(values) -> float:
     """`np.nanmean` of a few values (the four wheel speeds) in plain floats: the same sum in
     the same order, NaN (without numpy's warning) when all are NaN."""
     total, count = 0.0, 0
-    for v in np.asarray(values, dtype=float).ravel().tolist():
+    for v in as_floats(values):
         if v == v:
             total += v
             count += 1

@@ -121,7 +121,8 @@ class LaneCamera:
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
         distances = self._distances(horizon)
         stations = truth.station_m + distances
-        if not (stations[0] > 0.0 and stations[-1] < self._road.length_m):  # else unchanged
+        # distances run from 0 to the horizon: every station on the road leaves the clip a no-op
+        if not (truth.station_m + 0.0 > 0.0 and truth.station_m + horizon < self._road.length_m):
             stations = np.clip(stations, 0.0, self._road.length_m)
         kappa = self._road.plan_view.curvature(stations)
         if lane.lanes is None:
@@ -136,13 +137,13 @@ class LaneCamera:
         # curves in that plane by kappa cos(phi) (the geodesic curvature; 0.5 % at 6 deg,
         # half at the speedway's 60 deg)
         kappa_lane = kappa_lane * np.cos(self._road.superelevation.evaluate(stations))
-        noise = self._correlated_noise(time_s)
+        n_offset, n_heading, n_curvature = self._correlated_noise(time_s).tolist()
         return LanePreview(
             time_s=time_s,
-            lateral_offset_m=offset + noise[0],
-            heading_error_rad=heading_error + noise[1],
+            lateral_offset_m=offset + n_offset,
+            heading_error_rad=heading_error + n_heading,
             preview_distance_m=distances,
-            curvature_1pm=kappa_lane + noise[2],
+            curvature_1pm=kappa_lane + n_curvature,
             lane_width_m=width,
         )
 
