@@ -6,7 +6,7 @@ from math import isfinite, nan
 
 import numpy as np
 
-from mjdrive.vehicle.bus import SensorSample
+from mjdrive.vehicle.bus import SensorSample, as_floats
 
 # channels of the packed vector
 FX, FY, YAW, W0, STEER, TORQUE, WE, WT, BRAKE = 0, 1, 2, 3, 7, 8, 9, 10, 11
@@ -15,16 +15,16 @@ N_CHANNELS = 12
 
 def channels(s: SensorSample) -> list[float]:
     """The channels the estimator uses, as Python floats (wheel speeds at W0..W0+3)."""
-    fx, fy = s.specific_force_mps2[0:2]
-    fl, fr, rl, rr = s.wheel_speed_mps
+    fx, fy = as_floats(s.specific_force_mps2)[:2]
+    fl, fr, rl, rr = as_floats(s.wheel_speed_mps)
     return [
-        float(fx),
-        float(fy),
+        fx,
+        fy,
         float(s.yaw_rate_radps),
-        float(fl),
-        float(fr),
-        float(rl),
-        float(rr),
+        fl,
+        fr,
+        rl,
+        rr,
         float(s.steering_wheel_angle_rad),
         float(s.engine_torque_nm),
         float(s.engine_speed_radps),
@@ -46,8 +46,10 @@ class SampleAverager:
     def __init__(self) -> None:
         self._sum = [0.0] * N_CHANNELS
         self._count = [0] * N_CHANNELS
+        self._empty = True  # nothing added since the last `take`
 
     def add(self, sample: SensorSample) -> None:
+        self._empty = False
         total, count = self._sum, self._count
         for i, v in enumerate(channels(sample)):
             if isfinite(v):
@@ -59,4 +61,13 @@ class SampleAverager:
         avg = [t / n if n else nan for t, n in zip(self._sum, self._count, strict=True)]
         self._sum = [0.0] * N_CHANNELS
         self._count = [0] * N_CHANNELS
+        self._empty = True
         return avg
+
+    def add_and_take(self, sample: SensorSample) -> list[float]:
+        """`add(sample)` then `take()`; with nothing added before, the one sample's channels as
+        the sum and count of one would give them ((0 + v) / 1 = 0 + v; NaN where not finite)."""
+        if not self._empty:
+            self.add(sample)
+            return self.take()
+        return [0.0 + v if isfinite(v) else nan for v in channels(sample)]

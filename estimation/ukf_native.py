@@ -75,8 +75,8 @@ def load_kernel() -> Any | None:
     return _library[0]
 
 
-def _inputs(model: str, inputs: Any) -> list[float]:
-    if model == "long":
+def _inputs(is_long: bool, inputs: Any) -> list[float]:
+    if is_long:
         i: LongitudinalInputs = inputs
         return [i.accel_increment_mps2, i.yaw_rate_times_vy, i.rotating_mass_ratio, 0.0]
     j: LateralInputs = inputs
@@ -93,6 +93,7 @@ class NativeUkf(VectorisedUkf):
         if model not in MODELS or n > 6 or m > 3:
             raise ValueError(f"NativeUkf: model {model!r} with {n} states, {m} measurements")
         self.model = model
+        self._is_long, self._m = model == "long", m
         self._step = lib.ukf_step
         sizes = {"inputs": 4, "wm": 2 * n + 1, "wc": 2 * n + 1, "Q": n * n, "R": m * m}
         sizes |= {"c": len(CONSTANT_FIELDS), "x": n, "P": n * n, "z": m, "gate_prev": m}
@@ -101,11 +102,17 @@ class NativeUkf(VectorisedUkf):
         a = self._args = UkfArgs(n=n, m=m, model=MODELS[model], spread=self._spread)
         views, start = {}, 0
         for name, size in sizes.items():
+            if name == "x":
+                x_at = start
             views[name] = self._store[start : start + size]
             setattr(a, name, views[name].ctypes.data)
             start += size
         self._in, self._x, self._z = views["inputs"], views["x"], views["z"]
         self._Pbuf = views["P"].reshape(n, n)
+        # x and P are adjacent: the step's result is copied out once, `x` and `P` views of it
+        # (`_out`); while they are still those views, the next step copies the pair in at once
+        self._n, self._xP = n, self._store[x_at : x_at + n + n * n]
+        self._out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._nu, self._nu_std = views["nu"], views["nu_std"]
         self._hist = self._store[start - 5 * m : start - 2 * m]  # prev, faulted, run: adjacent
         views["wm"][:], views["wc"][:] = self.Wm, self.Wc
@@ -129,17 +136,20 @@ class NativeUkf(VectorisedUkf):
         gate: InnovationGate | None = None,
     ) -> UpdateResult:
         """`predict(dt, inputs, noise_scale)` then `update(z, inputs, gate)`, compiled."""
-        m = self._args.m
+        a, m = self._args, self._m
         if z is None:
             z = np.full(m, np.nan)
         elif len(z) != m:
             raise ValueError(f"measurement must have shape ({m},) {self.measurement_names}")
-        a = self._args
         a.dt, a.scale = dt, noise_scale
-        self._in[:] = _inputs(self.model, inputs)
+        self._in[:] = _inputs(self._is_long, inputs)
         self._z[:] = z
-        np.copyto(self._x, self.x)
-        np.copyto(self._Pbuf, self.P)
+        out = self._out
+        if out is not None and out[1] is self.x and out[2] is self.P:
+            np.copyto(self._xP, out[0])  # both, edits in place included
+        else:
+            np.copyto(self._x, self.x)
+            np.copyto(self._Pbuf, self.P)
         if gate is not self._gate:
             self._gate = gate
             a.has_gate = gate is not None
@@ -152,7 +162,10 @@ class NativeUkf(VectorisedUkf):
         if status == 1:  # a covariance to repair: the Python step, from the unchanged state
             super().predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
             return super().update(z, inputs=inputs, gate=gate)
-        self.x, self.P = x, P = self._x.copy(), self._Pbuf.copy()
+        n = self._n
+        xp = self._xP.copy()
+        self.x, self.P = x, P = xp[:n], xp[n:].reshape(n, n)
+        self._out = (xp, x, P)
         self._finite = (x, P) if a.finite else None
         self._sigmas = None
         if gate is not None:

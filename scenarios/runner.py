@@ -51,6 +51,7 @@ from mjdrive.vehicle.bus import (
     MotionCommand,
     RadarSample,
     SensorSample,
+    as_floats,
     finite_or_zero,
 )
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
@@ -483,8 +484,17 @@ the loop spends outside these and the stack is the runner's own overhead (`mjdri
 
 def _finite_mean(values) -> float:
     """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    finite = [v for v in values if math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else 0.0
+    floats = as_floats(values)
+    total = 0
+    for v in floats:  # in order, as sum() of the numpy values did (no compensated sum)
+        total += v
+    if math.isfinite(total):  # every entry finite (a NaN or an infinity would show)
+        return total / len(floats) if floats else 0.0
+    finite = [v for v in floats if math.isfinite(v)]
+    total = 0
+    for v in finite:
+        total += v
+    return total / len(finite) if finite else 0.0
 
 
 @dataclass
