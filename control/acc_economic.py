@@ -3,15 +3,24 @@
 Same model as the thesis NMPC (`control.acc_nmpc`, eq. 5.26-5.36, exact ZOH), but the cost is
 economic instead of per-step quadratic tracking, over 6 s instead of 2 s:
 
-    J = sum_k Ts [ w_f m_f(v_k, a_k; g) + w_a a_k^2 + w_j j_k^2 + w_in e_k^2
+    J = sum_k Ts [ w_f m_f(v_k, a_k; g) + w_a a_k^2 + w_j j_k^2 + w_in (e_k - r_k)^2
                    + w_c (s_lo,k^2 + s_hi,k^2) + w_cl (s_lo,k + s_hi,k) ]
         + w_T [e_N, v_rel,N] P [e_N, v_rel,N]' + w_f kappa (v_f,N - v_N) + W (s_safe + s_safe^2)
     e_k = d_k - d_des(v_k)                                                     (eq. 5.25)
-    -tau_lo v_k - s_lo,k <= e_k <= tau_hi v_k + s_hi,k         soft corridor around tau_h
+    -tau_lo v_k - w_lo,k - s_lo,k <= e_k <= tau_hi v_k + w_hi,k + s_hi,k
+                                                               soft corridor around tau_h,
+                                                               widened by the return funnel
     d_k + s_safe >= eta_min d_des(v_k)                         safety floor (eq. 5.43), exact
                                                                penalty W: hard when feasible
     a_min <= u_k <= min(a_max, full-load accel),  j_min <= j_k <= j_max (eq. 5.38-5.41)
 
+Return funnel (`corridor_return_s` = T > 0; with T = 0 all of it is zero and the corridor
+fixed): [lo_k, hi_k] (lo <= 0 <= hi) holds a comfortable, critically damped return of the gap
+error (`return_path`) and only shrinks from step to step (`_step_funnel`). The corridor is
+widened to hold it (w_lo = max(-lo_k - tau_lo v_0, 0), w_hi = max(hi_k - tau_hi v_0, 0)) and
+the inner pull is towards it (r_k = lo_k + hi_k), so a gap error is priced by returning slower
+than in T, not by its distance from d_des: a window that opens inside the desired gap and
+closing brakes at a comfortable rate instead of hard.
 m_f is the plant-consistent fuel model (`control.fuel_model_plant`: cut-off on overrun, idle,
 converter, the gear engaged); P the LQ Riccati cost-to-go (`control.acc_lq`); kappa = dm_f/da
 at (v_0, 0) prices the speed lacking against the front vehicle's predicted end speed (eq. 5.8).
@@ -56,6 +65,23 @@ def extend_lead_accel(
     return np.where((v <= 0.0) & (seq < 0.0), 0.0, seq)
 
 
+def return_path(state: FollowState, *, gap: GapPolicy, config: EconomicConfig) -> np.ndarray:
+    """The comfortable return of the gap error from where it is now, at k = 1..N (m): the
+    critically damped
+
+        e_ref(t) = (e_0 + (de_0 + e_0 / T) t) exp(-t / T),   T = corridor_return_s,
+
+    e_0 = d_0 - d_des(v_0), de_0 = v_rel,0 (the gap's rate; the rate of d_des, tau_h a_0, is
+    left out: a_0 is the noisy measured acceleration). `_step_funnel` makes the funnel of it.
+    Zero with T = 0."""
+    n, ts, big_t = config.horizon, config.sample_time_s, config.corridor_return_s
+    if big_t <= 0.0:
+        return np.zeros(n)
+    e0 = state.gap_m - float(gap.desired_gap_m(state.speed_mps))
+    t = ts * np.arange(1, n + 1)
+    return (e0 + (state.rel_speed_mps + e0 / big_t) * t) * np.exp(-t / big_t)
+
+
 class EconomicNmpc:
     """The economic NMPC; `solve` has the signature of `AccNmpc.solve`."""
 
@@ -83,6 +109,7 @@ class EconomicNmpc:
         tau, frac = gap.time_gap_s, gap.min_gap_fraction
         ge = gd - tau * gv
         self._gj, self._ge = gj, ge
+        self._funnel_step: tuple[FollowState, tuple] | None = None  # `_step_funnel`
         gm = gd - frac * tau * gv
         glo = ge + config.corridor_below_s * gv
         ghi = ge - config.corridor_above_s * gv
@@ -212,9 +239,10 @@ class EconomicNmpc:
         for g, ws in warm_starts.items():
             u_ref[g] = np.full(n, a0) if ws is None else ws.z[:n].copy()
             warm[g] = None if ws is None else QpResult(ws.z, ws.lam_g, ws.lam_x, "warm", 0, True)
-        active = list(gears)
+        active, funnel = list(gears), None
         try:
-            common = self._common_terms(state, lead)
+            funnel = self._step_funnel(state, fresh=all(w is None for w in warm_starts.values()))
+            common = self._common_terms(state, lead, funnel)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             status, active = dict.fromkeys(gears, f"error: {exc}"), []
         for it in range(cfg.sqp_iterations):
@@ -250,7 +278,7 @@ class EconomicNmpc:
             if not np.all(np.isfinite(inputs[g])):
                 status[g], ok[g], inputs[g] = f"non-finite: {status[g]}", False, np.full(n, a0)
         states = {g: self._states(state, inputs[g], lead) for g in gears}
-        costs = self._plan_costs(state, states, lead, kappa, ok)
+        costs = self._plan_costs(state, states, lead, kappa, ok, funnel)
         wall = _share(time.perf_counter() - start, {g: o[0] for g, o in own.items()})
         cpu = _share(time.thread_time() - start_cpu, {g: o[1] for g, o in own.items()})
         plans = {}
@@ -266,7 +294,7 @@ class EconomicNmpc:
             )  # fmt: skip
         return plans
 
-    def _common_terms(self, state: FollowState, lead: np.ndarray) -> dict[str, np.ndarray]:
+    def _common_terms(self, state: FollowState, lead: np.ndarray, funnel) -> dict[str, np.ndarray]:
         """What every gear's QP shares: the free response, the gradient of the comfort, inner
         gap and terminal terms at u = 0, and the row bounds."""
         cfg, n, ts, lim = self.config, self.config.horizon, self.config.sample_time_s, self.limits
@@ -277,14 +305,15 @@ class EconomicNmpc:
         fe = fd - self.gap.desired_gap_m(fv)
         ft = np.array([fe[-1], fr[-1]])
         q_u = 2.0 * ts * (cfg.weight_accel * ga.T @ fa + cfg.weight_jerk * self._gj.T @ fj)
-        q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ fe
+        q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ (fe - funnel[2])
         q_u += 2.0 * self._gt.T @ self._p_term @ ft
         inf = np.full(n, np.inf)
         fm = fd - self.gap.min_gap_m(fv)
         flo = fe + cfg.corridor_below_s * fv
         fhi = fe - cfg.corridor_above_s * fv
-        lba = np.concatenate([lim.jerk_min_mps3 - fj, -inf, -fm, -flo, -inf])
-        uba = np.concatenate([inf, lim.jerk_max_mps3 - fj, inf, inf, -fhi])
+        wide_lo, wide_hi = self._widening(state, funnel)
+        lba = np.concatenate([lim.jerk_min_mps3 - fj, -inf, -fm, -flo - wide_lo, -inf])
+        uba = np.concatenate([inf, lim.jerk_max_mps3 - fj, inf, inf, wide_hi - fhi])
         kappa_speed = max(state.speed_mps, 1.0)
         return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed}
 
@@ -343,11 +372,47 @@ class EconomicNmpc:
             "ubx": ubx,
         }
 
+    def _step_funnel(self, state: FollowState, *, fresh: bool) -> tuple[np.ndarray, ...]:
+        """This step's return funnel at k = 1..N: (lower <= 0, upper >= 0, pull target).
+
+        The critically damped return from the current state (`return_path`), tightened by the
+        previous step's funnel shifted by one step: the funnel only shrinks as time goes on,
+        so a plan that lags behind it is pulled back instead of being forgiven by a new
+        funnel from the lagging state. It is rebuilt from the current state when the gap
+        error is outside the shifted funnel by more than `corridor_reset_m` (a cut-in, a new
+        front vehicle) or when the follower has no warm start (`fresh`: first step, reset).
+        The pull target is lower + upper (the funnel's non-zero side). A second call with the
+        same state (gears solved one by one in one step) gets the same funnel."""
+        cfg = self.config
+        if not fresh and self._funnel_step is not None and self._funnel_step[0] == state:
+            return self._funnel_step[1]  # the same step solved again (one gear at a time)
+        c = return_path(state, gap=self.gap, config=cfg)
+        lo, hi = np.minimum(c, 0.0), np.maximum(c, 0.0)
+        prev = None if fresh or self._funnel_step is None else self._funnel_step[1]
+        if prev is not None and cfg.corridor_return_s > 0.0:
+            decay = np.exp(-cfg.sample_time_s / cfg.corridor_return_s)
+            e0 = state.gap_m - float(self.gap.desired_gap_m(state.speed_mps))
+            p_lo, p_hi = (np.append(x[1:], x[-1] * decay) for x in prev[:2])
+            if e0 >= prev[0][0] - cfg.corridor_reset_m:
+                lo = np.maximum(lo, p_lo)
+            if e0 <= prev[1][0] + cfg.corridor_reset_m:
+                hi = np.minimum(hi, p_hi)
+        funnel = (lo, hi, lo + hi)
+        self._funnel_step = (state, funnel)
+        return funnel
+
+    def _widening(self, state: FollowState, funnel) -> tuple[np.ndarray, np.ndarray]:
+        """How far the corridor is widened below and above (m, >= 0) to hold the funnel: its
+        bounds become min(-tau_lo v_0, lower) and max(tau_hi v_0, upper)."""
+        cfg, v0 = self.config, max(state.speed_mps, 0.0)
+        below = np.maximum(-funnel[0] - cfg.corridor_below_s * v0, 0.0)
+        return below, np.maximum(funnel[1] - cfg.corridor_above_s * v0, 0.0)
+
     def _gj_free(self, free_a: np.ndarray, a0: float) -> np.ndarray:
         ts = self.config.sample_time_s
         return (free_a - np.concatenate([[a0], free_a[:-1]])) / ts
 
-    def _plan_costs(self, state, states, lead, kappa, ok) -> dict[int, float]:
+    def _plan_costs(self, state, states, lead, kappa, ok, funnel) -> dict[int, float]:
         """The nonlinear cost J of each successful gear's plan (what the candidates compare;
         infinite for a failed one); the fuel rates of all plans in one evaluation."""
         cfg, n, ts = self.config, self.config.horizon, self.config.sample_time_s
@@ -355,18 +420,19 @@ class EconomicNmpc:
         costs = dict.fromkeys(states, float("inf"))
         if not gears:
             return costs
+        wide_lo, wide_hi = self._widening(state, funnel)
         pts = [self._points(g, states[g][0][1:], states[g][1][1:]) for g in gears]
         rates = self._fuel.evaluate(np.hstack(pts), derivatives=False)[0]
         for i, g in enumerate(gears):
             v, a, j, d, vr = (x[1:] for x in states[g])
             rate = rates[i * n : (i + 1) * n]
             e = d - self.gap.desired_gap_m(v)
-            s_lo = np.maximum(-cfg.corridor_below_s * v - e, 0.0)
-            s_hi = np.maximum(e - cfg.corridor_above_s * v, 0.0)
+            s_lo = np.maximum(-cfg.corridor_below_s * v - wide_lo - e, 0.0)
+            s_hi = np.maximum(e - cfg.corridor_above_s * v - wide_hi, 0.0)
             s_safe = float(np.max(np.maximum(self.gap.min_gap_m(v) - d, 0.0)))
             term = np.array([e[-1], vr[-1]])
             cost = ts * np.sum(cfg.weight_fuel * rate + cfg.weight_accel * a**2
-                               + cfg.weight_jerk * j**2 + cfg.weight_gap_inner * e**2
+                               + cfg.weight_jerk * j**2 + cfg.weight_gap_inner * (e - funnel[2])**2
                                + cfg.weight_corridor * (s_lo**2 + s_hi**2)
                                + cfg.weight_corridor_linear * (s_lo + s_hi))  # fmt: skip
             cost += float(term @ self._p_term @ term)

@@ -25,6 +25,14 @@ class EconomicConfig:
     corridor_above_s: float = 0.35
     weight_corridor: float = 0.2  # g per m^2 s outside the corridor (quadratic)
     weight_corridor_linear: float = 0.2  # g per m s outside the corridor (exact penalty)
+    # Return funnel (0: off, the fixed corridor): the corridor is widened to hold the
+    # critically damped return of the gap error from where it is now with this time
+    # constant, so a step that starts outside the corridor is priced only for returning
+    # slower than that, not for the distance outside (control.acc_economic.return_path)
+    corridor_return_s: float = 0.0
+    # The funnel is rebuilt from the current state when the gap error is outside the previous
+    # step's funnel by more than this (a cut-in, a new front vehicle); else it only shrinks.
+    corridor_reset_m: float = 1.0
     terminal_weight: float = 0.1  # scale of the LQ Riccati cost-to-go on [d_e, v_rel] at N
     terminal_fuel_credit: bool = True  # speed lacking at N costs df/da per m/s (eq. 5.8)
     safety_slack_weight: float = 1e4  # exact penalty on the hard safety floor (eq. 5.43)
@@ -48,6 +56,7 @@ class EconomicConfig:
         for name in (
             "weight_fuel", "weight_accel", "weight_jerk", "weight_gap_inner", "corridor_below_s",
             "corridor_above_s", "weight_corridor", "weight_corridor_linear", "terminal_weight",
+            "corridor_return_s", "corridor_reset_m",
             "safety_slack_weight", "lead_accel_decay_s", "gear_cost_threshold_g", "weight_prox",
         ):  # fmt: skip
             if not getattr(self, name) >= 0.0:

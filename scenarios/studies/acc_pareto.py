@@ -122,6 +122,25 @@ def window_ids(table, keys: tuple[str, ...] = (WINDOW_AXIS,)) -> list[str]:
             for values in zip(*columns, strict=True)]  # fmt: skip
 
 
+def merge_tables(tables):
+    """One runs table of several campaigns on the same windows: a controller family in a later
+    table replaces that family's rows of the earlier ones (a campaign that reruns only the
+    economic settings is analysed with the LQ and thesis rows of an earlier one). Columns
+    missing from a table are null there."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if not tables:
+        raise ValueError("acc_pareto: no table to merge")
+    kept = []
+    for i, table in enumerate(tables):
+        later = {family_of(lab) for t in tables[i + 1 :]
+                 for lab in t.column(CONTROLLER_AXIS).to_pylist()}  # fmt: skip
+        families = pc.list_element(pc.split_pattern(table.column(CONTROLLER_AXIS), ":"), 0)
+        kept.append(table.filter(pc.invert(pc.is_in(families, pa.array(sorted(later))))))
+    return pa.concat_tables(kept, promote_options="permissive")
+
+
 def campaign_points(table, window_keys: tuple[str, ...] = (WINDOW_AXIS,)) -> Campaign:
     """Points of a runs table (pyarrow) of the acc-pareto campaign; a window where any setting
     did not complete (or has a non-finite fuel or gap error) is dropped for every setting."""

@@ -8,6 +8,8 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
     python -m mjdrive.scenarios.studies.acc_pareto_rows runs/sweeps/acc-pareto  # a finished one
     python -m mjdrive.scenarios.studies.acc_pareto_rows --run hwfet [--quick] [--out DIR]
+    python -m mjdrive.scenarios.studies.acc_pareto_rows NEW --merge-into OLD  # NEW's families
+                                                     # replace OLD's, the rest is OLD's
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from mjdrive.scenarios.studies.acc_pareto import (
     WINDOW_AXIS,
     Comparison,
     ParetoStudy,
+    merge_tables,
     window_ids,
 )
 from mjdrive.scenarios.studies.acc_pareto import analyse as analyse_table
@@ -211,17 +214,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="--run: the quick version")
     parser.add_argument("--no-bound", action="store_true", help="skip the whole-window bound")
     parser.add_argument("--figure", type=Path, help=f"figure path (default {FIGURE})")
+    parser.add_argument("--merge-into", type=Path, action="append", default=[], metavar="OLD",
+                        help="an earlier campaign on the same windows: its rows of the families "
+                        "the folder does not have are analysed with it (repeatable)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.run:
         rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
     elif args.folder is not None:
-        parquet = args.folder / "runs.parquet"
-        if not parquet.is_file():
-            parser.error(f"{parquet}: no campaign table there")
+        parquets = [f / "runs.parquet" for f in (*args.merge_into, args.folder)]
+        for parquet in parquets:
+            if not parquet.is_file():
+                parser.error(f"{parquet}: no campaign table there")
         summary = args.folder / "summary.json"
         name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
-        case = f"{name} ({args.folder})"
-        rows = study_rows(case, pq.read_table(parquet), bound=not args.no_bound,
+        case = f"{name} ({', '.join(str(f) for f in (args.folder, *args.merge_into))})"
+        table = merge_tables([pq.read_table(p) for p in parquets])
+        rows = study_rows(case, table, bound=not args.no_bound,
                           figure=args.figure or FIGURE)  # fmt: skip
     else:
         parser.error("give a campaign folder or --run VENUE")
