@@ -19,6 +19,7 @@ from mjdrive.scenarios.studies.acc_pareto import (
     analyse,
     bracket,
     front_fuel_at,
+    merge_tables,
     pareto_front,
     saving_pct,
 )
@@ -257,3 +258,18 @@ def test_a_family_without_an_entry_is_analysed_under_its_prefix():
     rows = study_rows("t", table, bound=False)
     saving = next(r for r in rows if r.quantity.startswith("fuel saving") and "new" in r.quantity)
     assert saving.met is None and saving.target == "reported"
+
+
+def test_a_later_campaign_replaces_its_families_only():
+    """--merge-into: the new campaign's economic settings replace the old campaign's economic
+    family; the LQ rows of the old one stay, and a column only one table has is kept."""
+    old = _table({DEFAULT: [(0.5, 10.0)] * 2, "lq:high": [(0.8, 9.5)] * 2,
+                  "econ:old": [(0.6, 9.0)] * 2, "nmpc:a": [(0.45, 9.7)] * 2})  # fmt: skip
+    new = _table({"econ:new": [(0.5, 9.8)] * 2}).append_column("extra", pa.array([1.0, 2.0]))
+    merged = merge_tables([old, new])
+    labels = merged.column("controller").to_pylist()
+    assert sorted(set(labels)) == sorted([DEFAULT, "lq:high", "nmpc:a", "econ:new"])
+    assert merged.num_rows == 8 and merged.column("extra").null_count == 6
+    assert [p.label for p in analyse(merged).fronts["econ"].points] == ["econ:new"]
+    with pytest.raises(ValueError, match="no table"):
+        merge_tables([])

@@ -137,7 +137,8 @@ def merge_tables(tables):
         later = {family_of(lab) for t in tables[i + 1 :]
                  for lab in t.column(CONTROLLER_AXIS).to_pylist()}  # fmt: skip
         families = pc.list_element(pc.split_pattern(table.column(CONTROLLER_AXIS), ":"), 0)
-        kept.append(table.filter(pc.invert(pc.is_in(families, pa.array(sorted(later))))))
+        replaced = pc.is_in(families, pa.array(sorted(later), type=pa.string()))
+        kept.append(table.filter(pc.invert(replaced)))
     return pa.concat_tables(kept, promote_options="permissive")
 
 

@@ -8,8 +8,8 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
     python -m mjdrive.scenarios.studies.acc_pareto_rows runs/sweeps/acc-pareto  # a finished one
     python -m mjdrive.scenarios.studies.acc_pareto_rows --run hwfet [--quick] [--out DIR]
-    python -m mjdrive.scenarios.studies.acc_pareto_rows NEW --merge-into OLD  # NEW's families
-                                                     # replace OLD's, the rest is OLD's
+    python -m mjdrive.scenarios.studies.acc_pareto_rows NEW [NEW2] --merge-into OLD
+        # NEW's parts are one campaign; its families replace OLD's, the rest is OLD's
 """
 
 from __future__ import annotations
@@ -203,12 +203,14 @@ def main(argv: list[str] | None = None) -> int:
     """Analyse a campaign folder, or run a venue's campaign (`--run`) and analyse it."""
     import argparse
 
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from mjdrive.scenarios.studies.reproduce import format_results
 
     parser = argparse.ArgumentParser(prog="python -m mjdrive.scenarios.studies.acc_pareto_rows")
-    parser.add_argument("folder", nargs="?", type=Path, help="a finished campaign's folder")
+    parser.add_argument("folder", nargs="*", type=Path,
+                        help="a finished campaign's folder (several: the parts of one campaign)")
     parser.add_argument("--run", choices=list(VENUES), help="run this venue's campaign first")
     parser.add_argument("--out", type=Path, help="--run: the campaign folder (default: temp)")
     parser.add_argument("--quick", action="store_true", help="--run: the quick version")
@@ -220,15 +222,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.run:
         rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
-    elif args.folder is not None:
-        parquets = [f / "runs.parquet" for f in (*args.merge_into, args.folder)]
-        for parquet in parquets:
-            if not parquet.is_file():
-                parser.error(f"{parquet}: no campaign table there")
-        summary = args.folder / "summary.json"
+    elif args.folder:
+        for folder in (*args.merge_into, *args.folder):
+            if not (folder / "runs.parquet").is_file():
+                parser.error(f"{folder / 'runs.parquet'}: no campaign table there")
+        summary = args.folder[0] / "summary.json"
         name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
-        case = f"{name} ({', '.join(str(f) for f in (args.folder, *args.merge_into))})"
-        table = merge_tables([pq.read_table(p) for p in parquets])
+        case = f"{name} ({', '.join(str(f) for f in (*args.folder, *args.merge_into))})"
+        parts = [pq.read_table(f / "runs.parquet") for f in args.folder]
+        earlier = [pq.read_table(f / "runs.parquet") for f in args.merge_into]
+        table = merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")])
         rows = study_rows(case, table, bound=not args.no_bound,
                           figure=args.figure or FIGURE)  # fmt: skip
     else:
