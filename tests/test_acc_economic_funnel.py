@@ -81,3 +81,24 @@ def test_the_funnel_only_shrinks_and_is_rebuilt_on_a_jump(vehicle):
     cut_in = FollowState(20.0, 0.0, state.gap_m - 10.0, -1.0)
     lo2, _, _ = nmpc._step_funnel(cut_in, fresh=False)
     assert lo2.min() < -10.0
+
+
+@pytest.mark.slow
+def test_the_funnel_keeps_the_safety_floor_on_a_cut_in_and_a_hard_brake(vehicle):
+    """The cut-in of test_acc_economic with the funnel on: rebuilt on the jump, the floor
+    holds, no NaN, no fallback."""
+    from mjdrive.control.acc_sim import AccScenario, LeadEvent, simulate_acc
+
+    params, engine_map = vehicle
+    t = np.array([0.0, 8.0, 10.8, 1000.0])
+    v = np.array([70.0, 70.0, 40.0, 40.0]) / 3.6
+    scenario = AccScenario(lead_time_s=t, lead_speed_mps=v, initial_speed_mps=80.0 / 3.6,
+                           initial_gap_m=None, duration_s=20.0,
+                           events=(LeadEvent(1.0, 30.0),))  # fmt: skip
+    cfg = AccConfig(set_speed_mps=80.0 / 3.6,
+                    economic=EconomicConfig(**TIGHT, corridor_return_s=1.0))  # fmt: skip
+    acc = Acc(params, cfg, "economic", engine_map=engine_map)
+    trace = simulate_acc(acc=acc, scenario=scenario, engine_map=engine_map)
+    lead = np.isfinite(trace.gap_m)
+    assert np.all(np.isfinite(trace.accel_cmd_mps2)) and not np.any(trace.fallback)
+    assert np.all(trace.gap_m[lead] >= cfg.gap.min_gap_m(trace.speed_mps[lead]))
