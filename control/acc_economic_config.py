@@ -25,10 +25,10 @@ class EconomicConfig:
     corridor_above_s: float = 0.35
     weight_corridor: float = 0.2  # g per m^2 s outside the corridor (quadratic)
     weight_corridor_linear: float = 0.2  # g per m s outside the corridor (exact penalty)
-    # Return funnel (0: off, the fixed corridor): the corridor is widened to hold the
-    # critically damped return of the gap error from where it is now with this time
-    # constant, so a step that starts outside the corridor is priced only for returning
-    # slower than that, not for the distance outside (control.acc_economic.return_path)
+    # Return funnel, T in s (0: off, the fixed corridor): the corridor holds, and the inner
+    # pull is towards, a critically damped return of the gap error with this time constant
+    # that only shrinks from step to step, so a gap error is priced by returning slower than
+    # that, not by its distance (control.acc_economic.return_path, EconomicNmpc._step_funnel)
     corridor_return_s: float = 0.0
     # The funnel is rebuilt from the current state when the gap error is outside the previous
     # step's funnel by more than this (a cut-in, a new front vehicle); else it only shrinks.
