@@ -23,7 +23,6 @@ from mjdrive.control.lateral_models import (
     lag_step_exact,
     sideslip_lag,
     steady_state,
-    twist_curvature_1pm,
 )
 from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
 from mjdrive.control.rhsc_config import RhscConfig
@@ -195,14 +194,6 @@ class LaneKeeper:
         dist = (v if math.isfinite(v) else 0.0) * tp * np.arange(n + 1)
         kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
         kappa_end = preview.curvature_at(dist[1:])
-        twist = 0.0
-        if cfg.bank_axis_offset_m and math.isfinite(v):
-            twist = twist_curvature_1pm(
-                axis_offset_m=cfg.bank_axis_offset_m,
-                roll_rate_radps=sample.roll_rate_radps,
-                speed_mps=v,
-            )
-            kappa_mid, kappa_end = kappa_mid + twist, kappa_end + twist
         bank = self._bank_horizon(self._held_bank(bank_estimate_rad, sample), kappa_mid)
         ey, epsi = preview.lateral_offset_m, preview.heading_error_rad
         if math.isfinite(v):
@@ -222,7 +213,7 @@ class LaneKeeper:
                 speed_mps=v,
                 sideslip_rad=beta,
                 yaw_rate_radps=r,
-                curvature_1pm=float(preview.curvature_at(0.0)) + twist,
+                curvature_1pm=float(preview.curvature_at(0.0)),
                 camera_time_s=float(preview.time_s),
                 offset_m=ey,
                 heading_rad=epsi,

@@ -128,23 +128,6 @@ def sideslip_lag(
     return free * tau, tau
 
 
-def twist_curvature_1pm(*, axis_offset_m: float, roll_rate_radps: float, speed_mps: float) -> float:
-    """Geodesic curvature that a road's twist adds to a lane at offset t from its bank axis:
-    -t phi_s^2, phi_s = d bank / ds ~ p / V from the roll-rate gyro (docs/lane-keeping.md §7.2).
-
-    The lane point c = r(s) + t L(s), with the lateral unit vector L turning about the tangent
-    at phi_s, has c'' = r'' + t L'' and L'' = -phi_s^2 L + ..., so its curvature in the surface
-    (the geodesic curvature, which the heading error e_psi' = r - V kappa of eq. 3.18 needs with
-    the yaw gyro measuring about the local surface normal) is kappa cos(phi) - t phi_s^2. The
-    same twist tilts the surface normal at t by t phi_s along the road, which is where a yaw
-    gyro reads t phi_s p of the bank rotation. 0 without a finite gyro sample.
-    """
-    if not (math.isfinite(roll_rate_radps) and speed_mps > 0.0):
-        return 0.0
-    slope = roll_rate_radps / speed_mps
-    return -axis_offset_m * slope * slope
-
-
 def yaw_mode_damping(p: LateralParams, *, speed_mps: float) -> float:
     """Damping ratio of the dynamic bicycle's yaw/side-slip mode (eq. 3.3-3.4 at speed V):
     zeta = -trace(A) / (2 sqrt(det A)) of its 2 x 2 state matrix; it falls as 1/V at speed

@@ -42,11 +42,6 @@ class RhscConfig:
     100 km/h: the thesis's experiments), not the lightly damped one at high speed (zeta 0.55,
     39 % at 166 km/h; docs/lane-keeping.md §7.2). The dynamic model is singular as V -> 0 (the
     thesis's reason for the steady state), which the schedule avoids.
-    `bank_axis_offset_m` t is the lane's lateral offset from the axis the road banks about
-    (map geometry; OpenDRIVE's superelevation turns about the reference line): the keeper adds
-    the road twist's geodesic curvature -t (p / V)^2 (`lateral_models.twist_curvature_1pm`, p
-    the roll-rate gyro) to the previewed curvature, held over the horizon. 0 (default): the car
-    on the axis; on ordinary roads p < 0.05 rad/s makes it < 1e-5 1/m for |t| <= 4 m.
     `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
     rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
     holding it: a first-order hold of the bank through a superelevation transition (§7.2).
@@ -80,8 +75,7 @@ class RhscConfig:
     steer_resync_rad: float = 0.02
     steer_disturbance: bool = True  # zero inside the deadband on the thesis's roads (§7.2)
     steer_deadband_rad: float = 0.002
-    bank_axis_offset_m: float = 0.0  # the lane's offset from the bank axis (map), §7.2
-    bank_rate_hold: bool = False  # bank + roll-rate gyro x time over the horizon, §7.2
+    bank_rate_hold: bool = True  # bank + roll-rate gyro x time over the horizon, §7.2
     prediction_model: str = "scheduled"  # "steady-state", "dynamic" (eq. 3.3-3.4), §7.2
     dynamic_below_yaw_damping: float = 0.7  # 1/sqrt(2): the classical well-damped limit
     lane_filter: bool = True

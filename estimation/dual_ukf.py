@@ -20,7 +20,7 @@ from mjdrive.estimation import ukf_native
 from mjdrive.estimation.drive_force import DriveForceModel
 from mjdrive.estimation.dual_ukf_config import DualUkfConfig
 from mjdrive.estimation.estimate_builder import build_estimate
-from mjdrive.estimation.gyro_bias import YawRateBiasObserver
+from mjdrive.estimation.gyro_bias import GyroBiasObserver, YawRateBiasObserver
 from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.estimation.roll_gyro import roll_rate_update
@@ -76,6 +76,17 @@ class DualUkf:
         self._samples = SampleAverager()
         self._roll_gyro = cfg.roll_rate_gyro and not cfg.lumped_bank_roll
         self._roll_sum = [0.0, 0]  # roll-rate samples since the last filter step: sum, count
+        # the roll-rate gyro's bias (kept over filter restarts: the sensor's), and the estimate's
+        # bank + roll after the last gyro update with the start time of that filter run
+        self._roll_bias = (
+            GyroBiasObserver(
+                time_constant_s=cfg.roll_rate_bias_time_constant_s,
+                min_window_s=cfg.roll_rate_bias_min_window_s,
+            )
+            if self._roll_gyro and cfg.estimate_roll_rate_bias
+            else None
+        )
+        self._roll_angle: tuple[float, float, float] | None = None  # (time, bank + roll, start)
         self._held = {k: 0.0 for k in _HELD_INPUTS}
         self._gear_reported = -1
         self._long: VectorisedUkf | None = None
@@ -211,7 +222,7 @@ class DualUkf:
             dt=dt, inputs=lat_in, z=z_lat, noise_scale=scale, gate=gates.get("lat")
         )
         if self._roll_gyro:
-            self._roll_rate_step()
+            self._roll_rate_step(t)
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -243,17 +254,41 @@ class DualUkf:
         gated = up_long.gated + up_lat.gated
         return dataclasses.replace(estimate, gated=gated) if gated else estimate
 
-    def _roll_rate_step(self) -> None:
+    def _roll_rate_step(self, t: float) -> None:
         """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`) with the mean of
-        the samples since the last step (none: no update). Not gated: the gyro is what sees a
-        fast bank change first, and a gate against the random-walk bank rate's prediction
-        rejects it through a bank ramp (docs/dual-ukf.md §12). Not recorded as an innovation."""
+        the samples since the last step (none: no update), less its estimated bias. Not gated:
+        the gyro is what sees a fast bank change first, and a gate against the random-walk bank
+        rate's prediction rejects it through a bank ramp (docs/dual-ukf.md §12). Not recorded
+        as an innovation.
+
+        The bias (`estimate_roll_rate_bias`) is the running mean of the gyro minus the rate of
+        the estimate's bank + roll between updates: over a window T that mean is
+        (integral of the gyro - the estimate's change) / T, the true change's integral cancels
+        and the estimate's bounded error (ay anchors bank + roll) enters as error / T. A bias
+        left in the gyro would make the estimate lag the gyro by a constant offset, which the
+        running mean then sees; the same observer as the yaw gyro's (`gyro_bias`)."""
         total, count = self._roll_sum
         self._roll_sum = [0.0, 0]
         z = total / count if count else math.nan
+        observer = self._roll_bias
+        bias = observer.bias_radps if observer is not None else 0.0
         lat = self._lat
-        up = roll_rate_update(lat.x, lat.P, z=z, r_std=self.config.r_roll_rate_std, gate_sigma=0.0)
+        up = roll_rate_update(
+            lat.x, lat.P, z=z - bias, r_std=self.config.r_roll_rate_std, gate_sigma=0.0
+        )
         lat.x, lat.P = up.x, up.P
+        if observer is None:
+            return
+        angle = float(lat.x[2] + lat.x[4])
+        last = self._roll_angle
+        if last is not None and last[2] == self._lat_start_s and t > last[0]:
+            observer.fold(z - (angle - last[1]) / (t - last[0]), t - last[0])
+        self._roll_angle = (t, angle, self._lat_start_s)
+
+    @property
+    def roll_rate_bias_radps(self) -> float:
+        """The roll-rate gyro's estimated bias, rad/s (0 when not estimated)."""
+        return self._roll_bias.bias_radps if self._roll_bias is not None else 0.0
 
     def _persistent_rejections(
         self, t: float, gated_long: tuple[str, ...], gated_lat: tuple[str, ...]

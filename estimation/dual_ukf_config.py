@@ -55,9 +55,15 @@ class DualUkfConfig:
     # model (docs/dual-ukf.md §12)
     bank_rotation: bool = True
     # the roll-rate gyro as a measurement of bank rate + roll rate (docs/dual-ukf.md §12);
-    # its 1-sigma covers the gyro's bias (0.3 deg/s) and the sample noise
-    roll_rate_gyro: bool = False
+    # its 1-sigma covers the sample noise and the roll rate's model error
+    roll_rate_gyro: bool = True
     r_roll_rate_std: float = 0.01
+    # the roll-rate gyro's bias: the running mean of gyro minus the estimate's d(bank + roll)/dt
+    # (docs/dual-ukf.md §12), a growing window that becomes exponential with this time constant
+    estimate_roll_rate_bias: bool = True
+    roll_rate_bias_time_constant_s: float = 60.0
+    # ... starting at this window: the bias loop must be slower than ay's hold on the bank
+    roll_rate_bias_min_window_s: float = 20.0
     warmup_s: float = 2.0  # estimates are flagged not valid for this long after (re)start
     divergence_window_s: float = 2.0  # NIS window
     divergence_nis_per_dof: float = 10.0  # mean NIS per dof over the window that means diverged

@@ -1,5 +1,5 @@
 """The RHSC's speedway additions (docs/lane-keeping.md §7.2): the dynamic-bicycle prediction
-(eq. 3.3-3.4) scheduled on the yaw damping, the road twist's curvature, the bank-rate hold."""
+(eq. 3.3-3.4) scheduled on the yaw damping, the lane's geodesic curvature on the twist (the camera), the bank-rate hold."""
 
 import dataclasses
 import math
@@ -15,7 +15,6 @@ from mjdrive.control.lateral_models import (
     dynamic_rates,
     sideslip_lag,
     steady_state_gains,
-    twist_curvature_1pm,
     yaw_mode_damping,
 )
 from mjdrive.control.rhsc_config import RhscConfig
@@ -147,25 +146,44 @@ def _inputs_with_roll_rate(p: float, *, bank: float = -0.5, speed: float = 46.0)
     return kw
 
 
-def test_twist_curvature_is_the_lanes_geodesic_curvature():
-    """-t phi_s^2 with phi_s = p / V; none without a gyro sample or on the axis."""
-    k = twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=0.6, speed_mps=46.0)
-    assert k == pytest.approx(2.0 * (0.6 / 46.0) ** 2)
-    assert twist_curvature_1pm(axis_offset_m=0.0, roll_rate_radps=0.6, speed_mps=46.0) == 0.0
-    assert twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=math.nan, speed_mps=46.0) == 0
+def _geodesic_curvature(road, s: float, t: float, ds: float = 0.05) -> float:
+    """(c' x c'') . n / |c'|^3 of the surface curve c(s) = road.point(s, t), central
+    differences: the curvature of the lane in the road surface."""
+
+    def c(x):
+        p = road.point(x, t)
+        return np.array([p.x_m, p.y_m, p.z_m], dtype=float)
+
+    d1 = (c(s + ds) - c(s - ds)) / (2.0 * ds)
+    d2 = (c(s + ds) - 2.0 * c(s) + c(s - ds)) / ds**2
+    n = np.asarray(road.point(s, t).normal, dtype=float)
+    return float(np.cross(d1, d2) @ n / np.linalg.norm(d1) ** 3)
 
 
-def test_keeper_adds_the_twist_to_the_previewed_curvature():
-    cfg = RhscConfig(use_design_table=False, lane_filter=False)
-    plain = LaneKeeper(PARAMS, cfg)
-    twisted = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_axis_offset_m=-2.0))
-    a = plain.step(**_inputs_with_roll_rate(0.6))
-    b = twisted.step(**_inputs_with_roll_rate(0.6))
-    extra = twist_curvature_1pm(axis_offset_m=-2.0, roll_rate_radps=0.6, speed_mps=46.0)
-    np.testing.assert_allclose(b.curvature_horizon_1pm, a.curvature_horizon_1pm + extra)
-    np.testing.assert_allclose(
-        twisted.last_problem.exogenous[:, 0], plain.last_problem.exogenous[:, 0] + extra
+def test_camera_reports_the_lanes_geodesic_curvature_on_the_twisted_speedway():
+    """The lane 2 m right of the axis the 60 deg bank turns about: kappa cos(phi) - t phi_s^2
+    (docs/lane-keeping.md §7.2 (d)), checked against the surface curve itself mid-clothoid,
+    where the twist term is 10 % of it."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.vehicle.camera import CameraConfig, LaneCamera
+    from mjdrive.world.opendrive import load_opendrive
+
+    road = load_opendrive(Path(__file__).resolve().parents[1] / "data/roads/speedway.xodr")
+    lane = ego_lane(road, 0, 50.0)
+    cam = LaneCamera(
+        road=road, lane=lane, config=CameraConfig().scaled(0.0), rng=np.random.default_rng(0)
     )
+    for s in (950.0, 1580.0):  # mid exit 1, mid entry 2
+        t = lane.centre_at(s)
+        truth = SimpleNamespace(lateral_offset_m=t, station_m=s, speed_mps=46.0, heading_error_rad=0)
+        k = float(cam.observe(time_s=0.0, truth=truth).curvature_1pm[0])
+        phi = float(road.superelevation.evaluate(s))
+        plain = float(road.plan_view.curvature(np.array([s]))[0]) * math.cos(phi)
+        assert abs(k - plain) > 0.05 * abs(plain)  # the twist matters here
+        assert k == pytest.approx(_geodesic_curvature(road, s, t), rel=0.02)
 
 
 def test_bank_rate_hold_extrapolates_the_estimate_at_the_gyro_rate():

@@ -118,13 +118,19 @@ class LaneCamera:
             heading_error = truth.heading_error_rad
             kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
             width = lane.width_m
+            tau = lane.centre_offset_m
         else:
-            offset, heading_error, kappa_lane = self._lane_centre(truth, stations, kappa)
+            offset, heading_error, kappa_lane, tau = self._lane_centre(truth, stations, kappa)
             width = lane.width_at(truth.station_m)
-        # the camera sees the lane in the road plane: a plan curvature kappa on a bank phi
-        # curves in that plane by kappa cos(phi) (the geodesic curvature; 0.5 % at 6 deg,
-        # half at the speedway's 60 deg)
-        kappa_lane = kappa_lane * np.cos(self._road.superelevation.evaluate(stations))
+        # the camera sees the lane markings in the road surface: their geodesic curvature,
+        # kappa cos(phi) - tau phi_s^2 (a plan curvature kappa on a bank phi curves in that plane
+        # by kappa cos(phi): 0.5 % less at 6 deg, half at 60 deg; the lane at tau from the
+        # reference line that the superelevation turns about gains -tau phi_s^2 where the bank
+        # changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))
+        superelevation = self._road.superelevation
+        if not superelevation.is_zero:
+            phi_s = superelevation.evaluate(stations, 1)
+            kappa_lane = kappa_lane * np.cos(superelevation.evaluate(stations)) - tau * phi_s**2
         noise = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
@@ -140,7 +146,7 @@ class LaneCamera:
         c(s) = r(s) + tau(s) N(s): heading atan(tau' / (1 - k tau)) off the reference line,
         curvature ((1 - k tau)(k (1 - k tau) + tau'') + tau' (k' tau + 2 k tau'))
         / ((1 - k tau)^2 + tau'^2)^(3/2) (k' dropped: the reference line's curvature rate
-        times tau is below the camera's curvature noise)."""
+        times tau is below the camera's curvature noise); last, the centre's offset tau ahead."""
         lanes = self._lane.lanes
         tau, t1, t2 = lanes.ego_centre_derivatives(stations)
         k0 = float(kappa[0])
@@ -150,4 +156,4 @@ class LaneCamera:
         out = (f * (kappa * f + t2) + 2.0 * kappa * t1 * t1) / np.maximum(
             f * f + t1 * t1, 1e-6
         ) ** 1.5
-        return offset, heading_error, out
+        return offset, heading_error, out, tau
