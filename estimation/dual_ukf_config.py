@@ -63,7 +63,7 @@ class DualUkfConfig:
     estimate_roll_rate_bias: bool = True
     roll_rate_bias_time_constant_s: float = 60.0
     # ... starting at this window: the bias loop must be slower than ay's hold on the bank
-    roll_rate_bias_min_window_s: float = 20.0
+    roll_rate_bias_min_window_s: float = 5.0
     warmup_s: float = 2.0  # estimates are flagged not valid for this long after (re)start
     divergence_window_s: float = 2.0  # NIS window
     divergence_nis_per_dof: float = 10.0  # mean NIS per dof over the window that means diverged

@@ -46,4 +46,5 @@ def roll_rate_update(
     # Joseph form: P stays symmetric positive definite
     i_kh = np.eye(x.size) - np.outer(k, h)
     P_new = i_kh @ P @ i_kh.T + np.outer(k, k) * (r_std * r_std)
+    P_new = 0.5 * (P_new + P_new.T)  # exactly symmetric (the products round differently)
     return RollRateUpdate(x=x + k * nu, P=P_new, innovation=nu, innovation_std=std, gated=False)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from native_support import require_compiled
+from synthetic_drive import simulate
 
 from mjdrive.estimation import road_models as rm
 from mjdrive.estimation import ukf_native
@@ -144,3 +145,25 @@ def test_dual_ukf_follows_a_bank_ramp_with_the_roll_gyro():
         mid = est
     assert math.isfinite(mid.bank_rad)
     assert errors[True] < errors[False]
+
+
+@pytest.mark.slow
+def test_roll_rate_gyro_bias_is_observed_and_kept_out_of_the_bank():
+    """A 0.3 deg/s roll-rate gyro bias (the default sensors') on the synthetic public road:
+    unestimated it integrates into the bank (0.47 deg of mean error); the running mean of gyro
+    minus the estimate's d(bank + roll)/dt recovers it and the bank error stays at the
+    bias-free level."""
+    drive = simulate(PARAMS, duration_s=70.0, rng=np.random.default_rng(7))
+    bias = math.radians(-0.3)
+    samples = [
+        dataclasses.replace(s, roll_rate_radps=s.roll_rate_radps + bias) for s in drive.samples
+    ]
+    keep = drive.column("time_s") >= 30.0
+    mean_error = {}
+    for estimate_bias in (False, True):
+        ukf = DualUkf(PARAMS, DualUkfConfig(estimate_roll_rate_bias=estimate_bias))
+        bank = np.array([ukf.step(s).bank_rad for s in samples])
+        mean_error[estimate_bias] = abs(np.degrees(bank - drive.column("bank_rad"))[keep].mean())
+    assert ukf.roll_rate_bias_radps == pytest.approx(bias, abs=math.radians(0.06))
+    assert mean_error[False] > 0.3
+    assert mean_error[True] < 0.1

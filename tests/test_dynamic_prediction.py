@@ -188,7 +188,9 @@ def test_camera_reports_the_lanes_geodesic_curvature_on_the_twisted_speedway():
 
 def test_bank_rate_hold_extrapolates_the_estimate_at_the_gyro_rate():
     cfg = RhscConfig(use_design_table=False, lane_filter=False)
-    held = LaneKeeper(PARAMS, cfg).step(**_inputs_with_roll_rate(0.3))
+    held = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=False)).step(
+        **_inputs_with_roll_rate(0.3)
+    )
     ramp = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=True))
     out = ramp.step(**_inputs_with_roll_rate(0.3))
     t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)

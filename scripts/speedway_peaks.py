@@ -1,0 +1,53 @@
+"""Diagnostic (truth, not a configuration): where the speedway's lane-offset peaks happen.
+
+Runs `xodr-speedway` (optionally with --set overrides and a seed), then lists every excursion
+beyond a threshold with its station, the road section there (straight / entry / arc / exit, from
+the map's curvature and its slope), the side (+ left of the lane centre) and the bank error.
+Usage: python scripts/speedway_peaks.py [--seed N] [--threshold M] [--set KEY=VALUE ...]
+docs/lane-keeping.md §7.3.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from mjdrive.scenarios.config import resolve_scenario
+from mjdrive.scenarios.runner import ScenarioRun
+
+
+def section(road, s: float) -> str:
+    """straight / entry / arc / exit from |kappa| and its change along the road."""
+    k = abs(float(road.plan_view.curvature(np.array([s]))[0]))
+    k2 = abs(float(road.plan_view.curvature(np.array([s + 5.0]))[0]))
+    if k < 1e-5:
+        return "straight"
+    if abs(k2 - k) < 1e-6:
+        return "arc"
+    return "entry" if k2 > k else "exit"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--threshold", type=float, default=0.7)
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
+    run = ScenarioRun(resolve_scenario("xodr-speedway", overrides))
+    trace = run.run().trace
+    s = trace.column("truth/station_m")
+    off = trace.column("truth/lateral_offset_m")
+    t = trace.time_s
+    big = np.abs(off) > args.threshold
+    edges = np.flatnonzero(np.diff(np.r_[0, big.astype(int), 0]))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        i = a + int(np.argmax(np.abs(off[a:b])))
+        where = f"s = {s[i]:.0f} m ({section(run.road, float(s[i]))})"
+        print(f"t = {t[i]:.2f} s {where}: offset {off[i]:+.2f} m")
+    print(f"max |offset| {np.max(np.abs(off)):.3f} m, rms {np.sqrt(np.mean(off**2)):.3f} m")
+
+
+if __name__ == "__main__":
+    main()
