@@ -18,8 +18,9 @@ from dataclasses import dataclass
 @dataclass(kw_only=True)
 class GyroBiasObserver:
     """Running mean of (gyro - a bias-free reference rate): a growing-window average (from
-    `min_window_s`) that becomes an exponential one with `time_constant_s`, steps beyond max(`outlier_radps`, 5 x the
-    running residual RMS) ignored; `fold` once per filter step with the difference."""
+    `min_window_s`) that becomes an exponential one with `time_constant_s`, steps beyond
+    max(`outlier_radps`, 5 x the running residual RMS) ignored; `fold` once per filter step
+    with the difference."""
 
     time_constant_s: float = 60.0
     difference_std_radps: float = 0.03  # one step's reference-rate noise

@@ -1,5 +1,6 @@
 """The RHSC's speedway additions (docs/lane-keeping.md §7.2): the dynamic-bicycle prediction
-(eq. 3.3-3.4) scheduled on the yaw damping, the lane's geodesic curvature on the twist (the camera), the bank-rate hold."""
+(eq. 3.3-3.4) scheduled on the yaw damping, the lane's geodesic curvature on the twist (the
+camera), the bank-rate hold."""
 
 import dataclasses
 import math
@@ -178,7 +179,9 @@ def test_camera_reports_the_lanes_geodesic_curvature_on_the_twisted_speedway():
     )
     for s in (950.0, 1580.0):  # mid exit 1, mid entry 2
         t = lane.centre_at(s)
-        truth = SimpleNamespace(lateral_offset_m=t, station_m=s, speed_mps=46.0, heading_error_rad=0)
+        truth = SimpleNamespace(
+            lateral_offset_m=t, station_m=s, speed_mps=46.0, heading_error_rad=0.0
+        )
         k = float(cam.observe(time_s=0.0, truth=truth).curvature_1pm[0])
         phi = float(road.superelevation.evaluate(s))
         plain = float(road.plan_view.curvature(np.array([s]))[0]) * math.cos(phi)
