@@ -45,7 +45,8 @@ class RhscConfig:
     `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
     rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
     holding it: a first-order hold of the bank through a superelevation transition (§7.2).
-    Off by default: on public roads the bank rates are of the order of the gyro's bias.
+    On by default: on public roads the bank rates, and with them the term, are near zero
+    (the lane rows unchanged, docs/lane-keeping.md §7.3).
     `lane_filter` fuses the camera's offset and heading with the gyro (control.lane_observer)
     before they enter the prediction, and removes the estimated gyro bias from the yaw rate;
     without the camera's lane (a dropout, lost markings) it dead-reckons the errors for
