@@ -9,7 +9,6 @@ corrections to eq. 2.24-2.29: docs/dual-ukf.md.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
@@ -114,7 +113,6 @@ class DualUkf:
 
     def step(self, sample: SensorSample) -> RoadStateEstimate:
         """Accumulate a sample; run both filters when `step_s` has elapsed since the last run."""
-        self._samples.add(sample)
         if self._roll_gyro and math.isfinite(sample.roll_rate_radps):
             self._roll_sum[0] += sample.roll_rate_radps
             self._roll_sum[1] += 1
@@ -122,13 +120,15 @@ class DualUkf:
             self._gear_reported = int(sample.gear)
         t = float(sample.time_s)
         if not math.isfinite(t) or t < self._last_run_s - 1e-9:
+            self._samples.add(sample)
             raise ValueError(
                 f"SensorSample.time_s must be finite and not go backwards: got {t} after "
                 f"{self._last_run_s}; use a new DualUkf for a new run"
             )
         if self._estimate is not None and t - self._last_run_s < self.config.step_s - 1e-3:
+            self._samples.add(sample)
             return self._estimate
-        self._estimate = self._run(self._samples.take(), t)
+        self._estimate = self._run(self._samples.add_and_take(sample), t)
         return self._estimate
 
     @property
@@ -199,8 +199,8 @@ class DualUkf:
         scale = dt / cfg.step_s
         # previous-step estimates exchanged between the filters (Fig. 2.2)
         vx, _, grade, grade_rate = self._long.x.tolist()[:4]
-        vy, r = self._lat.x[0], self._lat.x[1]
-        rvy = float(r * vy)
+        vy, r = self._lat.x.tolist()[:2]
+        rvy = r * vy
         long_in = rm.LongitudinalInputs(
             accel_increment_mps2=self._force_increment(gear, engine, locked)
             + (rvy - self._prev_rvy),
@@ -239,20 +239,25 @@ class DualUkf:
             self._start_lat(z_lat, t)
             reinit = True
         bound = cfg.max_road_angle_rad
-        if self._long.diverged or abs(self._long.x[2]) > bound:
+        if self._long.diverged or abs(self._long.x.item(2)) > bound:
             LOG.warning("dual UKF: longitudinal filter diverged at t=%.2f s; re-initialised", t)
             self._start_long(z_long, t)
             reinit = True
-        x_lat = self._lat.x
+        x_lat = self._lat.x.tolist()
         roll_bad = not cfg.lumped_bank_roll and abs(x_lat[4]) > cfg.max_roll_rad
         if self._lat.diverged or abs(x_lat[2]) > bound or roll_bad:
             LOG.warning("dual UKF: lateral filter diverged at t=%.2f s; re-initialised", t)
             self._start_lat(z_lat, t)
             reinit = True
         self.reinitialisations += int(reinit)
-        estimate = self._build(t, up_long, up_lat, tuple(skipped), reinitialised=reinit)
-        gated = up_long.gated + up_lat.gated
-        return dataclasses.replace(estimate, gated=gated) if gated else estimate
+        return self._build(
+            t,
+            up_long,
+            up_lat,
+            tuple(skipped),
+            reinitialised=reinit,
+            gated=up_long.gated + up_lat.gated,
+        )
 
     def _roll_rate_step(self, t: float) -> None:
         """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`) with the mean of
@@ -295,6 +300,8 @@ class DualUkf:
     ) -> tuple[list[str], list[str]]:
         """Track how long each measurement has been gated; the names rejected for longer than
         `gate_accept_s`, per filter (their runs restart)."""
+        if not (gated_long or gated_lat or self._gated_since):
+            return [], []  # nothing gated now or before (the usual step)
         gated = set(gated_long + gated_lat)
         for name in list(self._gated_since):
             if name not in gated:
@@ -470,6 +477,7 @@ class DualUkf:
         skipped: tuple[str, ...],
         *,
         reinitialised: bool,
+        gated: tuple[str, ...] = (),
     ) -> RoadStateEstimate:
         gyro = self._gyro_bias
         warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
@@ -492,4 +500,5 @@ class DualUkf:
             skipped=skipped,
             valid=t >= warm - 1e-9 and not reinitialised,
             reinitialised=reinitialised,
+            gated=gated,
         )

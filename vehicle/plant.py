@@ -223,19 +223,14 @@ class Plant:
                 gear=command.gear,
             )
             self._gear_request = self._powertrain._gearbox.checked_request(command.gear)
+            self._brake_now = self._powertrain._brakes.torque_nm(self._command.brake_pressure_bar)
             self._raw_command = command
-        if self._loop is not None:
-            self._compiled_steps(n_steps)
+        if self._loop is not None:  # compiled (vehicle.plant_native); sets `time_s` too
+            self._loop.run(n_steps, request=self._gear_request, brake=self._brake_now)
         else:
             for _ in range(n_steps):
                 self._physics_step()
-        self.time_s = float(self.data.time)
-
-    def _compiled_steps(self, n_steps: int) -> None:
-        """`n_steps` of `_physics_step`, compiled (`vehicle.plant_native`); the outputs are
-        read from the C struct when asked for (`last_output`)."""
-        brake = self._powertrain._brakes.torque_nm(self._command.brake_pressure_bar)
-        self._loop.run(n_steps, request=self._gear_request, brake=brake)
+            self.time_s = float(self.data.time)
 
     def _steering_step(self) -> None:
         """Road-wheel angle actuator: first-order lag tau_s with a rate limit, then Ackermann."""
@@ -370,7 +365,13 @@ class Plant:
         return ideal_signals(self)
 
     def sense(self) -> bus.SensorSample:
-        """One sensor-bus sample (call at the sensor rate)."""
+        """One sensor-bus sample (call at the sensor rate). With the compiled loop the
+        readout and the bus arithmetic run in one C call (`NativeReader.sense`), the same
+        numbers as `sensor_suite.sample(ideal_signals())`."""
+        if self._loop is not None:
+            sample = self._loop.reader.sense()
+            if sample is not None:
+                return sample
         return self.sensor_suite.sample(self.ideal_signals())
 
     def truth(self) -> GroundTruth:

@@ -17,9 +17,15 @@ physics step (a `step(n=5)` call 155 us vs 147 for 5 bare steps), ideal signals 
 In the bench drive MuJoCo's own step costs 10-30 % more than in the bare loop (the Python
 between ticks evicts its working set); results: see `benchmarks/bench_plant.py`.
 
+Before each `mj_step1` the wheel contact planes are placed (`vehicle.wheel_contact_native`)
+at the foot points of the wheel centres, which `vehicle.wheel_contact_centres` computes from
+`qpos` (MuJoCo's body pass on the wheel paths only: the same `xpos` as a full `mj_kinematics`,
+which runs instead when that binding is absent).
+
 The every-few-steps tire update (`tire_slow`, `vehicle.tire_native`) runs inside
 `plant_steps` too; if `Plant._native_slow` has been replaced (a hook, e.g. a test's spy),
-`plant_steps` instead returns after each such step and the plant calls it.
+`plant_steps` instead returns (negated step count) after each such step and the plant calls
+it.
 The step is `Plant._physics_step`'s numpy/Python path line for line: the
 steering actuator (first-order lag tau_s, thesis §3.3.2.1, rate limit, Ackermann), the tire
 kernel, `pt_step` (`vehicle.powertrain_native`), the driveline inertia as armature, half the
@@ -36,11 +42,19 @@ import ctypes
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
+from mjdrive.vehicle import (
+    plant_truth_native,
+    sensor_native,
+    tire_native,
+    wheel_contact_centres,
+    wheel_contact_native,
+)
 from mjdrive.vehicle import powertrain_native as pn
-from mjdrive.vehicle import tire_native, wheel_contact_native
 from mjdrive.vehicle.native_build import load_library, record_failure
-from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs
+from mjdrive.vehicle.readout_native import READ_SOURCE, NativeReader, ReadArgs, SenseArgs
+from mjdrive.vehicle.wheel_contact_centres import CENTRES_SOURCE, WheelCentres, mju_addresses
 from mjdrive.vehicle.wheel_contact_native import CONTACT_SOURCE
 
 LOOP_SOURCE = r"""
@@ -64,9 +78,10 @@ typedef struct {
     double *ctrl; const double *qvel; double *qfrc; double *armature; double *frictionloss;
     const double *touch; double *load_n; SlowArgs *slow;
     ContactArgs *contact; mj_fn kinematics;  /* contact planes (NULL: none) */
+    CentreArgs *centres;  /* the wheel centres in C (NULL: a full mj_kinematics instead) */
     double dt, steer_cmd, throttle, brake_bar;
     double max_angle, max_rate, lag_factor, wheelbase, track;
-    double steer, steer_target, driveline_inertia, rr_torque;
+    double steer, steer_target, driveline_inertia, rr_torque, time;  /* time: d->time after */
     double brake[4], rr_split[4];
     PtOut out;
     int ctrl_l, ctrl_r, front_l, front_r, spin[4];
@@ -104,15 +119,22 @@ int plant_struct_size(int which) {
     }
 }
 
-/* Up to n physics steps; stops early after a step whose slow tire update is due. */
+/* Up to n physics steps; returns the steps run, negated when it stopped after a step whose
+   slow tire update is due (and left to the caller: slow_in_c 0). */
 int plant_steps(LoopArgs *a, int n) {
     a->slow_due = 0;
     for (int k = 0; k < n; ++k) {
         steering(a);
         if (a->contact) {  /* the wheel contact planes at the current configuration */
-            a->kinematics(a->m, a->d);
             mjData *dd = (mjData *)a->d;
-            contact_place(a->contact, dd->xpos, dd->mocap_pos, dd->mocap_quat);
+            const double *xpos = dd->xpos;
+            if (a->centres) {
+                wheel_centres(a->centres);
+                xpos = a->centres->pos;
+            } else {
+                a->kinematics(a->m, a->d);
+            }
+            contact_place(a->contact, xpos, dd->mocap_pos, dd->mocap_quat);
         }
         a->step1(a->m, a->d);
         tire_step(a->tire);
@@ -144,10 +166,12 @@ int plant_steps(LoopArgs *a, int n) {
                 tire_slow_data(a->slow, (const mjData *)a->d);
             } else {
                 a->slow_due = 1;
-                return k + 1;
+                a->time = ((const mjData *)a->d)->time;
+                return -(k + 1);
             }
         }
     }
+    a->time = ((const mjData *)a->d)->time;
     return n;
 }
 """
@@ -179,6 +203,7 @@ class LoopArgs(ctypes.Structure):
                 "slow",
                 "contact",
                 "kinematics",
+                "centres",
             )
         ]
         + [
@@ -197,6 +222,7 @@ class LoopArgs(ctypes.Structure):
                 "steer_target",
                 "driveline_inertia",
                 "rr_torque",
+                "time",
             ]
         ]
         + [("brake", _D4), ("rr_split", _D4), ("out", pn.PtOut)]
@@ -209,9 +235,10 @@ class LoopArgs(ctypes.Structure):
     )
 
 
-def _mujoco_steps() -> tuple[int, int, int, int] | None:
+def _mujoco_steps() -> tuple | None:
     """Addresses of `mj_step1`, `mj_step2`, `mju_quat2Mat` and `mj_kinematics` in the
-    libmujoco the bindings loaded, or None."""
+    libmujoco the bindings loaded, and (fifth) those of the `mju_*` routines the wheel
+    centres call (`wheel_contact_centres.mju_addresses`), or None."""
     libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
     if not libs:
         return None
@@ -227,12 +254,22 @@ def _mujoco_steps() -> tuple[int, int, int, int] | None:
         ctypes.cast(lib.mj_step2, ctypes.c_void_p).value,
         ctypes.cast(lib.mju_quat2Mat, ctypes.c_void_p).value,
         ctypes.cast(lib.mj_kinematics, ctypes.c_void_p).value,
+        mju_addresses(lib),
     )
 
 
 def load_plant_library():
     """The library with the tire kernel, `pt_step` and `plant_steps`, or None."""
-    source = tire_native.SOURCE + pn.SOURCE + CONTACT_SOURCE + LOOP_SOURCE + READ_SOURCE
+    source = (
+        tire_native.SOURCE
+        + pn.SOURCE
+        + CONTACT_SOURCE
+        + CENTRES_SOURCE
+        + LOOP_SOURCE
+        + sensor_native.SOURCE
+        + READ_SOURCE
+        + plant_truth_native.PROJECT_SOURCE
+    )
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mujoco.h").exists():
         record_failure("plant_kernel", f"MuJoCo's C headers are missing ({include})")
@@ -242,6 +279,8 @@ def load_plant_library():
         return None
     tire_native.declare(lib)
     wheel_contact_native.declare(lib)
+    wheel_contact_centres.declare(lib)
+    plant_truth_native.declare(lib, ReadArgs)
     lib.pt_step.restype = None
     lib.plant_steps.argtypes = [ctypes.POINTER(LoopArgs), ctypes.c_int]
     lib.plant_steps.restype = ctypes.c_int
@@ -249,10 +288,14 @@ def load_plant_library():
     lib.tire_slow_data.restype = None
     lib.plant_struct_size.restype = ctypes.c_int
     lib.read_struct_size.restype = ctypes.c_int
+    lib.sense_struct_size.restype = ctypes.c_int
+    lib.bus_struct_size.restype = ctypes.c_int
+    lib.plant_sense.argtypes = [ctypes.POINTER(SenseArgs)]
+    lib.plant_sense.restype = None
     mirrors = (LoopArgs, pn.PtParams, pn.PtState, tire_native.TireArgs, tire_native.SlowArgs)
     sizes = [lib.plant_struct_size(k) for k in range(len(mirrors))]
-    sizes.append(lib.read_struct_size())
-    if sizes != [ctypes.sizeof(t) for t in (*mirrors, ReadArgs)]:
+    sizes += [lib.read_struct_size(), lib.sense_struct_size(), lib.bus_struct_size()]
+    if sizes != [ctypes.sizeof(t) for t in (*mirrors, ReadArgs, SenseArgs, sensor_native.BusArgs)]:
         raise RuntimeError(f"plant kernel: ctypes struct mirrors do not match the C layout {sizes}")
     for name in ("plant_readout", "plant_truth_fill"):
         getattr(lib, name).argtypes = [ctypes.POINTER(ReadArgs)]
@@ -268,7 +311,7 @@ def load_plant_library_or_none():
 class NativeLoop:
     """`plant_steps` bound to one `Plant`; `run(n)` advances n physics steps."""
 
-    def __init__(self, *, plant, lib, steps: tuple[int, int, int, int], refresh_steps: int) -> None:
+    def __init__(self, *, plant, lib, steps: tuple, refresh_steps: int) -> None:
         kernel = tire_native.bind_kernel(plant, lib=lib)
         if kernel is None:
             raise ValueError("plant buffers are not contiguous float64")
@@ -286,6 +329,11 @@ class NativeLoop:
         if plant.contacts is not None and contacts is None:
             raise ValueError("the contact planes are not bound to the compiled kernel")
         self._contacts = contacts
+        self._centres = (  # the wheel centres for the planes in C, not a full mj_kinematics
+            None
+            if contacts is None
+            else WheelCentres(model=m, data=d, bodies=contacts.wheel_bodies, lib=lib, mju=steps[4])
+        )
         self._plant = plant
         self.params, arrays = pn.build_params(plant._powertrain)
         self.state = pn.PtState()
@@ -309,6 +357,7 @@ class NativeLoop:
             slow=ctypes.addressof(plant._native_keepalive[2]),
             contact=None if contacts is None else ctypes.addressof(contacts.args),
             kinematics=steps[3],
+            centres=None if self._centres is None else ctypes.addressof(self._centres.args),
             dt=plant.physics_step_s,
             max_angle=st.max_road_wheel_angle_rad,
             max_rate=st.max_rate_radps,
@@ -331,6 +380,11 @@ class NativeLoop:
             refresh=refresh_steps,
         )
         self.args = a
+        # steer, steer_target, driveline_inertia, rr_torque, time: adjacent doubles of the struct
+        if LoopArgs.time.offset - LoopArgs.steer.offset != 4 * ctypes.sizeof(ctypes.c_double):
+            raise RuntimeError("LoopArgs: steer .. time are no longer adjacent doubles")
+        first = ctypes.addressof(a) + LoopArgs.steer.offset
+        self._state = np.ctypeslib.as_array((ctypes.c_double * 5).from_address(first))
         self.out = a.out  # the last step's PtOut (shares the struct's memory)
         self._keep = (arrays, m, d)
         self._pointer = ctypes.byref(a)
@@ -340,6 +394,9 @@ class NativeLoop:
         self._command = None  # the plant command the struct holds
         self._stale = False  # the Python powertrain lags the C state (`sync_powertrain`)
         self.runs = 0  # `run` calls so far
+        self._request, self._slow_in_c = None, None  # as last written into the struct
+        self._pulled: tuple = (None, None, None, None)  # steer, target, steps, inertia
+        self._contact_args = None if contacts is None else contacts.args
         self.reader = NativeReader(plant=plant, lib=lib, quat2mat=steps[2])
 
     def run(self, n_steps: int, *, request: int, brake) -> None:
@@ -353,8 +410,11 @@ class NativeLoop:
             a.steer_cmd = cmd.road_wheel_angle_rad
             a.throttle = cmd.throttle
             a.brake_bar = cmd.brake_pressure_bar
-        a.request = request
-        a.slow_in_c = plant._native_slow is self._own_slow
+        if request != self._request:
+            a.request = self._request = request
+        slow_in_c = plant._native_slow is self._own_slow
+        if slow_in_c is not self._slow_in_c:
+            a.slow_in_c = self._slow_in_c = slow_in_c
         if brake is not plant._brake_torque:
             plant._brake_torque = brake
             a.brake = _D4(*brake)
@@ -367,19 +427,30 @@ class NativeLoop:
             pn.load_state(self.state, pt)
             self._revision = pt.revision
             self._stale = False
-        a.steer, a.steer_target = plant._steer, plant._steer_target
-        a.steps, a.driveline_inertia = plant._steps, plant._driveline_inertia
+        pulled = self._pulled  # the plant's copies of the C state, as the last run left them
+        if not (
+            plant._steer is pulled[0]
+            and plant._steer_target is pulled[1]
+            and plant._steps is pulled[2]
+            and plant._driveline_inertia is pulled[3]
+        ):  # set from Python since: the struct takes them
+            a.steer, a.steer_target = plant._steer, plant._steer_target
+            a.steps, a.driveline_inertia = plant._steps, plant._driveline_inertia
         fn, pointer, remaining = self._fn, self._pointer, n_steps
         while remaining:
-            remaining -= fn(pointer, remaining)
-            if a.slow_due:
+            done = fn(pointer, remaining)
+            if done < 0:  # stopped after a step whose slow tire update is the plant's hook
+                done = -done
                 plant._native_slow()
+            remaining -= done
         self._stale = True
         self.runs += 1
-        if self._contacts is not None and self._contacts.args.failures:
+        if self._contact_args is not None and self._contact_args.failures:
             self._contacts.check()
-        plant._steer, plant._steer_target = a.steer, a.steer_target
-        plant._steps, plant._driveline_inertia = a.steps, a.driveline_inertia
+        steer, target, inertia, _, time_s = self._state.tolist()  # one read for five fields
+        self._pulled = pulled = (steer, target, a.steps, inertia)
+        plant._steer, plant._steer_target, plant._steps, plant._driveline_inertia = pulled
+        plant.time_s = time_s  # mjData.time after the last step
 
     def sync_powertrain(self) -> None:
         """Copy the C powertrain state into the Python `Powertrain` if it lags."""

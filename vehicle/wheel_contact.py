@@ -67,6 +67,7 @@ def road_args(pk: PackedRoad) -> ContactArgs:
     outlive it: the struct points into its arrays)."""
     args = ContactArgs(
         knots=pk.knots.ctypes.data,
+        ktrig=pk.heading_trig.ctypes.data if len(pk.heading_trig) == len(pk.knots) else None,
         elev=pk.elevation.ctypes.data,
         sup=pk.superelevation.ctypes.data,
         gl=pk.quadrature.ctypes.data,
@@ -133,6 +134,8 @@ class WheelContacts:
             )
         if packed is not None:
             self._packed = pk = packed
+            self._frame_cache = np.full((4, 11), np.nan)  # each wheel's last road frame
+            self._trig_cache = np.full(7, np.nan)  # the last grade and bank and their trig
             self.args = road_args(pk)
             for name, value in (
                 ("nwheel", 4),
@@ -143,6 +146,8 @@ class WheelContacts:
                 ("iterations", self.iterations.ctypes.data),
                 ("body", self.wheel_bodies.ctypes.data),
                 ("mocap", self.mocap.ctypes.data),
+                ("cache", self._frame_cache.ctypes.data),
+                ("trig", self._trig_cache.ctypes.data),
             ):
                 setattr(self.args, name, value)
             self._call = (
