@@ -5,8 +5,8 @@ beyond a threshold with its station, the road section there (straight / entry / 
 the map's curvature and its slope), the side (+ left of the lane centre) and the bank error.
 With --true-bank-horizon the keeper's eq. 3.43 bank horizon is the map's superelevation at the
 car's true station ahead (what a bank preview on the bus would give; diagnostic only).
-Usage: python -m mjdrive.scenarios.studies.speedway_peaks [--seed N] [--threshold M] [--true-bank-horizon]
-[--set KEY=VALUE ...]
+Usage: python -m mjdrive.scenarios.studies.speedway_peaks [--seed N] [--threshold M]
+[--true-bank-horizon] [--set KEY=VALUE ...]
 docs/lane-keeping.md §7.3.
 """
 
