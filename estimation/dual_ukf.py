@@ -281,7 +281,9 @@ class DualUkf:
         up = roll_rate_update(
             lat.x, lat.P, z=z - bias, r_std=self.config.r_roll_rate_std, gate_sigma=0.0
         )
-        lat.x, lat.P = up.x, up.P
+        if not up.gated and up.x is not lat.x:  # in place: the compiled step keeps its arrays
+            lat.x[:] = up.x
+            lat.P[:] = up.P
         if observer is None:
             return
         angle = float(lat.x[2] + lat.x[4])
