@@ -42,8 +42,8 @@ def roll_rate_update(
         return RollRateUpdate(x=x, P=P, innovation=nu, innovation_std=std, gated=math.isfinite(nu))
     k = ph / s
     # P - K S K^T = P - (P h)(P h)^T / s: for one scalar measurement with the optimal gain the
-    # Joseph form is this same matrix (a third of its cost: 9 against 24 us); symmetrised exactly, as the
-    # products round differently
+    # Joseph form is this same matrix (at a third of its cost: 9 against 24 us); symmetrised
+    # exactly, as the products round differently
     P_new = P - k[:, None] * ph
     P_new += P_new.T  # numpy copies an overlapping operand first: exact
     P_new *= 0.5
