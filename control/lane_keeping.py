@@ -117,6 +117,7 @@ class LaneKeeper:
         )
         self.last_problem: RhscProblem | None = None
         self._steps = np.arange(cfg.horizon_steps + 1)  # prediction step indices 0..N
+        self._t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)  # step middles
         self.reset()
 
     def reset(self) -> None:
@@ -144,8 +145,11 @@ class LaneKeeper:
         p = sample.roll_rate_radps
         if not (cfg.bank_rate_hold and math.isfinite(p)):
             return np.full(cfg.horizon_steps, float(est))
-        t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
-        return np.clip(est + p * t_mid, -0.5 * math.pi, 0.5 * math.pi)
+        held = est + p * self._t_mid
+        ends = (float(held[0]), float(held[-1]))  # monotone in t: the extremes are the ends
+        if max(ends) > 0.5 * math.pi or min(ends) < -0.5 * math.pi:
+            np.clip(held, -0.5 * math.pi, 0.5 * math.pi, out=held)
+        return held
 
     def _bank_horizon(self, held: np.ndarray | None, kappa: np.ndarray) -> np.ndarray:
         """eq. 3.43: phi_i = xi_i phi_est,i + (1 - xi_i) phi_design(kappa_i), phi_est,i from
