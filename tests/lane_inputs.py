@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from bus_samples import sensor_sample
 
-from mjdrive.vehicle.bus import LanePreview, SensorSample
+from mjdrive.vehicle.bus import LanePreview
 
 
 def lane_keeper_inputs(
@@ -12,18 +13,8 @@ def lane_keeper_inputs(
 ) -> dict:
     """`LaneKeeper.step` / `LaneLqr.step` inputs: a car at `speed_mps` driving straight with
     lateral offset `ey` on a lane of constant curvature `kappa`."""
-    sample = SensorSample(
-        time_s=t,
-        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
-        yaw_rate_radps=0.0,
-        roll_rate_radps=0.0,
-        wheel_speed_mps=np.full(4, speed_mps),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=200.0,
-        turbine_speed_radps=200.0,
-        engine_torque_nm=100.0,
-        brake_pressure_bar=0.0,
-        gear=5,
+    sample = sensor_sample(
+        time_s=t, wheel_speed_mps=np.full(4, speed_mps), engine_torque_nm=100.0, gear=5
     )
     preview = LanePreview(
         time_s=t,

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from bus_samples import sensor_sample
 from native_support import require_compiled
 from synthetic_drive import simulate
 
@@ -110,23 +111,12 @@ def test_roll_rate_update_is_the_kalman_update():
 
 
 def _sample(t, roll_rate, ay):
-    from mjdrive.vehicle.bus import SensorSample
-
-    fields = {f.name for f in dataclasses.fields(SensorSample)}
-    values = dict(
+    return sensor_sample(
         time_s=t,
         specific_force_mps2=np.array([0.0, ay, 9.81]),
-        yaw_rate_radps=0.0,
         roll_rate_radps=roll_rate,
         wheel_speed_mps=np.full(4, 30.0),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=200.0,
-        turbine_speed_radps=200.0,
-        engine_torque_nm=50.0,
-        brake_pressure_bar=0.0,
-        gear=4,
     )
-    return SensorSample(**{k: v for k, v in values.items() if k in fields})
 
 
 def test_dual_ukf_follows_a_bank_ramp_with_the_roll_gyro():

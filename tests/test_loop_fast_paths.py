@@ -10,6 +10,7 @@ import math
 import statistics
 
 import numpy as np
+from bus_samples import sensor_sample
 
 from mjdrive.control.lane_keeping import _clip
 from mjdrive.estimation.estimate_builder import STD_KEYS, build_estimate
@@ -25,17 +26,12 @@ from mjdrive.world.superelevation import design_bank_rad, design_superelevation_
 
 
 def _sample(wheels) -> SensorSample:
-    return SensorSample(
-        time_s=0.0,
+    return sensor_sample(
         specific_force_mps2=np.array([0.1, 0.2, 9.8]),
         yaw_rate_radps=0.01,
-        roll_rate_radps=0.0,
         wheel_speed_mps=np.asarray(wheels, dtype=float),
-        steering_wheel_angle_rad=0.0,
         engine_speed_radps=100.0,
         turbine_speed_radps=100.0,
-        engine_torque_nm=50.0,
-        brake_pressure_bar=0.0,
         gear=3,
     )
 

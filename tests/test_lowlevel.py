@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from bus_samples import sensor_sample
 
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
@@ -163,23 +164,7 @@ def test_standstill_hold_and_launch(engine_map):
 
 
 def _sample(**changes):
-    base = dict(
-        time_s=0.0,
-        specific_force_mps2=np.array([0.0, 0.0, 9.81]),
-        yaw_rate_radps=0.0,
-        roll_rate_radps=0.0,
-        wheel_speed_mps=np.full(4, 20.0),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=200.0,
-        turbine_speed_radps=200.0,
-        engine_torque_nm=50.0,
-        brake_pressure_bar=0.0,
-        gear=4,
-    )
-    base.update(changes)
-    from mjdrive.vehicle.bus import SensorSample
-
-    return SensorSample(**base)
+    return sensor_sample(**changes)
 
 
 def test_non_finite_inputs_give_zero_outputs_and_steering_passes_through(engine_map):
