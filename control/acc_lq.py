@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from mjdrive.control.acc_config import GapPolicy, Limits, LqConfig
 
@@ -47,6 +46,8 @@ def lq_gains(
     b = np.array([[-th * ts - 0.5 * ts * ts], [-ts]])
     q = np.diag([weight_gap, weight_rel_speed])
     r = np.array([[weight_input]])
+    from scipy.linalg import solve_discrete_are  # here: scipy.linalg is ~0.3 s of start-up
+
     p = solve_discrete_are(a, b, q, r)
     k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
     return LqGains(gap_1ps2=float(-k[0, 0]), rel_speed_1ps=float(-k[0, 1]), cost_to_go=p)

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from mjdrive.control.lane_error_model import discretise_zoh, error_model
 from mjdrive.control.lane_keeping import LaneKeepingOutput
@@ -83,6 +82,8 @@ class LaneLqr:
             m = discretise_zoh(error_model(self.lat, speed_mps=key), dt_s=cfg.control_period_s)
             q = np.diag([cfg.q_offset, cfg.q_heading, 0.0, 0.0, 0.0, cfg.q_integral])
             r = np.array([[cfg.r_steer]])
+            from scipy.linalg import solve_discrete_are  # here: scipy.linalg is ~0.3 s of start-up
+
             p = solve_discrete_are(m.a, m.b, q, r)
             k = np.linalg.solve(r + m.b.T @ p @ m.b, m.b.T @ p @ m.a)
             self._gains[key] = (k, m)

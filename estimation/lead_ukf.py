@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation import lead_native
 from mjdrive.estimation.car_following import (
@@ -38,6 +37,7 @@ from mjdrive.estimation.car_following import (
     desired_acceleration,
     desired_acceleration_scalar,
 )
+from mjdrive.estimation.ukf_linalg import dpotrf
 from mjdrive.vehicle.bus import RadarSample
 
 N_STATES = 9

@@ -22,10 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation.innovation_gate import InnovationGate
-from mjdrive.estimation.ukf_linalg import _checked_matrix, _inverse, _repair
+from mjdrive.estimation.ukf_linalg import _checked_matrix, _inverse, _repair, dpotrf
 
 LOG = logging.getLogger(__name__)
 

@@ -3,7 +3,23 @@ closed-form inverse of the innovation covariance (its compiled twin: `ukf_native
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+
+_DPOTRF: Callable | None = None
+
+
+def dpotrf(a: np.ndarray, *, lower: int, clean: int = 1) -> tuple[np.ndarray, int]:
+    """LAPACK's Cholesky (`scipy.linalg.lapack.dpotrf`: (factor, info), info > 0 if not positive
+    definite), imported on first use: `scipy.linalg` costs ~0.3 s of a run's start-up and the
+    compiled filters never factor in Python."""
+    global _DPOTRF
+    if _DPOTRF is None:
+        from scipy.linalg.lapack import dpotrf as lapack_dpotrf
+
+        _DPOTRF = lapack_dpotrf
+    return _DPOTRF(a, lower=lower, clean=clean)
 
 
 def _checked_matrix(name: str, matrix: np.ndarray, n: int) -> np.ndarray:
