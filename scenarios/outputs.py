@@ -23,7 +23,7 @@ from typing import Any
 
 from mjdrive.scenarios.config import to_toml
 from mjdrive.scenarios.metrics import compute_metrics
-from mjdrive.scenarios.report_data import report_data
+from mjdrive.scenarios.report_data import report_data, report_panels
 from mjdrive.scenarios.report_process import ReportProcess, spare_core
 from mjdrive.scenarios.run_end import describe
 from mjdrive.scenarios.run_folder import (
@@ -176,12 +176,29 @@ def run_built(
         reporter = None
         if background_report and spare_core():
             reporter = stack.enter_context(ReportProcess())
+        if reporter is not None:
+            progress = _handing_panels(run, reporter, progress)
         try:
             run.run(progress=progress)
         except BaseException:
             write_outputs(folder, run.last_result, record=record, reporter=reporter)
             raise
         return write_outputs(folder, run.last_result, record=record, reporter=reporter)
+
+
+def _handing_panels(run: ScenarioRun, reporter: ReportProcess, progress):
+    """`progress`, which also hands the report process the report's panels as soon as the
+    trace has a complete row (its second progress call), so it draws the figure once ahead."""
+
+    def hook(now_s: float, duration_s: float) -> None:
+        if not reporter.prepared and run.last_result is not None:
+            trace = run.last_result.trace
+            if len(trace) > 1:  # the first row is closed: its channels are the columns
+                reporter.prepare(report_panels(trace))
+        if progress is not None:
+            progress(now_s, duration_s)
+
+    return hook
 
 
 def format_summary(

@@ -44,18 +44,21 @@ _PAIR_LABELS = {
 }
 
 
+Panels = tuple[tuple[str, tuple[str, ...]], ...]  # (y label, trace column names) per panel
+
+
 @dataclass(frozen=True)
 class ReportData:
     """The report's panels: (y label, trace column names) each, and those columns, scaled to
     the panel's unit, over `time_s`."""
 
     time_s: np.ndarray
-    panels: tuple[tuple[str, tuple[str, ...]], ...]
+    panels: Panels
     columns: dict[str, np.ndarray]
 
 
-def report_data(trace: Trace) -> ReportData:
-    """The panels a run's trace has data for, and their columns."""
+def report_panels(trace: Trace) -> Panels:
+    """The panels a run's trace has data for (known from its first row on)."""
     following = "traffic/front_gap_m" in trace and "control/acc_desired_gap_m" in trace
     base = _FOLLOWING_PANELS if following else _BASE_PANELS
     panels = [(label, tuple(n for n in names if n in trace)) for label, names in base]
@@ -66,8 +69,13 @@ def report_data(trace: Trace) -> ReportData:
     ]
     if pairs and not following:
         panels = [p for p in panels if not p[0].startswith("road grade")] + pairs
-    panels = [p for p in panels if p[1]]
+    return tuple(p for p in panels if p[1])
+
+
+def report_data(trace: Trace) -> ReportData:
+    """The panels a run's trace has data for, and their columns."""
+    panels = report_panels(trace)
     columns = {
         name: trace.column(name) * _SCALE.get(name, 1.0) for _, names in panels for name in names
     }
-    return ReportData(time_s=np.asarray(trace.time_s), panels=tuple(panels), columns=columns)
+    return ReportData(time_s=np.asarray(trace.time_s), panels=panels, columns=columns)

@@ -4,7 +4,9 @@
 `mjdrive run` uses it for a single run when the machine has at least two usable cores; the
 library API and campaigns draw in-process (a campaign already keeps every core busy). The
 child is one `subprocess` of this interpreter (`python -m mjdrive.scenarios.report_process`),
-not a pool: it waits on its stdin for one pickled `ReportData` job, draws it to the path it is
+not a pool: it reads pickled messages on its stdin: optionally the panels first (`prepare`,
+sent once the run's trace has its first rows), on which it builds and warms the figure while
+the run goes on (`report.ReportFigure`), then one `ReportData` job, which it draws to the path it is
 given (the parent's atomic temporary, so the parent still renames a complete file or none),
 and exits. It runs in its own session and ignores SIGINT, so an interrupted run can still hand
 it its partial trace; a parent killed outright closes the pipe and the child exits without
@@ -23,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjdrive.scenarios.report_data import ReportData
+from mjdrive.scenarios.report_data import Panels, ReportData
 
 _TIMEOUT_S = 120.0  # a 400 s run's report draws in ~1 s; this bounds a wedged child
 
@@ -41,6 +43,7 @@ class ReportProcess:
 
     def __init__(self) -> None:
         self.failure = ""
+        self.prepared = False
         try:
             self._child: subprocess.Popen | None = subprocess.Popen(
                 [sys.executable, "-m", "mjdrive.scenarios.report_process"],
@@ -50,6 +53,19 @@ class ReportProcess:
             )
         except OSError as exc:
             self._child, self.failure = None, f"could not start: {exc}"
+
+    def prepare(self, panels: Panels) -> None:
+        """Hand the child the report's panels ahead, so it builds and draws the figure once while
+        the run simulates. A child that cannot take them is recorded in `failure`; `render` then
+        fails too and the caller draws in-process (announced)."""
+        if self._child is None or self.prepared:
+            return
+        self.prepared = True
+        try:
+            self._child.stdin.write(pickle.dumps({"panels": panels}, pickle.HIGHEST_PROTOCOL))
+            self._child.stdin.flush()
+        except OSError as exc:
+            self.failure = f"{type(exc).__name__}: {exc}"
 
     def render(
         self, path: Path, *, data: ReportData, title: str, metrics: dict[str, float]
@@ -94,14 +110,24 @@ class ReportProcess:
 
 def _serve() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt writes
-    from mjdrive.scenarios.report import render_report  # the import this process exists for
+    from mjdrive.scenarios.report import ReportFigure  # the import this process exists for
 
-    payload = sys.stdin.buffer.read()
-    if not payload:  # the parent closed without a job (nothing to draw, or it was killed)
+    figure: ReportFigure | None = None
+    while True:
+        try:
+            message = pickle.load(sys.stdin.buffer)
+        except EOFError:  # the parent closed without a job (nothing to draw, or it was killed)
+            return 0
+        if "panels" in message:  # ahead of the data: build and draw the figure once, now
+            figure = ReportFigure(message["panels"])
+            figure.warm()
+            continue
+        data = message["data"]
+        if figure is None or figure.panels != data.panels:  # no panels ahead, or others since
+            figure = ReportFigure(data.panels)
+        figure.save(Path(message["path"]), data=data, title=message["title"],
+                    metrics=message["metrics"])  # fmt: skip
         return 0
-    job = pickle.loads(payload)
-    render_report(Path(job["path"]), data=job["data"], title=job["title"], metrics=job["metrics"])
-    return 0
 
 
 if __name__ == "__main__":

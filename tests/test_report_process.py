@@ -15,7 +15,7 @@ import pytest
 
 from mjdrive.scenarios import report_process
 from mjdrive.scenarios.config import resolve_scenario
-from mjdrive.scenarios.outputs import write_outputs
+from mjdrive.scenarios.outputs import run_built, write_outputs
 from mjdrive.scenarios.report import render_report
 from mjdrive.scenarios.report_data import report_data
 from mjdrive.scenarios.report_process import ReportProcess
@@ -40,6 +40,36 @@ def test_the_report_process_draws_the_same_file_as_in_process(short_run, tmp_pat
     child, here = (tmp_path / "child.png").read_bytes(), (tmp_path / "here.png").read_bytes()
     assert child.startswith(PNG_MAGIC) and len(child) > 10_000
     assert child == here
+
+
+@pytest.mark.parametrize("ahead", ["same panels", "other panels"])
+def test_panels_handed_ahead_give_the_same_file(short_run, tmp_path, ahead) -> None:
+    """The child builds and warms the figure on the panels sent ahead; the file is the one
+    drawn in-process, and panels that turn out different only cost the warm figure."""
+    data = report_data(short_run.trace)
+    panels = data.panels if ahead == "same panels" else data.panels[:3]
+    with ReportProcess() as reporter:
+        reporter.prepare(panels)
+        assert reporter.prepared and not reporter.failure
+        assert reporter.render(tmp_path / "child.png", data=data, title="t", metrics={})
+    render_report(tmp_path / "here.png", data=data, title="t", metrics={})
+    assert (tmp_path / "child.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
+def test_a_run_hands_its_panels_to_the_report_process(tmp_path, monkeypatch) -> None:
+    handed = []
+
+    def prepare(self, panels) -> None:
+        self.prepared = True
+        handed.append(panels)
+
+    monkeypatch.setattr(ReportProcess, "prepare", prepare)
+    run = ScenarioRun(resolve_scenario("lk-offset", ["duration_s=1"]))
+    outputs = run_built(run, tmp_path / "run", record=False, background_report=True)
+    if not report_process.spare_core():
+        pytest.skip("one core: no report process")
+    assert handed == [report_data(outputs.trace).panels]
+    assert (tmp_path / "run" / "report.png").read_bytes().startswith(PNG_MAGIC)
 
 
 @pytest.mark.parametrize(
