@@ -22,7 +22,6 @@ from mjdrive.estimation.estimate_builder import build_estimate
 from mjdrive.estimation.gyro_bias import GyroBiasObserver, YawRateBiasObserver
 from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_state import RoadStateEstimate
-from mjdrive.estimation.roll_gyro import roll_rate_update
 from mjdrive.estimation.sample_average import (
     BRAKE,
     FX,
@@ -218,11 +217,21 @@ class DualUkf:
         up_long = self._long.step(
             dt=dt, inputs=long_in, z=z_long, noise_scale=scale, gate=gates.get("long")
         )
+        roll_bias, roll_rate, z_roll = self._roll_bias, None, math.nan
+        if self._roll_gyro:  # the gyro's (z - bias, r_std), updated after the UKF's
+            z_roll = self._roll_rate_mean()
+            bias = roll_bias.bias_radps if roll_bias is not None else 0.0
+            roll_rate = (z_roll - bias, cfg.r_roll_rate_std)
         up_lat = self._lat.step(
-            dt=dt, inputs=lat_in, z=z_lat, noise_scale=scale, gate=gates.get("lat")
+            dt=dt,
+            inputs=lat_in,
+            z=z_lat,
+            noise_scale=scale,
+            gate=gates.get("lat"),
+            roll_rate=roll_rate,
         )
-        if self._roll_gyro:
-            self._roll_rate_step(t)
+        if roll_bias is not None:
+            self._roll_bias_step(t, z_roll, roll_bias)
         skipped.extend(n for n in up_long.skipped + up_lat.skipped if n != "force_model")
         accept_long, accept_lat = self._persistent_rejections(t, up_long.gated, up_lat.gated)
         if accept_long or accept_lat:
@@ -259,34 +268,28 @@ class DualUkf:
             gated=up_long.gated + up_lat.gated,
         )
 
-    def _roll_rate_step(self, t: float) -> None:
-        """The roll-rate gyro's update after the UKF's (`estimation.roll_gyro`) with the mean of
-        the samples since the last step (none: no update), less its estimated bias. Not gated:
-        the gyro is what sees a fast bank change first, and a gate against the random-walk bank
-        rate's prediction rejects it through a bank ramp (docs/dual-ukf.md §12). Not recorded
-        as an innovation.
+    def _roll_rate_mean(self) -> float:
+        """The roll-rate gyro's measurement for this filter step: the mean of the samples since
+        the last step (none: NaN, no update).
 
-        The bias (`estimate_roll_rate_bias`) is the running mean of the gyro minus the rate of
-        the estimate's bank + roll between updates: over a window T that mean is
-        (integral of the gyro - the estimate's change) / T, the true change's integral cancels
-        and the estimate's bounded error (ay anchors bank + roll) enters as error / T. A bias
-        left in the gyro would make the estimate lag the gyro by a constant offset, which the
-        running mean then sees; the same observer as the yaw gyro's (`gyro_bias`)."""
+        Its update follows the UKF's in the lateral filter's step (`roll_rate` of
+        `VectorisedUkf.step`, compiled in `NativeUkf.step`: `estimation.roll_gyro`), with the
+        mean less its estimated bias. Not gated: the gyro is what sees a fast bank change
+        first, and a gate against the random-walk bank rate's prediction rejects it through a
+        bank ramp (docs/dual-ukf.md §12). Not recorded as an innovation."""
         total, count = self._roll_sum
         self._roll_sum = [0.0, 0]
-        z = total / count if count else math.nan
-        observer = self._roll_bias
-        bias = observer.bias_radps if observer is not None else 0.0
-        lat = self._lat
-        up = roll_rate_update(
-            lat.x, lat.P, z=z - bias, r_std=self.config.r_roll_rate_std, gate_sigma=0.0
-        )
-        if not up.gated and up.x is not lat.x:  # in place: the compiled step keeps its arrays
-            lat.x[:] = up.x
-            lat.P[:] = up.P
-        if observer is None:
-            return
-        angle = float(lat.x[2] + lat.x[4])
+        return total / count if count else math.nan
+
+    def _roll_bias_step(self, t: float, z: float, observer: GyroBiasObserver) -> None:
+        """The bias (`estimate_roll_rate_bias`) after the gyro's update: the running mean of the
+        gyro minus the rate of the estimate's bank + roll between updates. Over a window T that
+        mean is (integral of the gyro - the estimate's change) / T, the true change's integral
+        cancels and the estimate's bounded error (ay anchors bank + roll) enters as error / T. A
+        bias left in the gyro would make the estimate lag the gyro by a constant offset, which
+        the running mean then sees; the same observer as the yaw gyro's (`gyro_bias`)."""
+        x = self._lat.x
+        angle = x.item(2) + x.item(4)
         last = self._roll_angle
         if last is not None and last[2] == self._lat_start_s and t > last[0]:
             observer.fold(z - (angle - last[1]) / (t - last[0]), t - last[0])

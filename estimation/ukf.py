@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg.lapack import dpotrf
 
 from mjdrive.estimation.innovation_gate import InnovationGate
+from mjdrive.estimation.roll_gyro import roll_rate_update
 from mjdrive.estimation.ukf_linalg import _checked_matrix, _inverse, _repair
 
 LOG = logging.getLogger(__name__)
@@ -225,11 +226,20 @@ class VectorisedUkf:
         z: np.ndarray | None,
         noise_scale: float = 1.0,
         gate: InnovationGate | None = None,
+        roll_rate: tuple[float, float] | None = None,
     ) -> UpdateResult:
-        """One filter step: `predict`, then `update` with the same inputs (the Python
-        reference of `ukf_native.NativeUkf.step`)."""
+        """One filter step: `predict`, then `update` with the same inputs, then with
+        `roll_rate` = (z, r_std) the roll-rate gyro's linear update of the lateral state
+        (`roll_gyro.roll_rate_update`, not gated; NaN z: none). The Python reference of
+        `ukf_native.NativeUkf.step`."""
         self.predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
-        return self.update(z, inputs=inputs, gate=gate)
+        result = self.update(z, inputs=inputs, gate=gate)
+        if roll_rate is not None:
+            z_roll, r_std = roll_rate
+            up = roll_rate_update(self.x, self.P, z=z_roll, r_std=r_std, gate_sigma=0.0)
+            if up.x is not self.x:
+                self.x, self.P, self._sigmas = up.x, up.P, None
+        return result
 
     def _record_nis(self, nis: float, dof: int) -> None:
         """Add one update's NIS to the divergence window."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import logging
+import math
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,7 @@ import numpy as np
 from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_models import LateralInputs, LongitudinalInputs, ModelConstants
 from mjdrive.estimation.road_models_c import SOURCE as MODELS_SOURCE
+from mjdrive.estimation.roll_gyro import BANK_RATE, ROLL_RATE
 from mjdrive.estimation.ukf import UpdateResult, VectorisedUkf, _no_update
 from mjdrive.estimation.ukf_native_c import SOURCE as CORE_SOURCE
 from mjdrive.vehicle.native_build import load_library, native_disabled
@@ -53,6 +55,10 @@ class UkfArgs(ctypes.Structure):
             (name, ctypes.c_int)
             for name in ("used", "gated", "dof", "updated", "inflated", "finite")
         ),
+        ("sum_z", ctypes.c_double),
+        ("sum_r_std", ctypes.c_double),
+        ("sum_i", ctypes.c_int),
+        ("sum_j", ctypes.c_int),
     ]
 
 
@@ -100,6 +106,7 @@ class NativeUkf(VectorisedUkf):
         sizes |= {"gate_faulted": m, "gate_run": m, "nu": m, "nu_std": m}
         self._store = np.zeros(sum(sizes.values()))
         a = self._args = UkfArgs(n=n, m=m, model=MODELS[model], spread=self._spread)
+        a.sum_z, a.sum_i, a.sum_j = math.nan, BANK_RATE, ROLL_RATE
         views, start = {}, 0
         for name, size in sizes.items():
             if name == "x":
@@ -134,9 +141,17 @@ class NativeUkf(VectorisedUkf):
         z: np.ndarray | None,
         noise_scale: float = 1.0,
         gate: InnovationGate | None = None,
+        roll_rate: tuple[float, float] | None = None,
     ) -> UpdateResult:
-        """`predict(dt, inputs, noise_scale)` then `update(z, inputs, gate)`, compiled."""
+        """`predict(dt, inputs, noise_scale)`, `update(z, inputs, gate)`, then the roll-rate
+        gyro's update (`roll_rate` = (z, r_std), lateral model only), compiled."""
         a, m = self._args, self._m
+        if roll_rate is None:
+            a.sum_z = math.nan
+        elif self.model != "lat":
+            raise ValueError(f"NativeUkf: a roll-rate update needs model lat, not {self.model!r}")
+        else:
+            a.sum_z, a.sum_r_std = roll_rate
         if z is None:
             z = np.full(m, np.nan)
         elif len(z) != m:
@@ -160,8 +175,9 @@ class NativeUkf(VectorisedUkf):
             self._hist[:] = gate.history()
         status = self._step(self._ptr)
         if status == 1:  # a covariance to repair: the Python step, from the unchanged state
-            super().predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
-            return super().update(z, inputs=inputs, gate=gate)
+            return super().step(
+                dt=dt, inputs=inputs, z=z, noise_scale=noise_scale, gate=gate, roll_rate=roll_rate
+            )
         n = self._n
         xp = self._xP.copy()
         self.x, self.P = x, P = xp[:n], xp[n:].reshape(n, n)

@@ -28,6 +28,10 @@ typedef struct {
     double *nu, *nu_std;                     /* out: innovation and 1-sigma, NaN unused */
     double nis;
     int used, gated, dof, updated, inflated, finite;
+    /* after the update, a linear scalar measurement z = x[sum_i] + x[sum_j] (the roll-rate
+       gyro, estimation.roll_gyro); NaN z: none */
+    double sum_z, sum_r_std;
+    int sum_i, sum_j;
 } UkfArgs;
 
 int ukf_args_size(void) { return (int)sizeof(UkfArgs); }
@@ -155,8 +159,27 @@ static int inverse(const double *S, int m, double *out) {
     return 0;
 }
 
-static void commit(UkfArgs *a, const double *x, const double *P, const double *hist) {
+/* roll_gyro.roll_rate_update, ungated, in place: with h = e_i + e_j, P h, s = h^T P h + r^2,
+   nu = z - h^T x, k = P h / s; x + k nu and P - k (P h)^T symmetrised as numpy does it
+   ((A + A^T) * 0.5, each element from the unsymmetrised A). A non-finite nu: unchanged. */
+static void sum_update(const UkfArgs *a, double *x, double *P) {
+    int n = a->n, bi = a->sum_i, bj = a->sum_j;
+    double nu = a->sum_z - (x[bi] + x[bj]);
+    if (!isfinite(nu)) return;
+    double ph[MAXN], k[MAXN], A[MAXN * MAXN];
+    for (int i = 0; i < n; ++i) ph[i] = P[i * n + bi] + P[i * n + bj];
+    double s = (ph[bi] + ph[bj]) + a->sum_r_std * a->sum_r_std;
+    for (int i = 0; i < n; ++i) k[i] = ph[i] / s;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) A[i * n + j] = P[i * n + j] - k[i] * ph[j];
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) P[i * n + j] = (A[i * n + j] + A[j * n + i]) * 0.5;
+    for (int i = 0; i < n; ++i) x[i] = x[i] + k[i] * nu;
+}
+
+static void commit(UkfArgs *a, double *x, double *P, const double *hist) {
     int n = a->n, m = a->m;
+    if (!isnan(a->sum_z)) sum_update(a, x, P);
     double sx = 0.0, sp = 0.0;  /* VectorisedUkf._state_finite: the sums are finite */
     for (int i = 0; i < n; ++i) { a->x[i] = x[i]; sx += x[i]; }
     for (int i = 0; i < n * n; ++i) { a->P[i] = P[i]; sp += P[i]; }

@@ -171,6 +171,51 @@ def test_compiled_step_matches_the_python_step(lib, model, n, m) -> None:
     assert all(count >= 5 for count in seen.values()), seen
 
 
+def test_compiled_roll_rate_update_matches_the_python_one(lib) -> None:
+    """The roll-rate gyro's update after the UKF's (`roll_rate` of the step, docs/dual-ukf.md
+    §12): compiled inside the lateral filter's C step, in Python `roll_gyro.roll_rate_update`
+    after `update`; on updated, partial, skipped and all-missing steps, with and without a gyro
+    value."""
+    rng = np.random.default_rng(12)
+    f = _filter(lib, "lat", 6, 2)
+    moved = unchanged = 0
+    for trial in range(300):
+        x, P, inputs, dt = _random_case(rng, "lat", 6)
+        gate = InnovationGate(2, gate_sigma=5.0) if trial % 3 else None
+        z = rm.lateral_measurement(x[None], inputs=inputs, c=C)[0]
+        z = z + rng.choice([0.01, 0.2, 2.0], size=2) * rng.standard_normal(2)
+        z[rng.random(2) < 0.2] = math.nan
+        gyro = x[3] + x[5] + rng.choice([0.005, 0.05, 0.5]) * rng.standard_normal()
+        if trial % 7 == 0:
+            gyro = math.nan  # no gyro sample since the last step: no update
+        roll_rate = (gyro, rng.choice([0.01, 0.003]))
+        results = []
+        for step in (VectorisedUkf.step, ukf_native.NativeUkf.step):
+            f.x, f.P, f._nis = x.copy(), P.copy(), f._nis.__class__(maxlen=f._nis.maxlen)
+            g = copy.deepcopy(gate)
+            if g is not None:
+                g.set_history(_history(np.random.default_rng(trial), 2))
+            up = step(f, dt=dt, inputs=inputs, z=z.copy(), gate=g, roll_rate=roll_rate)
+            results.append((copy.copy(f), up, g))
+        _compare(*results)
+        # against the step without the gyro: its update moved the state exactly when it had a value
+        f.x, f.P = x.copy(), P.copy()
+        g = copy.deepcopy(gate)
+        if g is not None:
+            g.set_history(_history(np.random.default_rng(trial), 2))
+        ukf_native.NativeUkf.step(f, dt=dt, inputs=inputs, z=z.copy(), gate=g)
+        same = np.array_equal(f.x, results[1][0].x) and np.array_equal(f.P, results[1][0].P)
+        assert same == math.isnan(gyro)
+        moved += not same
+        unchanged += same
+    assert moved > 200 and unchanged > 20
+    with pytest.raises(ValueError, match="roll-rate update needs model lat"):
+        _filter(lib, "lumped", 4, 2).step(
+            dt=0.02, inputs=rm.LateralInputs(road_wheel_angle_rad=0.0, vx_mps=20.0), z=None,
+            roll_rate=(0.0, 0.01),
+        )  # fmt: skip
+
+
 @pytest.mark.parametrize("model", ["long", "lat"])
 def test_compiled_steps_match_through_a_drift_and_a_fault(lib, model) -> None:
     """Consecutive steps with one gate: a drift of one measurement (accepted with covariance
@@ -206,7 +251,8 @@ def test_compiled_steps_match_through_a_drift_and_a_fault(lib, model) -> None:
     assert fault_gated > 0
 
 
-def test_a_covariance_to_repair_takes_the_python_step(lib) -> None:
+@pytest.mark.parametrize("roll_rate", [None, (0.02, 0.01)])
+def test_a_covariance_to_repair_takes_the_python_step(lib, roll_rate) -> None:
     f = _filter(lib, "lat", 6, 2)
     inputs = rm.LateralInputs(road_wheel_angle_rad=0.01, vx_mps=20.0)
     bad = np.diag([1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-6])
@@ -214,10 +260,14 @@ def test_a_covariance_to_repair_takes_the_python_step(lib) -> None:
     results = []
     for step in (VectorisedUkf.step, ukf_native.NativeUkf.step):
         f.x, f.P, f.covariance_repairs = np.zeros(6), bad.copy(), 0
-        up = step(f, dt=0.02, inputs=inputs, z=np.array([0.1, 0.01]))
+        up = step(f, dt=0.02, inputs=inputs, z=np.array([0.1, 0.01]), roll_rate=roll_rate)
         results.append((copy.copy(f), up, None))
         assert f.covariance_repairs == 1
     _compare(*results)
+    if roll_rate is not None:  # the gyro's update ran after the repaired Python step
+        f.x, f.P = np.zeros(6), bad.copy()
+        VectorisedUkf.step(f, dt=0.02, inputs=inputs, z=np.array([0.1, 0.01]))
+        assert not np.array_equal(f.x, results[1][0].x)
 
 
 @pytest.mark.slow
