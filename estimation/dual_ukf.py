@@ -169,7 +169,6 @@ class DualUkf:
         z_long = [vx_meas, avg[FX]]
         if cfg.estimate_ax_bias:
             z_long.append(self._force_model(t, gear, engine, locked, vx_meas))
-        z_long = np.array(z_long)
         yaw = avg[YAW]
         if self._gyro_bias is not None:
             first = self._lat is None
@@ -183,7 +182,7 @@ class DualUkf:
                     dt=t - self._last_run_s,
                 )
             yaw = yaw - self._gyro_bias.bias_radps
-        z_lat = np.array([avg[FY], yaw])
+        z_lat = [avg[FY], yaw]  # the measurements as floats: the filters copy them once
         if self._long is None or self._lat is None:
             self._start_long(z_long, t)
             self._start_lat(z_lat, t)
@@ -346,7 +345,7 @@ class DualUkf:
 
     # --- start-up and re-initialisation from the current measurements ---
 
-    def _start_long(self, z_long: np.ndarray, t: float) -> None:
+    def _start_long(self, z_long: list[float], t: float) -> None:
         cfg, g = self.config, self.constants.gravity_mps2
         vx = float(z_long[0]) if math.isfinite(z_long[0]) else 0.0
         fx = float(z_long[1]) if math.isfinite(z_long[1]) else 0.0
@@ -384,7 +383,7 @@ class DualUkf:
         self._new_gate("long", len(names))
         self._long_start_s = t
 
-    def _start_lat(self, z_lat: np.ndarray, t: float) -> None:
+    def _start_lat(self, z_lat: list[float], t: float) -> None:
         cfg, c = self.config, self.constants
         vx = float(self._long.x[0]) if self._long is not None else 0.0
         fy = float(z_lat[0]) if math.isfinite(z_lat[0]) else 0.0
@@ -486,18 +485,14 @@ class DualUkf:
     ) -> RoadStateEstimate:
         gyro = self._gyro_bias
         warm = max(self._long_start_s, self._lat_start_s) + self.config.warmup_s
-        lat_x, lat_P = self._lat.x, self._lat.P
-        h = self.constants.bank_height_m
-        if h:  # the state vy = v_rel - h p; the estimate's vy is v_rel (docs/dual-ukf.md §12)
-            T = np.eye(lat_x.size)
-            T[0, 3] = h
-            lat_x, lat_P = T @ lat_x, T @ lat_P @ T.T
         return build_estimate(
             time_s=t,
             long_x=self._long.x,
             long_P=self._long.P,
-            lat_x=lat_x,
-            lat_P=lat_P,
+            lat_x=self._lat.x,
+            lat_P=self._lat.P,
+            # the state vy = v_rel - h p; the estimate's vy is v_rel (docs/dual-ukf.md §12)
+            bank_height_m=self.constants.bank_height_m,
             lumped=self.config.lumped_bank_roll,
             gyro_bias=(gyro.bias_radps, gyro.std_radps) if gyro else (0.0, 0.0),
             up_long=up_long,

@@ -38,11 +38,19 @@ def build_estimate(
     valid: bool,
     reinitialised: bool,
     gated: tuple[str, ...] = (),
+    bank_height_m: float = 0.0,
 ) -> RoadStateEstimate:
     """Public-sign estimate; the longitudinal state may lack the ax-bias entry, the lateral one
-    the roll pair (lumped ablation: roll 0, bank = bank + roll). `gyro_bias` is (value, std)."""
+    the roll pair (lumped ablation: roll 0, bank = bank + roll). `gyro_bias` is (value, std).
+    With `bank_height_m` h the lateral state's vy is v_rel - h p (docs/dual-ukf.md §12) and the
+    estimate's vy is v_rel = vy + h p, its variance (T P T^T)_00 for T = I + h e_vy e_p^T:
+    P_00 + h P_30 + (P_03 + h P_33) h, the only entries T changes that are reported."""
     xl, xa = long_x.tolist(), lat_x.tolist()
     dl, da = long_P.diagonal().tolist(), lat_P.diagonal().tolist()
+    if bank_height_m:
+        h = bank_height_m
+        xa[0] = xa[0] + h * xa[3]
+        da[0] = (da[0] + h * lat_P.item(3, 0)) + (lat_P.item(0, 3) + h * da[3]) * h
     sqrt, nan = math.sqrt, math.nan  # np.sqrt of each, without a numpy call: NaN below zero
     sl = [sqrt(v) if v >= 0.0 else nan for v in dl]
     sa = [sqrt(v) if v >= 0.0 else nan for v in da]

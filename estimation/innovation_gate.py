@@ -66,9 +66,13 @@ class InnovationGate:
         self._previous = [math.nan] * size  # last normalised innovation per component
         self._faulted = [False] * size  # inside a rejection run that began by a jump
         self.inflations = 0  # steps on which the covariance was inflated
+        # counts every change of the history (a compiled step that wrote it last skips the
+        # copy in while it is unchanged: `ukf_native`)
+        self.changes = 0
 
     def reset(self) -> None:
         """Forget the history (after the filter is re-initialised)."""
+        self.changes += 1
         self._previous = [math.nan] * self._size
         self._faulted = [False] * self._size
         self._beyond_run = [0] * self._size
@@ -82,6 +86,7 @@ class InnovationGate:
         """Restore the history from `history()`'s layout (flags and counts as floats: `screen`
         reads them as truth values and numbers)."""
         m = self._size
+        self.changes += 1
         self._previous, self._faulted, self._beyond_run = (
             values[:m],
             values[m : 2 * m],
@@ -97,6 +102,7 @@ class InnovationGate:
         per-call cost was most of a dual-UKF step's gate."""
         gate, target_var = self.gate_sigma, self.target_sigma**2
         previous, faulted, run = self._previous, self._faulted, self._beyond_run
+        self.changes += 1
         need_max, drifting = -math.inf, False
         rejected = [False] * len(faulted)
         for i, (x, s, r) in enumerate(

@@ -223,7 +223,7 @@ class VectorisedUkf:
         *,
         dt: float,
         inputs: Any,
-        z: np.ndarray | None,
+        z: np.ndarray | Sequence[float] | None,
         noise_scale: float = 1.0,
         gate: InnovationGate | None = None,
         roll_rate: tuple[float, float] | None = None,

@@ -20,6 +20,7 @@ import ctypes
 import dataclasses
 import logging
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -131,6 +132,8 @@ class NativeUkf(VectorisedUkf):
         self._names = [tuple(x for i, x in enumerate(names) if k >> i & 1) for k in range(full + 1)]
         self._full = full  # bit i: measurement i (the C step's used / gated masks)
         self._gate: InnovationGate | None = None  # the gate whose settings `_args` holds
+        # the gate, and its change count, whose history `_hist` holds (written by this step)
+        self._hist_of: tuple[InnovationGate | None, int] = (None, -1)
         self._finite: tuple[np.ndarray, np.ndarray] | None = None  # (x, P) known finite
 
     def step(
@@ -138,7 +141,7 @@ class NativeUkf(VectorisedUkf):
         *,
         dt: float,
         inputs: Any,
-        z: np.ndarray | None,
+        z: np.ndarray | Sequence[float] | None,
         noise_scale: float = 1.0,
         gate: InnovationGate | None = None,
         roll_rate: tuple[float, float] | None = None,
@@ -171,8 +174,8 @@ class NativeUkf(VectorisedUkf):
             if gate is not None:
                 a.gate_sigma, a.drift_steps = gate.gate_sigma, gate.drift_steps
                 a.target_var, a.max_inflation = gate.target_sigma**2, gate.max_inflation
-        if gate is not None:
-            self._hist[:] = gate.history()
+        if gate is not None and (gate is not self._hist_of[0] or gate.changes != self._hist_of[1]):
+            self._hist[:] = gate.history()  # else the buffer holds it: this step wrote it last
         status = self._step(self._ptr)
         if status == 1:  # a covariance to repair: the Python step, from the unchanged state
             return super().step(
@@ -187,6 +190,7 @@ class NativeUkf(VectorisedUkf):
         if gate is not None:
             gate.set_history(self._hist.tolist())
             gate.inflations += a.inflated
+            self._hist_of = (gate, gate.changes)
         gated = self._names[a.gated]
         if not a.updated:
             if status == 2:

@@ -10,6 +10,7 @@ import math
 import statistics
 
 import numpy as np
+import pytest
 from bus_samples import sensor_sample
 
 from mjdrive.control.lane_keeping import _clip
@@ -176,6 +177,32 @@ def test_estimate_stds_are_numpy_square_roots() -> None:
     keys = [*STD_KEYS[:5], "vy_mps", "yaw_rate_radps", "bank_rad"]
     np.testing.assert_array_equal([estimate.std[k] for k in keys], expected[:8])
     assert math.isnan(estimate.std["bank_rad"])
+
+
+def test_estimate_vy_with_the_bank_rotation_is_the_transformed_state() -> None:
+    """`bank_height_m` h: the estimate's vy and its std are those of T x and T P T^T with
+    T = I + h e_vy e_p^T (docs/dual-ukf.md §12), every other entry as without it (BLAS may fuse
+    the products' multiply-adds: equal to the last bits only)."""
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        a = rng.normal(size=(6, 6))
+        lat_p = a @ a.T * rng.choice([1e-6, 1e-3, 1.0])
+        lat_x, h = rng.normal(size=6), rng.uniform(0.3, 0.8)
+        kwargs = dict(
+            time_s=1.0, long_x=np.zeros(5), long_P=np.eye(5), lumped=False, gyro_bias=(0.0, 0.0),
+            up_long=None, up_lat=None, skipped=(), valid=True, reinitialised=False,
+        )  # fmt: skip
+        T = np.eye(6)
+        T[0, 3] = h
+        expected = build_estimate(lat_x=T @ lat_x, lat_P=T @ lat_p @ T.T, **kwargs)
+        got = build_estimate(lat_x=lat_x, lat_P=lat_p, bank_height_m=h, **kwargs)
+        assert got.vy_mps == expected.vy_mps
+        assert got.std["vy_mps"] == pytest.approx(expected.std["vy_mps"], rel=1e-14)
+        assert got.sideslip_rad == expected.sideslip_rad
+        others = [k for k in expected.std if k != "vy_mps"]
+        assert [got.std[k] for k in others] == [expected.std[k] for k in others]
+        for name in ("yaw_rate_radps", "bank_rad", "roll_rad", "roll_rate_radps"):
+            assert getattr(got, name) == getattr(expected, name)
 
 
 def test_add_and_take_is_add_then_take() -> None:
