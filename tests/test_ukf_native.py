@@ -171,6 +171,41 @@ def test_compiled_step_matches_the_python_step(lib, model, n, m) -> None:
     assert all(count >= 5 for count in seen.values()), seen
 
 
+def test_gate_history_is_copied_in_whenever_it_changed(lib) -> None:
+    """The compiled step skips copying a gate's history in while that history is what its last
+    step wrote (`InnovationGate.changes`); a Python step, `set_history` or `reset` between two
+    compiled steps changes it, and the next compiled step reads the new one. Mixed sequences
+    of compiled and Python steps on one filter and gate equal the all-Python sequence."""
+    rng = np.random.default_rng(21)
+    mixed, ref = _filter(lib, "lat", 6, 2), _filter(lib, "lat", 6, 2)
+    gate_mixed, gate_ref = InnovationGate(2, gate_sigma=5.0), InnovationGate(2, gate_sigma=5.0)
+    x0, P0, inputs, _ = _random_case(rng, "lat", 6)
+    for f in (mixed, ref):
+        f.x, f.P = x0.copy(), P0 * 1e-2
+    hx = rm.lateral_measurement
+    compiled = gated = 0
+    for k in range(120):
+        z = hx(x0[None], inputs=inputs, c=C)[0] + 0.01 * rng.standard_normal(2)
+        if 20 <= k < 45 or 70 <= k < 80:
+            z[1] += 0.1  # a held yaw-rate fault: rejection runs across the Python steps
+        if k == 60:
+            for g in (gate_mixed, gate_ref):
+                g.reset()
+        if k == 90:
+            history = _history(rng, 2)
+            for g in (gate_mixed, gate_ref):
+                g.set_history(list(history))
+        use_compiled = k % 4 != 3  # runs of compiled steps, a Python step between them
+        compiled += use_compiled
+        step = ukf_native.NativeUkf.step if use_compiled else VectorisedUkf.step
+        up = step(mixed, dt=0.02, inputs=inputs, z=z, gate=gate_mixed)
+        up_ref = VectorisedUkf.step(ref, dt=0.02, inputs=inputs, z=z, gate=gate_ref)
+        _compare((ref, up_ref, gate_ref), (mixed, up, gate_mixed))
+        mixed.x, mixed.P = ref.x.copy(), ref.P.copy()  # held together, as above
+        gated += bool(up_ref.gated)
+    assert compiled > 80 and gated > 5
+
+
 def test_compiled_roll_rate_update_matches_the_python_one(lib) -> None:
     """The roll-rate gyro's update after the UKF's (`roll_rate` of the step, docs/dual-ukf.md
     §12): compiled inside the lateral filter's C step, in Python `roll_gyro.roll_rate_update`
