@@ -4,8 +4,10 @@ The body is rolled by `roll` about the road frame's x axis, so the body-x rate i
 road frame's roll rate plus the roll rate relative to the road: omega_x = bank_rate + roll_rate
 (the x row of eq. 2.8-2.13 with the body and road x axes common). The measurement is linear in
 the lateral state [vy, r, bank, bank_rate, roll, roll_rate], so its update after the UKF's
-[ay, yaw rate] update is the Kalman update, exact, and the same for the compiled and the Python
-filter (a sequential update: the sensors' noises are independent).
+[ay, yaw rate] update is the Kalman update, exact (a sequential update: the sensors' noises are
+independent). `roll_rate_update` is the Python filter's (`VectorisedUkf.step(roll_rate=...)`) and
+the reference of the compiled filter's, which runs the same operations in its C step
+(`ukf_native_c.py`, `sum_update`; tests/test_ukf_native.py holds them together).
 """
 
 from __future__ import annotations

@@ -7,7 +7,9 @@ Wc applied as a column, Q times the noise scale, symmetrisation, the redraw from
 the measurement model, the gate's per-component jump / drift decisions with its covariance
 inflation and the redone transform (`innovation_gate.InnovationGate.screen`), the finite and
 ungated components' block of the transform, the closed-form inverse up to 3 x 3
-(`ukf_linalg._inverse`) and the Kalman correction. Nothing is committed (state, covariance,
+(`ukf_linalg._inverse`) and the Kalman correction, then, when given, the roll-rate gyro's
+linear update (`roll_gyro.roll_rate_update`, ungated, the same operations in numpy's order:
+`sum_update`) on whatever the step commits. Nothing is committed (state, covariance,
 gate history) unless the step completes: a Cholesky factor that fails (a covariance that needs
 `ukf_linalg._repair`) returns 1 and the caller runs the Python step from the unchanged state.
 A singular innovation covariance returns 2 with the prediction committed and no correction, as
