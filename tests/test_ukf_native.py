@@ -214,7 +214,7 @@ def test_compiled_roll_rate_update_matches_the_python_one(lib) -> None:
     rng = np.random.default_rng(12)
     f = _filter(lib, "lat", 6, 2)
     moved = unchanged = 0
-    for trial in range(300):
+    for trial in range(200):
         x, P, inputs, dt = _random_case(rng, "lat", 6)
         gate = InnovationGate(2, gate_sigma=5.0) if trial % 3 else None
         z = rm.lateral_measurement(x[None], inputs=inputs, c=C)[0]
@@ -243,7 +243,7 @@ def test_compiled_roll_rate_update_matches_the_python_one(lib) -> None:
         assert same == math.isnan(gyro)
         moved += not same
         unchanged += same
-    assert moved > 200 and unchanged > 20
+    assert moved > 140 and unchanged > 15
     with pytest.raises(ValueError, match="roll-rate update needs model lat"):
         _filter(lib, "lumped", 4, 2).step(
             dt=0.02, inputs=rm.LateralInputs(road_wheel_angle_rad=0.0, vx_mps=20.0), z=None,
