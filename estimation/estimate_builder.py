@@ -93,4 +93,3 @@ def build_estimate(
         innovation_std=dict(zip(MEASUREMENT_KEYS, nu_std, strict=True)),
         gated=gated,
     )
-
