@@ -1,8 +1,8 @@
 """The dual UKF's filter step compiled: one ctypes call per filter and step (issue 15).
 
 `VectorisedUkf.step` (predict, then update with the innovation gate, then the roll-rate gyro's
-linear update when given, `roll_gyro`) costs about 200 numpy
-calls of 0.5-1 us on arrays of 9-13 rows; `NativeUkf.step` runs the same arithmetic in C
+linear update when given, `roll_gyro`) costs about 200 numpy calls of 0.5-1 us on arrays of
+9-13 rows; `NativeUkf.step` runs the same arithmetic in C
 (`ukf_native_c.SOURCE` with the models of `road_models_c.SOURCE`), built and cached by
 `vehicle.native_build` (the plant's builder: system compiler, per-user cache, IEEE flags) and
 called with one pointer to a struct of preallocated buffers. The state, covariance and gate
