@@ -1,7 +1,8 @@
 """The dual UKF's filter step compiled: one ctypes call per filter and step (issue 15).
 
-`VectorisedUkf.step` (predict, then update with the innovation gate) costs about 200 numpy
-calls of 0.5-1 us on arrays of 9-13 rows; `NativeUkf.step` runs the same arithmetic in C
+`VectorisedUkf.step` (predict, then update with the innovation gate, then the roll-rate gyro's
+linear update when given, `roll_gyro`) costs about 200 numpy calls of 0.5-1 us on arrays of
+9-13 rows; `NativeUkf.step` runs the same arithmetic in C
 (`ukf_native_c.SOURCE` with the models of `road_models_c.SOURCE`), built and cached by
 `vehicle.native_build` (the plant's builder: system compiler, per-user cache, IEEE flags) and
 called with one pointer to a struct of preallocated buffers. The state, covariance and gate
@@ -19,6 +20,8 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import logging
+import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -26,6 +29,7 @@ import numpy as np
 from mjdrive.estimation.innovation_gate import InnovationGate
 from mjdrive.estimation.road_models import LateralInputs, LongitudinalInputs, ModelConstants
 from mjdrive.estimation.road_models_c import SOURCE as MODELS_SOURCE
+from mjdrive.estimation.roll_gyro import BANK_RATE, ROLL_RATE
 from mjdrive.estimation.ukf import UpdateResult, VectorisedUkf, _no_update
 from mjdrive.estimation.ukf_native_c import SOURCE as CORE_SOURCE
 from mjdrive.vehicle.native_build import load_library, native_disabled
@@ -53,6 +57,10 @@ class UkfArgs(ctypes.Structure):
             (name, ctypes.c_int)
             for name in ("used", "gated", "dof", "updated", "inflated", "finite")
         ),
+        ("sum_z", ctypes.c_double),
+        ("sum_r_std", ctypes.c_double),
+        ("sum_i", ctypes.c_int),
+        ("sum_j", ctypes.c_int),
     ]
 
 
@@ -100,6 +108,7 @@ class NativeUkf(VectorisedUkf):
         sizes |= {"gate_faulted": m, "gate_run": m, "nu": m, "nu_std": m}
         self._store = np.zeros(sum(sizes.values()))
         a = self._args = UkfArgs(n=n, m=m, model=MODELS[model], spread=self._spread)
+        a.sum_z, a.sum_i, a.sum_j = math.nan, BANK_RATE, ROLL_RATE
         views, start = {}, 0
         for name, size in sizes.items():
             if name == "x":
@@ -124,6 +133,8 @@ class NativeUkf(VectorisedUkf):
         self._names = [tuple(x for i, x in enumerate(names) if k >> i & 1) for k in range(full + 1)]
         self._full = full  # bit i: measurement i (the C step's used / gated masks)
         self._gate: InnovationGate | None = None  # the gate whose settings `_args` holds
+        # the gate, and its change count, whose history `_hist` holds (written by this step)
+        self._hist_of: tuple[InnovationGate | None, int] = (None, -1)
         self._finite: tuple[np.ndarray, np.ndarray] | None = None  # (x, P) known finite
 
     def step(
@@ -131,12 +142,20 @@ class NativeUkf(VectorisedUkf):
         *,
         dt: float,
         inputs: Any,
-        z: np.ndarray | None,
+        z: np.ndarray | Sequence[float] | None,
         noise_scale: float = 1.0,
         gate: InnovationGate | None = None,
+        roll_rate: tuple[float, float] | None = None,
     ) -> UpdateResult:
-        """`predict(dt, inputs, noise_scale)` then `update(z, inputs, gate)`, compiled."""
+        """`predict(dt, inputs, noise_scale)`, `update(z, inputs, gate)`, then the roll-rate
+        gyro's update (`roll_rate` = (z, r_std), lateral model only), compiled."""
         a, m = self._args, self._m
+        if roll_rate is None:
+            a.sum_z = math.nan
+        elif self.model != "lat":
+            raise ValueError(f"NativeUkf: a roll-rate update needs model lat, not {self.model!r}")
+        else:
+            a.sum_z, a.sum_r_std = roll_rate
         if z is None:
             z = np.full(m, np.nan)
         elif len(z) != m:
@@ -156,12 +175,13 @@ class NativeUkf(VectorisedUkf):
             if gate is not None:
                 a.gate_sigma, a.drift_steps = gate.gate_sigma, gate.drift_steps
                 a.target_var, a.max_inflation = gate.target_sigma**2, gate.max_inflation
-        if gate is not None:
-            self._hist[:] = gate.history()
+        if gate is not None and (gate is not self._hist_of[0] or gate.changes != self._hist_of[1]):
+            self._hist[:] = gate.history()  # else the buffer holds it: this step wrote it last
         status = self._step(self._ptr)
         if status == 1:  # a covariance to repair: the Python step, from the unchanged state
-            super().predict(dt=dt, inputs=inputs, noise_scale=noise_scale)
-            return super().update(z, inputs=inputs, gate=gate)
+            return super().step(
+                dt=dt, inputs=inputs, z=z, noise_scale=noise_scale, gate=gate, roll_rate=roll_rate
+            )
         n = self._n
         xp = self._xP.copy()
         self.x, self.P = x, P = xp[:n], xp[n:].reshape(n, n)
@@ -171,6 +191,7 @@ class NativeUkf(VectorisedUkf):
         if gate is not None:
             gate.set_history(self._hist.tolist())
             gate.inflations += a.inflated
+            self._hist_of = (gate, gate.changes)
         gated = self._names[a.gated]
         if not a.updated:
             if status == 2:

@@ -7,7 +7,9 @@ Wc applied as a column, Q times the noise scale, symmetrisation, the redraw from
 the measurement model, the gate's per-component jump / drift decisions with its covariance
 inflation and the redone transform (`innovation_gate.InnovationGate.screen`), the finite and
 ungated components' block of the transform, the closed-form inverse up to 3 x 3
-(`ukf_linalg._inverse`) and the Kalman correction. Nothing is committed (state, covariance,
+(`ukf_linalg._inverse`) and the Kalman correction, then, when given, the roll-rate gyro's
+linear update (`roll_gyro.roll_rate_update`, ungated, the same operations in numpy's order:
+`sum_update`) on whatever the step commits. Nothing is committed (state, covariance,
 gate history) unless the step completes: a Cholesky factor that fails (a covariance that needs
 `ukf_linalg._repair`) returns 1 and the caller runs the Python step from the unchanged state.
 A singular innovation covariance returns 2 with the prediction committed and no correction, as
@@ -28,6 +30,10 @@ typedef struct {
     double *nu, *nu_std;                     /* out: innovation and 1-sigma, NaN unused */
     double nis;
     int used, gated, dof, updated, inflated, finite;
+    /* after the update, a linear scalar measurement z = x[sum_i] + x[sum_j] (the roll-rate
+       gyro, estimation.roll_gyro); NaN z: none */
+    double sum_z, sum_r_std;
+    int sum_i, sum_j;
 } UkfArgs;
 
 int ukf_args_size(void) { return (int)sizeof(UkfArgs); }
@@ -155,8 +161,27 @@ static int inverse(const double *S, int m, double *out) {
     return 0;
 }
 
-static void commit(UkfArgs *a, const double *x, const double *P, const double *hist) {
+/* roll_gyro.roll_rate_update, ungated, in place: with h = e_i + e_j, P h, s = h^T P h + r^2,
+   nu = z - h^T x, k = P h / s; x + k nu and P - k (P h)^T symmetrised as numpy does it
+   ((A + A^T) * 0.5, each element from the unsymmetrised A). A non-finite nu: unchanged. */
+static void sum_update(const UkfArgs *a, double *x, double *P) {
+    int n = a->n, bi = a->sum_i, bj = a->sum_j;
+    double nu = a->sum_z - (x[bi] + x[bj]);
+    if (!isfinite(nu)) return;
+    double ph[MAXN], k[MAXN], A[MAXN * MAXN];
+    for (int i = 0; i < n; ++i) ph[i] = P[i * n + bi] + P[i * n + bj];
+    double s = (ph[bi] + ph[bj]) + a->sum_r_std * a->sum_r_std;
+    for (int i = 0; i < n; ++i) k[i] = ph[i] / s;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) A[i * n + j] = P[i * n + j] - k[i] * ph[j];
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) P[i * n + j] = (A[i * n + j] + A[j * n + i]) * 0.5;
+    for (int i = 0; i < n; ++i) x[i] = x[i] + k[i] * nu;
+}
+
+static void commit(UkfArgs *a, double *x, double *P, const double *hist) {
     int n = a->n, m = a->m;
+    if (!isnan(a->sum_z)) sum_update(a, x, P);
     double sx = 0.0, sp = 0.0;  /* VectorisedUkf._state_finite: the sums are finite */
     for (int i = 0; i < n; ++i) { a->x[i] = x[i]; sx += x[i]; }
     for (int i = 0; i < n * n; ++i) { a->P[i] = P[i]; sp += P[i]; }
