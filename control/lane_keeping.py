@@ -109,22 +109,38 @@ class LaneKeeper:
         self.max_angle = cfg.max_road_wheel_angle_rad or st.max_road_wheel_angle_rad
         self.max_rate = cfg.max_rate_radps or st.max_rate_radps
         self.qp = RhscQp(self.lat, cfg, max_angle_rad=self.max_angle, max_rate_radps=self.max_rate)
-        self._xi = np.asarray(cfg.bank_weights())
+        self._layouts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._observer = (
             LaneObserver(LaneFilterConfig(max_camera_gap_s=cfg.lane_loss_hold_s))
             if cfg.lane_filter
             else None
         )
         self.last_problem: RhscProblem | None = None
-        self._steps = np.arange(cfg.horizon_steps + 1)  # prediction step indices 0..N
-        self._t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)  # step middles
+        self._set_layout()
         self.reset()
+
+    def _set_layout(self) -> None:
+        """The horizon arrays for the QP's current step T and N (`RhscQp.set_speed` schedules
+        them): step indices 0..N, step middles (the bank-rate hold) and xi of eq. 3.43; each
+        size built once."""
+        key = (self.qp.step_s, self.qp.n_u)
+        self._tp, self._n = key
+        layout = self._layouts.get(key)
+        if layout is None:
+            n = self._n
+            layout = self._layouts[key] = (
+                np.arange(n + 1),  # prediction step indices 0..N
+                self._tp * (np.arange(n) + 0.5),  # step middles
+                np.asarray(self.config.bank_weights(n)),
+            )
+        self._steps, self._t_mid, self._xi = layout
 
     def reset(self) -> None:
         """Forget the plan, the integral and the internal side-slip/steering estimates."""
         self._last_t: float | None = None
         self._plan: np.ndarray | None = None
         self._plan_t = 0.0
+        self._plan_step = self.config.prediction_step_s
         self._command = 0.0
         self._integral = 0.0
         self._beta_hat = 0.0
@@ -144,7 +160,7 @@ class LaneKeeper:
             return None
         p = sample.roll_rate_radps
         if not (cfg.bank_rate_hold and math.isfinite(p)):
-            return np.full(cfg.horizon_steps, float(est))
+            return np.full(self._n, float(est))
         held = est + p * self._t_mid
         ends = (float(held[0]), float(held[-1]))  # monotone in t: the extremes are the ends
         if max(ends) > 0.5 * math.pi or min(ends) < -0.5 * math.pi:
@@ -203,7 +219,14 @@ class LaneKeeper:
             if math.isfinite(delta):
                 disturbance = self._steer_disturbance(delta - self._delta_hat)
             delta = self._delta_hat + disturbance
-        n, tp = cfg.horizon_steps, cfg.prediction_step_s
+        # a speed change (dv NaN when v is): the QP rebuilds in `problem`, except where its
+        # step and N switch (`RhscConfig.horizon`): then here, before the horizon is sampled
+        qp, dv = self.qp, v - self.qp.speed_mps
+        moved = dv > cfg.speed_tolerance_mps or dv < -cfg.speed_tolerance_mps
+        if moved and qp.horizon_for(v) != (self._tp, self._n):
+            qp.set_speed(v)
+            self._set_layout()
+        n, tp = self._n, self._tp
         dist = (v if math.isfinite(v) else 0.0) * tp * self._steps
         kappa_mid = preview.curvature_at(0.5 * (dist[:-1] + dist[1:]))
         kappa_end = preview.curvature_at(dist[1:])
@@ -262,7 +285,7 @@ class LaneKeeper:
             solve_time = time.perf_counter() - t0
         if sol is not None and sol.ok:
             plan, states, sliding = sol.steer_plan_rad, sol.states, sol.sliding
-            self._plan, self._plan_t = plan, t
+            self._plan, self._plan_t, self._plan_step = plan, t, tp
             command, status, fallback = float(plan[0]), sol.status, False
         else:
             status = sol.status if sol is not None else "invalid input"
@@ -331,11 +354,17 @@ class LaneKeeper:
         return math.copysign(excess, mismatch_rad) if excess > 0.0 else 0.0
 
     def _shifted_plan(self, t: float) -> np.ndarray:
-        """The previous plan advanced to time t (held at its last value), or hold the command."""
-        n = self.config.horizon_steps
+        """The previous plan advanced to time t on the current grid (N steps of T, held at its
+        last value), or hold the command. A plan made on another step (a schedule switch) is
+        resampled: step j takes the command planned for time (t - t_plan) + j T."""
+        n, tp = self._n, self._tp
         if self._plan is None or not np.all(np.isfinite(self._plan)):
             return np.full(n, self._command)
-        shift = int(math.floor((t - self._plan_t) / self.config.prediction_step_s + 1e-9))
+        if self._plan_step != tp or self._plan.size != n:
+            ahead = (t - self._plan_t) + tp * np.arange(n)
+            index = np.floor(ahead / self._plan_step + 1e-9).astype(int)
+            return self._plan[np.clip(index, 0, self._plan.size - 1)]
+        shift = int(math.floor((t - self._plan_t) / tp + 1e-9))
         shift = min(max(shift, 0), n - 1)
         return np.concatenate([self._plan[shift:], np.full(shift, self._plan[-1])])
 

@@ -128,21 +128,34 @@ def sideslip_lag(
     return free * tau, tau
 
 
-def yaw_mode_damping(p: LateralParams, *, speed_mps: float) -> float:
-    """Damping ratio of the dynamic bicycle's yaw/side-slip mode (eq. 3.3-3.4 at speed V):
-    zeta = -trace(A) / (2 sqrt(det A)) of its 2 x 2 state matrix; it falls as 1/V at speed
-    (sedan: 0.98 at 10 m/s, 0.75 at 27.8, 0.55 at 46). 0 where det A <= 0 (an oversteering car
-    above its critical speed: unstable)."""
+def _yaw_mode_trace_det(p: LateralParams, speed_mps: float) -> tuple[float, float]:
+    """Trace and determinant of the dynamic bicycle's 2 x 2 (beta, r) state matrix at V
+    (eq. 3.3-3.4)."""
     if speed_mps <= 0.0:
-        raise ValueError(f"yaw_mode_damping: speed_mps must be > 0, got {speed_mps}")
+        raise ValueError(f"yaw mode: speed_mps must be > 0, got {speed_mps}")
     v, cf, cr, lf, lr = speed_mps, 2.0 * p.cf_nprad, 2.0 * p.cr_nprad, p.lf_m, p.lr_m
     m, iz = p.mass_kg, p.yaw_inertia_kgm2
     a11 = -(cf + cr) / (m * v)
     a12 = -1.0 + (cr * lr - cf * lf) / (m * v * v)
     a21 = (cr * lr - cf * lf) / iz
     a22 = -(cf * lf * lf + cr * lr * lr) / (iz * v)
-    det = a11 * a22 - a12 * a21
-    return -(a11 + a22) / (2.0 * math.sqrt(det)) if det > 0.0 else 0.0
+    return a11 + a22, a11 * a22 - a12 * a21
+
+
+def yaw_mode_damping(p: LateralParams, *, speed_mps: float) -> float:
+    """Damping ratio of the dynamic bicycle's yaw/side-slip mode (eq. 3.3-3.4 at speed V):
+    zeta = -trace(A) / (2 sqrt(det A)) of its 2 x 2 state matrix; it falls as 1/V at speed
+    (sedan: 0.98 at 10 m/s, 0.75 at 27.8, 0.55 at 46). 0 where det A <= 0 (an oversteering car
+    above its critical speed: unstable)."""
+    tr, det = _yaw_mode_trace_det(p, speed_mps)
+    return -tr / (2.0 * math.sqrt(det)) if det > 0.0 else 0.0
+
+
+def yaw_mode_frequency(p: LateralParams, *, speed_mps: float) -> float:
+    """Undamped natural frequency omega_n = sqrt(det A) (rad/s) of the same yaw/side-slip mode
+    (sedan: 18 rad/s at 10 m/s, 8.5 at 27.8, 6.9 at 46); 0 where det A <= 0."""
+    _, det = _yaw_mode_trace_det(p, speed_mps)
+    return math.sqrt(det) if det > 0.0 else 0.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,8 +7,10 @@ Control error e = e_y + eta1 e_psi + eta2 I (3.33-3.34), sliding variable s_i = 
 (3.35), cost sum s^2 + w1 (r - V kappa)^2 + w2 r^2 (3.36) plus a small move penalty, limits on the
 steering angle and rate, a soft |e_y| limit (3.38-3.40; per-step slacks with an exact L1 plus
 an L2 penalty) and an optional terminal s = 0 (3.44).
-The OSQP solver is set up once and updated in place (q, l, u always; Px, Ax when the speed
-changes), warm-started from the shifted previous plan.
+The OSQP solver is set up once per horizon size and updated in place (q, l, u always; Px, Ax
+when the speed changes), warm-started from the shifted previous plan. The prediction step and
+N follow the prediction model (`RhscConfig.horizon`): a switch swaps in that size's cached
+structures and solver (built on first use) and resamples the plan onto the new grid.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import osqp
 import scipy.sparse as sp
 
 from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
-from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping
+from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping, yaw_mode_frequency
 from mjdrive.control.osqp_inplace import InPlaceOsqp
 from mjdrive.control.rhsc_config import RhscConfig
 
@@ -118,16 +120,32 @@ def _csc_pattern(mask: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, np.ndarra
 class RhscQp:
     """Condensed RHSC QP over z = [u_0..u_{N-1}, slack_1..slack_N]; built once, updated in place."""
 
+    # the structures that depend on the horizon size N (and step), cached per size in `_sizes`
+    _SIZED = (
+        "n_u", "step_s", "n_z", "_prev_z", "_p_csc", "_p_rows", "_p_cols", "_a_csc", "_a_rows",
+        "_a_cols", "_diff", "_sel", "_r_rows", "_ey_rows", "_solver", "_templates_for", "_q0",
+        "_lo0", "_hi0", "_shifted", "_shift_index",
+    )  # fmt: skip
+
     def __init__(
         self, p: LateralParams, config: RhscConfig, *, max_angle_rad: float, max_rate_radps: float
     ) -> None:
         self.p, self.cfg = p, config
         self.max_angle, self.max_rate = max_angle_rad, max_rate_radps
-        n_u = config.horizon_steps
-        self.n_z = 2 * n_u  # u_0..u_{N-1}, then one offset slack per step
-        self._speed = np.nan
+        self.speed_mps = np.nan  # the speed the matrices are built for (`set_speed`)
         self._model: ErrorModel | None = None
         self.dynamic = False  # the model is the dynamic bicycle (`RhscConfig.dynamic_model`)
+        self._sizes: dict[tuple[float, int], dict[str, object]] = {}
+        self.builds = 0  # horizon sizes built (each once: a switch back reuses the cache)
+        self._build_size(config.prediction_step_s, config.horizon_steps)
+        self.set_speed(max(1.0, config.min_speed_mps))
+
+    def _build_size(self, step_s: float, n_u: int) -> None:
+        """Sparsity patterns and selection matrices for N = n_u steps of step_s (the solver
+        itself is set up by `set_speed`, the q/l/u templates by the first solve)."""
+        self.builds += 1
+        self.n_u, self.step_s = n_u, step_s
+        self.n_z = 2 * n_u  # u_0..u_{N-1}, then one offset slack per step
         self._prev_z = np.zeros(self.n_z)
         tri = np.tril(np.ones((n_u, n_u), dtype=bool))
         eye = np.eye(n_u, dtype=bool)
@@ -145,22 +163,58 @@ class RhscQp:
         self._p_csc, self._p_rows, self._p_cols = _csc_pattern(p_mask)
         self._a_csc, self._a_rows, self._a_cols = _csc_pattern(a_mask)
         self._diff = np.eye(n_u) - np.eye(n_u, k=-1)
-        self._sel = (config.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
+        self._sel = (self.cfg.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
         n_x = len(STATE_NAMES)
         self._r_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("r")  # r_1..r_N in X
         self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
         self._solver: InPlaceOsqp | None = None
         self._templates_for: tuple[float, float] | None = None  # (max_angle, max_rate)
-        self._set_speed(max(1.0, config.min_speed_mps))
+        self._q0 = self._lo0 = self._hi0 = self._shifted = np.zeros(0)  # `_set_templates`
+        self._shift_index = np.zeros(0, dtype=int)
 
-    def _set_speed(self, speed_mps: float) -> None:
-        """Rebuild the V-dependent matrices; Px and Ax are then updated in place."""
-        cfg, n_u = self.cfg, self.cfg.horizon_steps
-        self._speed = speed_mps
-        self.dynamic = cfg.dynamic_model(yaw_mode_damping(self.p, speed_mps=speed_mps))
+    def _switch_size(self, step_s: float, n_u: int) -> None:
+        """Store this size's structures, swap in those of (step_s, n_u) (built on first use),
+        and seed the warm start with the current plan resampled onto the new grid (held past
+        its end); the cached solver's duals are reset, as a fresh setup has them."""
+        old_plan, old_step = self._prev_z[: self.n_u].copy(), self.step_s
+        self._sizes[(self.step_s, self.n_u)] = {k: getattr(self, k) for k in self._SIZED}
+        cached = self._sizes.get((step_s, n_u))
+        if cached is None:
+            self._build_size(step_s, n_u)
+        else:
+            for k, value in cached.items():
+                setattr(self, k, value)
+            self._prev_z[:] = 0.0
+            if self._solver is not None:
+                self._solver.solver.warm_start(y=np.zeros(5 * n_u + 1))
+        index = np.floor(np.arange(n_u) * step_s / old_step + 1e-9).astype(int)
+        self._prev_z[:n_u] = old_plan[np.minimum(index, old_plan.size - 1)]
+
+    def horizon_for(self, speed_mps: float) -> tuple[float, int]:
+        """The (step, N) that `set_speed(speed_mps)` would schedule, from the model in use."""
+        cfg = self.cfg
+        dynamic = cfg.dynamic_model(
+            yaw_mode_damping(self.p, speed_mps=speed_mps), dynamic_now=self.dynamic
+        )
+        return cfg.horizon(
+            dynamic=dynamic, yaw_frequency_radps=yaw_mode_frequency(self.p, speed_mps=speed_mps)
+        )
+
+    def set_speed(self, speed_mps: float) -> None:
+        """Schedule the model, step and N for V (`RhscConfig.dynamic_model`, `.horizon`) and
+        rebuild the V-dependent matrices; Px and Ax are then updated in place (a new size's
+        solver is set up once)."""
+        cfg = self.cfg
+        self.speed_mps = speed_mps
+        step_s, n_steps = self.horizon_for(speed_mps)
+        self.dynamic = cfg.dynamic_model(
+            yaw_mode_damping(self.p, speed_mps=speed_mps), dynamic_now=self.dynamic
+        )
+        if (step_s, n_steps) != (self.step_s, self.n_u):
+            self._switch_size(step_s, n_steps)
+        n_u = self.n_u
         self._model = discretise_zoh(
-            error_model(self.p, speed_mps=speed_mps, dynamic=self.dynamic),
-            dt_s=cfg.prediction_step_s,
+            error_model(self.p, speed_mps=speed_mps, dynamic=self.dynamic), dt_s=self.step_s
         )
         phi, gam, psi = prediction_matrices(self._model, n_u)
         c = error_weights(
@@ -211,9 +265,9 @@ class RhscQp:
         OSQP's infinity; the rate limits around a zero previous command. Rebuilt when
         `max_angle` or `max_rate` is changed."""
         assert self._solver is not None
-        cfg, n_u, inf = self.cfg, self.cfg.horizon_steps, self._solver.infinity
+        cfg, n_u, inf = self.cfg, self.n_u, self._solver.infinity
         self._templates_for = (self.max_angle, self.max_rate)
-        step = np.full(n_u, self.max_rate * cfg.prediction_step_s)
+        step = np.full(n_u, self.max_rate * self.step_s)
         step[0] = self.max_rate * cfg.control_period_s
         angle, big, zero = np.full(n_u, self.max_angle), np.full(n_u, inf), np.zeros(n_u)
         self._q0 = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
@@ -229,7 +283,7 @@ class RhscQp:
         response (the terminal constraint); and X = [Phi Psi Gamma] [x0, W, U]. A steering
         disturbance d adds to every command: its column of each map (`_maps_d`, `_states_d`,
         the maps applied to Gamma 1) is added only when d != 0."""
-        cfg, n_u = self.cfg, self.cfg.horizon_steps
+        cfg, n_u = self.cfg, self.n_u
         free = np.hstack([phi, psi])  # h = free @ [x0, W]: the free response
         q_of_h = 2.0 * (self._gs.T @ self._ms)
         q_of_h[:, self._r_rows] += 2.0 * (cfg.w1 + cfg.w2) * self._gr.T
@@ -259,18 +313,18 @@ class RhscQp:
     ) -> RhscProblem:
         """Assemble one horizon; rebuilds the model when the speed moved by > speed_tol."""
         v = max(float(speed_mps), self.cfg.min_speed_mps)
-        if abs(v - self._speed) > self.cfg.speed_tolerance_mps:
-            self._set_speed(v)
+        if abs(v - self.speed_mps) > self.cfg.speed_tolerance_mps:
+            self.set_speed(v)
         assert self._model is not None
-        exogenous = np.empty((self.cfg.horizon_steps, 2))
+        exogenous = np.empty((self.n_u, 2))
         exogenous[:, 0], exogenous[:, 1] = curvature_1pm, bank_accel_mps2
         return RhscProblem(
             x0=np.asarray(x0, dtype=float),
             model=self._model,
             exogenous=exogenous,
-            yaw_rate_ref=self._speed * np.asarray(curvature_end_1pm, dtype=float),
+            yaw_rate_ref=self.speed_mps * np.asarray(curvature_end_1pm, dtype=float),
             previous_command_rad=float(previous_command_rad),
-            eta1_m=self.cfg.eta1_s * self._speed,
+            eta1_m=self.cfg.eta1_s * self.speed_mps,
             eta2_per_s=self.cfg.eta2_per_s,
             course_error=self.cfg.course_error,
             steer_disturbance_rad=float(steer_disturbance_rad),
@@ -279,7 +333,7 @@ class RhscQp:
     def solve(self, prob: RhscProblem) -> RhscSolution:
         """Solve one horizon; `ok` is False on a failed, non-finite or late solve."""
         t0, c0 = time.perf_counter(), time.thread_time()
-        cfg, n_u = self.cfg, self.cfg.horizon_steps
+        cfg, n_u = self.cfg, self.n_u
         assert self._solver is not None
         if self._templates_for != (self.max_angle, self.max_rate):
             self._set_templates()
@@ -335,4 +389,4 @@ class RhscQp:
 
     def reset_warm_start(self, plan: np.ndarray) -> None:
         """Seed the next warm start (after a fallback the shifted plan is the best guess)."""
-        self._prev_z[: self.cfg.horizon_steps] = plan
+        self._prev_z[: self.n_u] = plan

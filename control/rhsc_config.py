@@ -41,7 +41,19 @@ class RhscConfig:
     it matches the well-damped yaw mode of ordinary speeds (zeta 0.75, 9 % yaw-rate overshoot at
     100 km/h: the thesis's experiments), not the lightly damped one at high speed (zeta 0.55,
     39 % at 166 km/h; docs/lane-keeping.md §7.2). The dynamic model is singular as V -> 0 (the
-    thesis's reason for the steady state), which the schedule avoids.
+    thesis's reason for the steady state), which the schedule avoids. Once dynamic, the
+    schedule returns to the steady state only above `dynamic_below_yaw_damping` +
+    `schedule_hysteresis` (0.02 in damping: ~1.8 m/s of speed), so it does not chatter.
+    With `schedule_step` (default) the prediction step follows the model: where the dynamic rows
+    run, the largest whole multiple of `control_period_s` with omega_n T <= `yaw_mode_step_rad`
+    (omega_n = `lateral_models.yaw_mode_frequency`; at least one control period, at most
+    `prediction_step_s`), and N such that the horizon time stays `horizon_steps` x
+    `prediction_step_s` (2.4 s): 0.1 s x 24 on the sedan at every speed above 112 km/h. The
+    thesis's 0.2 s holds each command over most of the lightly damped yaw mode's time constant
+    (omega_n T = 1.4 at 166 km/h; digital-control practice is 0.2-0.6). Where the steady state
+    runs, the step and N are `prediction_step_s` and `horizon_steps` as configured (the thesis's
+    0.2 s x 12). rho and the weights are per prediction step, as in the thesis
+    (docs/lane-keeping.md §7.4).
     `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
     rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
     holding it: a first-order hold of the bank through a superelevation transition (§7.2).
@@ -79,6 +91,9 @@ class RhscConfig:
     bank_rate_hold: bool = True  # bank + roll-rate gyro x time over the horizon, §7.2
     prediction_model: str = "scheduled"  # "steady-state", "dynamic" (eq. 3.3-3.4), §7.2
     dynamic_below_yaw_damping: float = 0.7  # 1/sqrt(2): the classical well-damped limit
+    schedule_hysteresis: float = 0.02  # back to the steady state above 0.7 + this damping
+    schedule_step: bool = True  # the prediction step follows the model, docs/lane-keeping.md §7.4
+    yaw_mode_step_rad: float = 0.7  # omega_n T of the dynamic rows' step (0.1 s at 166 km/h)
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
     # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
@@ -97,6 +112,18 @@ class RhscConfig:
     osqp_polish: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.schedule_step, bool):
+            raise ValueError(
+                f"RhscConfig.schedule_step must be true or false, got {self.schedule_step!r}"
+            )
+        for name in ("yaw_mode_step_rad", "schedule_hysteresis"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"RhscConfig.{name} must be a number, got {value!r}")
+        if not isinstance(self.horizon_steps, int) or isinstance(self.horizon_steps, bool):
+            raise ValueError(
+                f"RhscConfig.horizon_steps must be an integer, got {self.horizon_steps!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
@@ -121,6 +148,7 @@ class RhscConfig:
             "osqp_eps",
             "w_slack",
             "lane_loss_hold_s",
+            "yaw_mode_step_rad",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:
@@ -136,18 +164,39 @@ class RhscConfig:
             "steer_resync_rad",
             "steer_deadband_rad",
             "dynamic_below_yaw_damping",
+            "schedule_hysteresis",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"RhscConfig.{name} must be >= 0, got {getattr(self, name)}")
 
-    def dynamic_model(self, yaw_damping: float) -> bool:
+    def dynamic_model(self, yaw_damping: float, *, dynamic_now: bool = False) -> bool:
         """True when the prediction uses the dynamic bicycle (eq. 3.3-3.4) at a speed where
-        the yaw mode's damping ratio is `yaw_damping`."""
+        the yaw mode's damping ratio is `yaw_damping`; `dynamic_now` (the model in use) widens
+        the scheduled threshold by `schedule_hysteresis`."""
         if self.prediction_model == "scheduled":
-            return yaw_damping < self.dynamic_below_yaw_damping
+            band = self.schedule_hysteresis if dynamic_now else 0.0
+            return yaw_damping < self.dynamic_below_yaw_damping + band
         return self.prediction_model == "dynamic"
 
-    def bank_weights(self) -> list[float]:
-        """xi_i of eq. 3.43 for the N prediction steps: 1 at the start, `xi_end` at the end."""
-        n = self.horizon_steps
+    def horizon(self, *, dynamic: bool, yaw_frequency_radps: float) -> tuple[float, int]:
+        """(prediction step T in s, steps N) for the model in use: `prediction_step_s` x
+        `horizon_steps` for the steady state (or without `schedule_step`); for the dynamic rows
+        the largest whole multiple k of `control_period_s` with omega_n T <= `yaw_mode_step_rad`
+        (k >= 1, T <= `prediction_step_s`) and N = round(horizon time / T) (>= 2)."""
+        if not (dynamic and self.schedule_step):
+            return self.prediction_step_s, self.horizon_steps
+        tc = self.control_period_s
+        if yaw_frequency_radps > 0.0:
+            k = max(1, math.floor(self.yaw_mode_step_rad / (yaw_frequency_radps * tc) + 1e-9))
+        else:  # no oscillatory yaw mode to resolve
+            k = math.inf
+        if k * tc >= self.prediction_step_s:
+            return self.prediction_step_s, self.horizon_steps
+        step = k * tc
+        return step, max(2, round(self.horizon_steps * self.prediction_step_s / step))
+
+    def bank_weights(self, n: int | None = None) -> list[float]:
+        """xi_i of eq. 3.43 for N prediction steps (`horizon_steps` unless given): 1 at the
+        start, `xi_end` at the end."""
+        n = self.horizon_steps if n is None else n
         return [1.0 - (1.0 - self.xi_end) * i / (n - 1) for i in range(n)]
