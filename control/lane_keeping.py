@@ -145,6 +145,7 @@ class LaneKeeper:
         self._integral = 0.0
         self._beta_hat = 0.0
         self._delta_hat = 0.0
+        self._mismatch = 0.0  # measured road-wheel angle - actuator model, last solve
         self._last: LaneKeepingOutput | None = None
         if getattr(self, "_observer", None) is not None:
             self._observer.reset()
@@ -212,8 +213,16 @@ class LaneKeeper:
         )
         step = self.max_rate * dt
         self._delta_hat = _clip(lagged, self._delta_hat - step, self._delta_hat + step)
-        if math.isfinite(delta) and abs(delta - self._delta_hat) > cfg.steer_resync_rad:
+        # resync to the measured wheel beyond steer_resync_rad; with steer_disturbance only
+        # where the mismatch also jumped by that much since the last solve (an override, an
+        # actuator that stopped following): one that builds up (the wheels' gyroscopic
+        # deflection on a bank ramp) is the disturbance d, not a new actuator state
+        mismatch, resync = delta - self._delta_hat, cfg.steer_resync_rad
+        if abs(mismatch) > resync and (
+            not cfg.steer_disturbance or not abs(mismatch - self._mismatch) <= resync
+        ):
             self._delta_hat = delta
+        self._mismatch = mismatch
         disturbance = 0.0
         if cfg.steer_state_from_model or not math.isfinite(delta):
             if math.isfinite(delta):
