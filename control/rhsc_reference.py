@@ -31,8 +31,18 @@ class ReferenceSolution:
 class RhscReference:
     """IPOPT reference for `RhscQp`; same cost, limits, soft offset bound and terminal option."""
 
-    def __init__(self, config: RhscConfig, *, max_angle_rad: float, max_rate_radps: float) -> None:
-        cfg, n, nx = config, config.horizon_steps, 6
+    def __init__(
+        self,
+        config: RhscConfig,
+        *,
+        max_angle_rad: float,
+        max_rate_radps: float,
+        horizon: tuple[float, int] | None = None,
+    ) -> None:
+        """`horizon` = (prediction step s, N), as `RhscQp.step_s`, `RhscQp.n_u` schedule them;
+        the configured `prediction_step_s` x `horizon_steps` by default."""
+        step_s, n = horizon or (config.prediction_step_s, config.horizon_steps)
+        cfg, nx = config, 6
         self.cfg = cfg
         opti = ca.Opti()
         u = opti.variable(n)
@@ -69,7 +79,7 @@ class RhscReference:
         opti.minimize(cost)
         opti.subject_to(opti.bounded(-max_angle_rad, u, max_angle_rad))
         step0 = max_rate_radps * cfg.control_period_s
-        step = max_rate_radps * cfg.prediction_step_s
+        step = max_rate_radps * step_s
         opti.subject_to(opti.bounded(-step0, du[0], step0))
         opti.subject_to(opti.bounded(-step, du[1:], step))
         opti.subject_to(slack >= 0)

@@ -266,6 +266,7 @@ def send_targets(rec: rr.RecordingStream, trace: Trace, road, lane) -> None:
     strips = []
     for k in keep:
         xy = paths[k].reshape(-1, 2)
+        xy = xy[np.isfinite(xy).all(axis=1)]  # a shorter horizon is NaN-padded (Trace)
         s0 = np.interp(path_times[k], trace.time_s, trace.column("truth/station_m"))
         s = np.clip(s0 + xy[:, 0], 0.0, road.length_m)
         strips.append(_line(road, s, _centre(lane, s) + xy[:, 1]) + [0.0, 0.0, 0.04])

@@ -46,7 +46,8 @@ def _pad(column: array, length: int) -> None:
 class _VectorChannel:
     """One vector channel: its row times and its values, flattened, of one fixed shape (a
     channel whose shape changes keeps a list of its vectors instead: `Trace.vectors` then
-    stacks what it can)."""
+    stacks them, a 1-D vector whose length changes NaN-padded to the longest: the RHSC's
+    predicted path, whose N follows the speed)."""
 
     __slots__ = ("times", "values", "shape", "ragged")
 
@@ -57,17 +58,23 @@ class _VectorChannel:
         self.ragged: list[np.ndarray] | None = None
 
     def append(self, time_s: float, value: np.ndarray) -> None:
-        self.times.append(time_s)
         if self.ragged is None and self.shape in (None, value.shape):
+            self.times.append(time_s)
             self.shape = value.shape
             self.values.frombytes(np.ascontiguousarray(value).tobytes())
             return
         if self.ragged is None:
-            self.ragged = list(self.stacked())
+            self.ragged = list(self.stacked())  # the rows so far, before this one's time
+        self.times.append(time_s)
         self.ragged.append(value)
 
     def stacked(self) -> np.ndarray:
         if self.ragged is not None:
+            if all(v.ndim == 1 for v in self.ragged):
+                out = np.full((len(self.ragged), max(v.size for v in self.ragged)), np.nan)
+                for row, v in zip(out, self.ragged, strict=True):
+                    row[: v.size] = v
+                return out
             return np.stack(self.ragged)
         flat = np.frombuffer(self.values, dtype=float).copy()
         return flat.reshape((len(self.times), *(self.shape or (0,))))

@@ -109,18 +109,27 @@ def test_yaw_mode_damping_is_that_of_the_dynamic_rows():
 
 
 def test_keeper_uses_the_scheduled_model():
-    keeper = LaneKeeper(PARAMS, RhscConfig(use_design_table=False))
-    for speed, dynamic in ((27.8, False), (46.0, True)):
+    """The model and its step together: the steady state at 0.2 s x 12 at the thesis's speed,
+    the dynamic rows at 0.1 s x 24 at the speedway's (0.2 s x 12 without `schedule_step`)."""
+    cases = (
+        (True, 27.8, False, 0.2, 12),
+        (True, 46.0, True, 0.1, 24),
+        (False, 46.0, True, 0.2, 12),
+    )
+    for schedule_step, speed, dynamic, step, n in cases:
+        keeper = LaneKeeper(PARAMS, RhscConfig(use_design_table=False, schedule_step=schedule_step))
+        keeper.qp.set_speed(speed)
         keeper.qp.problem(
             x0=np.zeros(6),
             speed_mps=speed,
-            curvature_1pm=np.zeros(12),
-            curvature_end_1pm=np.zeros(12),
-            bank_accel_mps2=np.zeros(12),
+            curvature_1pm=np.zeros(n),
+            curvature_end_1pm=np.zeros(n),
+            bank_accel_mps2=np.zeros(n),
             previous_command_rad=0.0,
         )
         assert keeper.qp.dynamic is dynamic
-        expected = discretise_zoh(error_model(LAT, speed_mps=speed, dynamic=dynamic), dt_s=0.2)
+        assert (keeper.qp.step_s, keeper.qp.n_u) == (step, n)
+        expected = discretise_zoh(error_model(LAT, speed_mps=speed, dynamic=dynamic), dt_s=step)
         np.testing.assert_allclose(keeper.qp._model.a, expected.a, rtol=1e-12, atol=1e-15)
 
 
@@ -196,7 +205,7 @@ def test_bank_rate_hold_extrapolates_the_estimate_at_the_gyro_rate():
     )
     ramp = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=True))
     out = ramp.step(**_inputs_with_roll_rate(0.3))
-    t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
+    t_mid = 0.1 * (np.arange(24) + 0.5)  # 46 m/s: the dynamic rows' 0.1 s x 24 (2.4 s)
     np.testing.assert_allclose(held.bank_horizon_rad, -0.5)
     np.testing.assert_allclose(out.bank_horizon_rad, np.clip(-0.5 + 0.3 * t_mid, -1.5708, 1.5708))
     fast = ramp.step(**{**_inputs_with_roll_rate(3.0), "sample": dataclasses.replace(

@@ -16,16 +16,17 @@ from mjdrive.models.params import load_vehicle
 
 PARAMS = load_vehicle()
 LAT = LateralParams.from_vehicle(PARAMS)
-N = RhscConfig().horizon_steps
 
 
 def _problem(qp: RhscQp, disturbance: float):
+    qp.set_speed(40.0)  # the dynamic rows: 0.1 s x 24 (`RhscConfig.horizon`)
+    n = qp.n_u
     return qp.problem(
         x0=np.array([0.5, 0.01, 0.002, 0.04, 0.005, 0.2]),
         speed_mps=40.0,
-        curvature_1pm=np.full(N, 1 / 250.0),
-        curvature_end_1pm=np.full(N, 1 / 250.0),
-        bank_accel_mps2=np.full(N, -6.0),
+        curvature_1pm=np.full(n, 1 / 250.0),
+        curvature_end_1pm=np.full(n, 1 / 250.0),
+        bank_accel_mps2=np.full(n, -6.0),
         previous_command_rad=0.005,
         steer_disturbance_rad=disturbance,
     )
@@ -34,8 +35,9 @@ def _problem(qp: RhscQp, disturbance: float):
 def test_qp_with_a_disturbance_matches_ipopt_and_the_recursion():
     cfg = RhscConfig()
     qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=1.0)
-    ref = RhscReference(cfg, max_angle_rad=0.6, max_rate_radps=1.0)
     prob = _problem(qp, -0.02)
+    assert (qp.step_s, qp.n_u) == (0.1, 24)
+    ref = RhscReference(cfg, max_angle_rad=0.6, max_rate_radps=1.0, horizon=(qp.step_s, qp.n_u))
     a, b = qp.solve(prob), ref.solve(prob)
     assert a.ok and b.ok
     np.testing.assert_allclose(a.steer_plan_rad, b.steer_plan_rad, atol=2e-5)
