@@ -159,7 +159,12 @@ def _config_from(cls, overrides: dict[str, Any], where: str):
             raise ScenarioError(
                 f"scenario: unknown '{where}.{key}'; known: {', '.join(sorted(known))}"
             )
-    return cls(**overrides)
+    try:
+        return cls(**overrides)
+    except (TypeError, ValueError) as exc:  # the config's own check names the field
+        from mjdrive.scenarios.config import ScenarioError
+
+        raise ScenarioError(f"scenario: '{where}': {exc}") from exc
 
 
 class SpeedLongitudinal:

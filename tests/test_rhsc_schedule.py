@@ -224,3 +224,14 @@ def test_trace_pads_a_vector_whose_length_changes():
     _, paths = trace.vectors("path")
     np.testing.assert_array_equal(paths[2], np.arange(5.0))
     np.testing.assert_array_equal(paths[0], [0.0, 1.0, 2.0, np.nan, np.nan])
+
+
+def test_cli_names_a_bad_schedule_key_and_writes_nothing(capsys, tmp_path):
+    from mjdrive.scenarios.cli import EXIT_BAD_INPUT, main
+
+    out = tmp_path / "run"
+    argv = ["run", "lk-road", "--duration", "1", "--no-rerun", "--out", str(out)]
+    assert main([*argv, "--set", "lane_keeper.rhsc.yaw_mode_step_rad=-1"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "'lane_keeper.rhsc': RhscConfig.yaw_mode_step_rad must be > 0" in err
+    assert "Traceback" not in err and not out.exists()

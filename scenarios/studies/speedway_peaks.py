@@ -44,8 +44,8 @@ def main() -> None:
     if args.true_bank_horizon:
 
         def true_bank(self, bank_estimate_rad, sample):  # noqa: ARG001 - the keeper's signature
-            truth, cfg = run.plant.truth(), self.config
-            ahead = truth.speed_mps * cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
+            truth = run.plant.truth()
+            ahead = truth.speed_mps * self._t_mid  # the scheduled step's middles (§7.4)
             return np.asarray(run.road.superelevation.evaluate(truth.station_m + ahead), float)
 
         LaneKeeper._held_bank = true_bank
