@@ -235,3 +235,19 @@ def test_cli_names_a_bad_schedule_key_and_writes_nothing(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "'lane_keeper.rhsc': RhscConfig.yaw_mode_step_rad must be > 0" in err
     assert "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.slow
+def test_speedway_lap_keeps_the_lane_with_the_scheduled_step():
+    """Issue 20's last point: one lap of `xodr-speedway` (166 km/h, dual UKF + RHSC at the
+    scheduled 0.1 s x 24) within 1.0 m of the lane centre, the lateral filter never restarted."""
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.outputs import run_metrics
+    from mjdrive.scenarios.runner import ScenarioRun
+
+    run = ScenarioRun(resolve_scenario("xodr-speedway"))
+    metrics = run_metrics(run.run())
+    qp = run.lateral._keeper.qp
+    assert (qp.step_s, qp.n_u, qp.dynamic) == (0.1, 24, True)
+    assert metrics["offset_max_abs_m"] <= 1.0
+    assert run.estimator.reinitialisations == 0
