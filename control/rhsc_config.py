@@ -44,15 +44,17 @@ class RhscConfig:
     thesis's reason for the steady state), which the schedule avoids. Once dynamic, the
     schedule returns to the steady state only above `dynamic_below_yaw_damping` +
     `schedule_hysteresis` (0.02 in damping: ~1.8 m/s of speed), so it does not chatter.
-    With `schedule_step` (default) the prediction step follows the model: where the dynamic rows
-    run, the largest whole multiple of `control_period_s` with omega_n T <= `yaw_mode_step_rad`
+    With `schedule_step` the prediction step follows the model: where the dynamic rows run, the
+    largest whole multiple of `control_period_s` with omega_n T <= `yaw_mode_step_rad`
     (omega_n = `lateral_models.yaw_mode_frequency`; at least one control period, at most
     `prediction_step_s`), and N such that the horizon time stays `horizon_steps` x
-    `prediction_step_s` (2.4 s): 0.1 s x 24 on the sedan at every speed above 112 km/h. The
+    `prediction_step_s` (2.4 s): 0.1 s x 24 on the sedan at every speed above 115 km/h. The
     thesis's 0.2 s holds each command over most of the lightly damped yaw mode's time constant
     (omega_n T = 1.4 at 166 km/h; digital-control practice is 0.2-0.6). Where the steady state
     runs, the step and N are `prediction_step_s` and `horizon_steps` as configured (the thesis's
-    0.2 s x 12). rho and the weights are per prediction step, as in the thesis
+    0.2 s x 12). rho and the weights are per prediction step, as in the thesis. Off by default:
+    it meets the 60 deg speedway's 1 m at 166 km/h on every seed, but through the faster
+    sliding manifold (rho per 0.1 s), and at 200 km/h the loop rings and leaves the road
     (docs/lane-keeping.md §7.4).
     `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
     rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
@@ -92,7 +94,7 @@ class RhscConfig:
     prediction_model: str = "scheduled"  # "steady-state", "dynamic" (eq. 3.3-3.4), §7.2
     dynamic_below_yaw_damping: float = 0.7  # 1/sqrt(2): the classical well-damped limit
     schedule_hysteresis: float = 0.02  # back to the steady state above 0.7 + this damping
-    schedule_step: bool = True  # the prediction step follows the model, docs/lane-keeping.md §7.4
+    schedule_step: bool = False  # the step follows the model (off: unstable at 200 km/h, §7.4)
     yaw_mode_step_rad: float = 0.7  # omega_n T of the dynamic rows' step (0.1 s at 166 km/h)
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro

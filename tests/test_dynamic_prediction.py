@@ -205,7 +205,7 @@ def test_bank_rate_hold_extrapolates_the_estimate_at_the_gyro_rate():
     )
     ramp = LaneKeeper(PARAMS, dataclasses.replace(cfg, bank_rate_hold=True))
     out = ramp.step(**_inputs_with_roll_rate(0.3))
-    t_mid = 0.1 * (np.arange(24) + 0.5)  # 46 m/s: the dynamic rows' 0.1 s x 24 (2.4 s)
+    t_mid = cfg.prediction_step_s * (np.arange(cfg.horizon_steps) + 0.5)
     np.testing.assert_allclose(held.bank_horizon_rad, -0.5)
     np.testing.assert_allclose(out.bank_horizon_rad, np.clip(-0.5 + 0.3 * t_mid, -1.5708, 1.5708))
     fast = ramp.step(**{**_inputs_with_roll_rate(3.0), "sample": dataclasses.replace(

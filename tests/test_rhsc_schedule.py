@@ -21,6 +21,7 @@ from mjdrive.scenarios.trace import Trace
 
 PARAMS = load_vehicle()
 LAT = LateralParams.from_vehicle(PARAMS)
+SCHEDULED = RhscConfig(schedule_step=True)  # off by default (docs/lane-keeping.md §7.4)
 
 
 def _speed_at_damping(zeta: float) -> float:
@@ -60,7 +61,7 @@ def test_yaw_mode_frequency_is_that_of_the_dynamic_rows():
 
 
 def test_horizon_resolves_the_yaw_mode_and_keeps_the_horizon_time():
-    cfg = RhscConfig()
+    cfg = SCHEDULED
     assert cfg.horizon(dynamic=False, yaw_frequency_radps=6.9) == (0.2, 12)
     # 166 km/h: omega_n = 6.9 rad/s, 0.7 / 6.9 = 0.101 s -> one 0.1 s control period
     step, n = cfg.horizon(dynamic=True, yaw_frequency_radps=yaw_mode_frequency(LAT, speed_mps=46.0))
@@ -70,9 +71,9 @@ def test_horizon_resolves_the_yaw_mode_and_keeps_the_horizon_time():
     assert cfg.horizon(dynamic=True, yaw_frequency_radps=3.4) == (0.2, 12)
     assert cfg.horizon(dynamic=True, yaw_frequency_radps=30.0) == (0.1, 24)  # >= one period
     assert cfg.horizon(dynamic=True, yaw_frequency_radps=0.0) == (0.2, 12)  # no yaw mode
-    coarse = RhscConfig(schedule_step=False)
-    assert coarse.horizon(dynamic=True, yaw_frequency_radps=6.9) == (0.2, 12)
-    fine = RhscConfig(control_period_s=0.05)
+    assert not RhscConfig().schedule_step  # the default: the thesis's step at every speed
+    assert RhscConfig().horizon(dynamic=True, yaw_frequency_radps=6.9) == (0.2, 12)
+    fine = RhscConfig(schedule_step=True, control_period_s=0.05)
     assert fine.horizon(dynamic=True, yaw_frequency_radps=6.9) == (0.1, 24)
     assert fine.horizon(dynamic=True, yaw_frequency_radps=9.0) == (0.05, 48)
 
@@ -93,7 +94,7 @@ def test_schedule_configuration_errors_name_the_key(changes, key):
 
 
 def test_schedule_switches_at_the_damping_threshold_with_hysteresis():
-    cfg = RhscConfig()
+    cfg = SCHEDULED
     v_on = _speed_at_damping(cfg.dynamic_below_yaw_damping)  # ~31.9 m/s
     v_off = _speed_at_damping(cfg.dynamic_below_yaw_damping + cfg.schedule_hysteresis)
     assert 29.0 < v_off < v_on - 1.0 < 31.5
@@ -108,7 +109,7 @@ def test_schedule_switches_at_the_damping_threshold_with_hysteresis():
 
 
 def test_solver_objects_are_cached_per_horizon_size():
-    qp = RhscQp(LAT, RhscConfig(), max_angle_rad=0.6, max_rate_radps=1.0)
+    qp = RhscQp(LAT, SCHEDULED, max_angle_rad=0.6, max_rate_radps=1.0)
     _, coarse_sol = _solve(qp, 27.8)
     coarse_solver = qp._solver
     prob, sol = _solve(qp, 46.0)
@@ -124,14 +125,14 @@ def test_solver_objects_are_cached_per_horizon_size():
     assert qp.builds == 2
     # after the switches the cached solver still solves its QP: the IPOPT reference's plan to
     # OSQP's accuracy on this QP (eps 1e-6: ~2.5e-4 rad, as at 0.2 s x 12)
-    ref = RhscReference(RhscConfig(), max_angle_rad=0.6, max_rate_radps=1.0, horizon=(0.1, 24))
+    ref = RhscReference(SCHEDULED, max_angle_rad=0.6, max_rate_radps=1.0, horizon=(0.1, 24))
     r = ref.solve(pb)
     assert r.ok
     np.testing.assert_allclose(b.steer_plan_rad, r.steer_plan_rad, atol=5e-4)
 
 
 def test_warm_start_is_the_plan_resampled_across_a_switch():
-    qp = RhscQp(LAT, RhscConfig(), max_angle_rad=0.6, max_rate_radps=1.0)
+    qp = RhscQp(LAT, SCHEDULED, max_angle_rad=0.6, max_rate_radps=1.0)
     _, coarse = _solve(qp, 27.8)
     qp.set_speed(46.0)
     # each 0.2 s command covers two 0.1 s steps; the slacks start at zero
@@ -145,8 +146,8 @@ def test_warm_start_is_the_plan_resampled_across_a_switch():
 def test_thesis_speed_plan_is_that_of_the_unscheduled_rhsc():
     """At <= 100 km/h the schedule changes nothing: the same plan to the last bit as with the
     schedule off (the thesis's 0.2 s x 12 and its steady-state model)."""
-    a = RhscQp(LAT, RhscConfig(), max_angle_rad=0.6, max_rate_radps=1.0)
-    b = RhscQp(LAT, RhscConfig(schedule_step=False), max_angle_rad=0.6, max_rate_radps=1.0)
+    a = RhscQp(LAT, SCHEDULED, max_angle_rad=0.6, max_rate_radps=1.0)
+    b = RhscQp(LAT, RhscConfig(), max_angle_rad=0.6, max_rate_radps=1.0)
     for seed, speed in enumerate((15.0, 27.8, 27.8, 22.0)):
         pa, sa = _solve(a, speed, seed)
         pb, sb = _solve(b, speed, seed)
@@ -157,7 +158,7 @@ def test_thesis_speed_plan_is_that_of_the_unscheduled_rhsc():
 
 
 def test_keeper_horizon_follows_the_schedule():
-    cfg = RhscConfig(use_design_table=False, lane_filter=False)
+    cfg = RhscConfig(use_design_table=False, lane_filter=False, schedule_step=True)
     keeper = LaneKeeper(PARAMS, cfg)
     slow = keeper.step(**lane_keeper_inputs(0.0, ey=0.2, speed_mps=27.8, sideslip_rad=0.0))
     assert slow.steer_plan_rad.size == 12 and slow.predicted_x_m.size == 13
@@ -174,7 +175,8 @@ def test_keeper_horizon_follows_the_schedule():
 
 
 def test_fallback_plan_is_resampled_onto_the_new_grid():
-    keeper = LaneKeeper(PARAMS, RhscConfig(use_design_table=False, lane_filter=False))
+    cfg = RhscConfig(use_design_table=False, lane_filter=False, schedule_step=True)
+    keeper = LaneKeeper(PARAMS, cfg)
     keeper.step(**lane_keeper_inputs(0.0, ey=0.2, speed_mps=27.8, sideslip_rad=0.0))
     coarse = keeper._plan.copy()
     keeper.qp.solve = lambda prob: dataclasses.replace(  # every solve fails from here on
@@ -238,16 +240,20 @@ def test_cli_names_a_bad_schedule_key_and_writes_nothing(capsys, tmp_path):
 
 
 @pytest.mark.slow
-def test_speedway_lap_keeps_the_lane_with_the_scheduled_step():
-    """Issue 20's last point: one lap of `xodr-speedway` (166 km/h, dual UKF + RHSC at the
-    scheduled 0.1 s x 24) within 1.0 m of the lane centre, the lateral filter never restarted."""
+@pytest.mark.parametrize("schedule_step", [False, True])
+def test_speedway_lap_keeps_the_lane(schedule_step):
+    """Issue 20's last point: one lap of `xodr-speedway` (166 km/h, dual UKF + RHSC; seed 20,
+    the contact case's run) within 1.0 m of the lane centre, the lateral filter never
+    restarted; by default (0.2 s x 12, the resync rule: 0.985 m) and with the scheduled step
+    (0.1 s x 24: 0.71 m)."""
     from mjdrive.scenarios.config import resolve_scenario
     from mjdrive.scenarios.outputs import run_metrics
     from mjdrive.scenarios.runner import ScenarioRun
 
-    run = ScenarioRun(resolve_scenario("xodr-speedway"))
+    flag = f"lane_keeper.rhsc.schedule_step={str(schedule_step).lower()}"
+    run = ScenarioRun(resolve_scenario("xodr-speedway", [flag]))
     metrics = run_metrics(run.run())
     qp = run.lateral._keeper.qp
-    assert (qp.step_s, qp.n_u, qp.dynamic) == (0.1, 24, True)
+    assert (qp.step_s, qp.n_u, qp.dynamic) == ((0.1, 24) if schedule_step else (0.2, 12)) + (True,)
     assert metrics["offset_max_abs_m"] <= 1.0
     assert run.estimator.reinitialisations == 0

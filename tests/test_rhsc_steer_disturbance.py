@@ -19,7 +19,7 @@ LAT = LateralParams.from_vehicle(PARAMS)
 
 
 def _problem(qp: RhscQp, disturbance: float):
-    qp.set_speed(40.0)  # the dynamic rows: 0.1 s x 24 (`RhscConfig.horizon`)
+    qp.set_speed(40.0)  # the dynamic rows (0.1 s x 24 with `schedule_step`)
     n = qp.n_u
     return qp.problem(
         x0=np.array([0.5, 0.01, 0.002, 0.04, 0.005, 0.2]),
@@ -32,11 +32,12 @@ def _problem(qp: RhscQp, disturbance: float):
     )
 
 
-def test_qp_with_a_disturbance_matches_ipopt_and_the_recursion():
-    cfg = RhscConfig()
+@pytest.mark.parametrize(("schedule_step", "horizon"), [(False, (0.2, 12)), (True, (0.1, 24))])
+def test_qp_with_a_disturbance_matches_ipopt_and_the_recursion(schedule_step, horizon):
+    cfg = RhscConfig(schedule_step=schedule_step)
     qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=1.0)
     prob = _problem(qp, -0.02)
-    assert (qp.step_s, qp.n_u) == (0.1, 24)
+    assert (qp.step_s, qp.n_u) == horizon
     ref = RhscReference(cfg, max_angle_rad=0.6, max_rate_radps=1.0, horizon=(qp.step_s, qp.n_u))
     a, b = qp.solve(prob), ref.solve(prob)
     assert a.ok and b.ok
