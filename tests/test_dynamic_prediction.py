@@ -109,18 +109,27 @@ def test_yaw_mode_damping_is_that_of_the_dynamic_rows():
 
 
 def test_keeper_uses_the_scheduled_model():
-    keeper = LaneKeeper(PARAMS, RhscConfig(use_design_table=False))
-    for speed, dynamic in ((27.8, False), (46.0, True)):
+    """The model and its step together: the steady state at 0.2 s x 12 at the thesis's speed,
+    the dynamic rows at 0.1 s x 24 at the speedway's (0.2 s x 12 without `schedule_step`)."""
+    cases = (
+        (True, 27.8, False, 0.2, 12),
+        (True, 46.0, True, 0.1, 24),
+        (False, 46.0, True, 0.2, 12),
+    )
+    for schedule_step, speed, dynamic, step, n in cases:
+        keeper = LaneKeeper(PARAMS, RhscConfig(use_design_table=False, schedule_step=schedule_step))
+        keeper.qp.set_speed(speed)
         keeper.qp.problem(
             x0=np.zeros(6),
             speed_mps=speed,
-            curvature_1pm=np.zeros(12),
-            curvature_end_1pm=np.zeros(12),
-            bank_accel_mps2=np.zeros(12),
+            curvature_1pm=np.zeros(n),
+            curvature_end_1pm=np.zeros(n),
+            bank_accel_mps2=np.zeros(n),
             previous_command_rad=0.0,
         )
         assert keeper.qp.dynamic is dynamic
-        expected = discretise_zoh(error_model(LAT, speed_mps=speed, dynamic=dynamic), dt_s=0.2)
+        assert (keeper.qp.step_s, keeper.qp.n_u) == (step, n)
+        expected = discretise_zoh(error_model(LAT, speed_mps=speed, dynamic=dynamic), dt_s=step)
         np.testing.assert_allclose(keeper.qp._model.a, expected.a, rtol=1e-12, atol=1e-15)
 
 
