@@ -307,7 +307,7 @@ class LaneKeeper:
             if prob is not None:
                 self.qp.reset_warm_start(plan)
                 states = predict(prob, plan)
-                sliding = sliding_values(prob, states, cfg.rho)
+                sliding = sliding_values(prob, states, prob.rho)
             else:
                 states = np.full((n + 1, 6), np.nan)
                 sliding = np.full(n, np.nan)

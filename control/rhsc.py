@@ -15,6 +15,7 @@ structures and solver (built on first use) and resamples the plan onto the new g
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -49,6 +50,7 @@ class RhscProblem:
     eta1_m: float
     eta2_per_s: float
     course_error: bool
+    rho: float  # the sliding coefficient per step of this horizon (eq. 3.35)
     steer_disturbance_rad: float = 0.0
 
 
@@ -108,6 +110,22 @@ def sliding_values(problem: RhscProblem, states: np.ndarray, rho: float) -> np.n
     return rho * e[:-1] - e[1:]
 
 
+def manifold_speed(p: LateralParams, config: RhscConfig) -> float:
+    """V_s: the lowest speed at which the yaw mode's damping is below
+    `dynamic_below_yaw_damping` (it falls monotonically with V; bisection to 1 mm/s), inf if
+    none below 150 m/s."""
+    threshold = config.dynamic_below_yaw_damping
+    low, high = max(config.min_speed_mps, 0.1), 150.0
+    if yaw_mode_damping(p, speed_mps=high) >= threshold:
+        return math.inf
+    if yaw_mode_damping(p, speed_mps=low) < threshold:
+        return low
+    while high - low > 1e-3:
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if yaw_mode_damping(p, speed_mps=mid) >= threshold else (low, mid)
+    return high
+
+
 def _csc_pattern(mask: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
     """A CSC matrix with a fixed pattern, and the (row, col) of each stored entry in order."""
     rows, cols = np.nonzero(mask)
@@ -136,6 +154,8 @@ class RhscQp:
         self._model: ErrorModel | None = None
         self.dynamic = False  # the model is the dynamic bicycle (`RhscConfig.dynamic_model`)
         self._sizes: dict[tuple[float, int], dict[str, object]] = {}
+        self.manifold_speed_mps = manifold_speed(p, config)  # V_s of `hold_manifold_distance`
+        self.rho = config.rho  # per step at the current speed (`rho_at`)
         self.builds = 0  # horizon sizes built (each once: a switch back reuses the cache)
         self._build_size(config.prediction_step_s, config.horizon_steps)
         self.set_speed(max(1.0, config.min_speed_mps))
@@ -200,6 +220,13 @@ class RhscQp:
             dynamic=dynamic, yaw_frequency_radps=yaw_mode_frequency(self.p, speed_mps=speed_mps)
         )
 
+    def rho_at(self, speed_mps: float) -> float:
+        """The sliding coefficient per step at V (`RhscConfig.hold_manifold_distance`)."""
+        cfg, v_s = self.cfg, self.manifold_speed_mps
+        if not cfg.hold_manifold_distance or speed_mps <= v_s:
+            return cfg.rho
+        return cfg.rho ** (self.step_s * speed_mps / (cfg.prediction_step_s * v_s))
+
     def set_speed(self, speed_mps: float) -> None:
         """Schedule the model, step and N for V (`RhscConfig.dynamic_model`, `.horizon`) and
         rebuild the V-dependent matrices; Px and Ax are then updated in place (a new size's
@@ -213,6 +240,8 @@ class RhscQp:
         if (step_s, n_steps) != (self.step_s, self.n_u):
             self._switch_size(step_s, n_steps)
         n_u = self.n_u
+        self.rho = self.rho_at(speed_mps)
+        self._sel = (self.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
         self._model = discretise_zoh(
             error_model(self.p, speed_mps=speed_mps, dynamic=self.dynamic), dt_s=self.step_s
         )
@@ -327,6 +356,7 @@ class RhscQp:
             eta1_m=self.cfg.eta1_s * self.speed_mps,
             eta2_per_s=self.cfg.eta2_per_s,
             course_error=self.cfg.course_error,
+            rho=self.rho,
             steer_disturbance_rad=float(steer_disturbance_rad),
         )
 

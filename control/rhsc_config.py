@@ -56,6 +56,13 @@ class RhscConfig:
     it meets the 60 deg speedway's 1 m at 166 km/h on every seed, but through the faster
     sliding manifold (rho per 0.1 s), and at 200 km/h the loop rings and leaves the road
     (docs/lane-keeping.md §7.4).
+    `hold_manifold_distance`: above the speed V_s where the yaw mode's damping falls below
+    `dynamic_below_yaw_damping` (where the dynamic rows take over; 115 km/h on the sedan), the
+    sliding coefficient per step is rho^((T V) / (T_0 V_s)) (T the step in use, T_0 =
+    `prediction_step_s`) instead of rho: the control error then decays over the same road
+    length as at V_s (L = V_s tau, tau = -T_0 / ln rho = 0.70 s) rather than in the same time,
+    a manifold whose time constant falls as 1 / V (0.48 s at 166 km/h). At and below V_s,
+    rho as tuned (the thesis's roads unchanged, bit for bit). docs/lane-keeping.md §7.5.
     `bank_rate_hold` extrapolates the bank estimate over the horizon at the roll-rate gyro's
     rate, phi_est + p t_i in place of phi_est in eq. 3.43 (bounded to +-90 deg), instead of
     holding it: a first-order hold of the bank through a superelevation transition (§7.2).
@@ -96,6 +103,7 @@ class RhscConfig:
     schedule_hysteresis: float = 0.02  # back to the steady state above 0.7 + this damping
     schedule_step: bool = False  # the step follows the model (off: unstable at 200 km/h, §7.4)
     yaw_mode_step_rad: float = 0.7  # omega_n T of the dynamic rows' step (0.1 s at 166 km/h)
+    hold_manifold_distance: bool = True  # above the dynamic rows' speed: rho^(V/V_s), §7.5
     lane_filter: bool = True
     # dead-reckon the lane this long without the camera's lane: the observer's residual gyro
     # bias (~0.05 deg/s) grows an offset error of V b t^2 / 2, 0.2 m after 4 s at 100 km/h
@@ -114,10 +122,11 @@ class RhscConfig:
     osqp_polish: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.schedule_step, bool):
-            raise ValueError(
-                f"RhscConfig.schedule_step must be true or false, got {self.schedule_step!r}"
-            )
+        for name in ("schedule_step", "hold_manifold_distance"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"RhscConfig.{name} must be true or false, got {getattr(self, name)!r}"
+                )
         for name in ("yaw_mode_step_rad", "schedule_hysteresis"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -58,6 +58,7 @@ class RhscReference:
             "uprev": opti.parameter(),
             "d": opti.parameter(),  # steering disturbance, added to each command
             "c": opti.parameter(1, nx),
+            "rho": opti.parameter(),  # the horizon's sliding coefficient (RhscProblem.rho)
         }
         p = self._p
         opti.subject_to(x[:, 0] == p["x0"])
@@ -65,7 +66,7 @@ class RhscReference:
             step = p["a"] @ x[:, i] + p["b"] * (u[i] + p["d"]) + p["e"] @ p["w"][:, i]
             opti.subject_to(x[:, i + 1] == step)
         err = p["c"] @ x  # e_0..e_N
-        s = cfg.rho * err[0, :n] - err[0, 1:]
+        s = p["rho"] * err[0, :n] - err[0, 1:]
         r = x[3, 1:]
         du = ca.vertcat(u[0] - p["uprev"], u[1:] - u[:-1])
         cost = (
@@ -106,6 +107,7 @@ class RhscReference:
         opti.set_value(p["rref"], prob.yaw_rate_ref)
         opti.set_value(p["uprev"], prob.previous_command_rad)
         opti.set_value(p["d"], prob.steer_disturbance_rad)
+        opti.set_value(p["rho"], prob.rho)
         c = error_weights(
             eta1_m=prob.eta1_m, eta2_per_s=prob.eta2_per_s, course_error=prob.course_error
         )

@@ -244,8 +244,8 @@ def test_cli_names_a_bad_schedule_key_and_writes_nothing(capsys, tmp_path):
 def test_speedway_lap_keeps_the_lane(schedule_step):
     """Issue 20's last point: one lap of `xodr-speedway` (166 km/h, dual UKF + RHSC; seed 20,
     the contact case's run) within 1.0 m of the lane centre, the lateral filter never
-    restarted; by default (0.2 s x 12, the resync rule: 0.985 m) and with the scheduled step
-    (0.1 s x 24: 0.71 m)."""
+    restarted; by default (0.2 s x 12, the resync rule, the manifold's decay length held above
+    115 km/h: 0.83 m) and with the scheduled step (0.1 s x 24)."""
     from mjdrive.scenarios.config import resolve_scenario
     from mjdrive.scenarios.outputs import run_metrics
     from mjdrive.scenarios.runner import ScenarioRun
