@@ -102,17 +102,22 @@ def speed_fluctuation_kph(speed_mps: np.ndarray, prominence_kph: float = 0.5) ->
     return float(np.mean(np.abs(np.diff(v[idx]))))
 
 
-def braking_onsets(time_s: np.ndarray, accel_cmd: np.ndarray) -> tuple[float, ...]:
-    """Start times of braking episodes (sec. 5.4.3): the command falls below
-    `BRAKE_ONSET_MPS2`; an episode ends only once the command has stayed above
+def braking_onsets(
+    time_s: np.ndarray, accel_cmd: np.ndarray, onset_mps2: float = BRAKE_ONSET_MPS2
+) -> tuple[float, ...]:
+    """Start times of braking episodes (sec. 5.4.3): the command falls below `onset_mps2`
+    (default `BRAKE_ONSET_MPS2`); an episode ends only once the command has stayed above
     `BRAKE_RELEASE_MPS2` for `BRAKE_RELEASE_S`, so a command that dithers around the threshold
     (radar noise, an NMPC easing off for one step) starts one episode, not several."""
+    if not onset_mps2 < BRAKE_RELEASE_MPS2:
+        raise ValueError(f"braking_onsets: onset_mps2 must be below {BRAKE_RELEASE_MPS2} m/s^2, "
+                         f"got {onset_mps2}")  # fmt: skip
     t, a = np.asarray(time_s, dtype=float), np.asarray(accel_cmd, dtype=float)
     onsets: list[float] = []
     braking, released_at = False, None
     for time, accel in zip(t, a, strict=True):
         if not braking:
-            if accel < BRAKE_ONSET_MPS2:
+            if accel < onset_mps2:
                 braking, released_at = True, None
                 onsets.append(float(time))
             continue

@@ -163,6 +163,13 @@ def study_rows(
         ))  # fmt: skip
     for comparison in study.comparisons.values():
         rows += _comparison_rows(case, comparison, bound_pct)
+    if bound:  # the ceiling: gear free, the plant's engine map (acc_pareto_ceiling_rows)
+        from mjdrive.scenarios.studies.acc_pareto_ceiling import window_ceilings
+        from mjdrive.scenarios.studies.acc_pareto_ceiling_rows import ceiling_rows
+
+        ceilings = window_ceilings(table, FAMILIES[REFERENCE].default, study.campaign.windows,
+                                   window_keys)  # fmt: skip
+        rows += ceiling_rows(case, study, ceilings)
     if figure is not None:
         from mjdrive.scenarios.studies.acc_pareto_figure import write_figure
 
@@ -199,12 +206,26 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
     return [row for venue in venues for row in venue_rows(venue, quick)]
 
 
+def load_campaign(folders: list[Path], merge_into: list[Path]):
+    """(table, case name) of a finished campaign: `folders` are the parts of one campaign,
+    whose families replace those of the `merge_into` campaigns (`acc_pareto.merge_tables`)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for folder in (*merge_into, *folders):
+        if not (folder / "runs.parquet").is_file():
+            raise ValueError(f"{folder / 'runs.parquet'}: no campaign table there")
+    summary = folders[0] / "summary.json"
+    name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
+    case = f"{name} ({', '.join(str(f) for f in (*folders, *merge_into))})"
+    parts = [pq.read_table(f / "runs.parquet") for f in folders]
+    earlier = [pq.read_table(f / "runs.parquet") for f in merge_into]
+    return merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")]), case
+
+
 def main(argv: list[str] | None = None) -> int:
     """Analyse a campaign folder, or run a venue's campaign (`--run`) and analyse it."""
     import argparse
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
     from mjdrive.scenarios.studies.reproduce import format_results
 
@@ -223,15 +244,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.run:
         rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
     elif args.folder:
-        for folder in (*args.merge_into, *args.folder):
-            if not (folder / "runs.parquet").is_file():
-                parser.error(f"{folder / 'runs.parquet'}: no campaign table there")
-        summary = args.folder[0] / "summary.json"
-        name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
-        case = f"{name} ({', '.join(str(f) for f in (*args.folder, *args.merge_into))})"
-        parts = [pq.read_table(f / "runs.parquet") for f in args.folder]
-        earlier = [pq.read_table(f / "runs.parquet") for f in args.merge_into]
-        table = merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")])
+        try:
+            table, case = load_campaign(args.folder, args.merge_into)
+        except ValueError as exc:
+            parser.error(str(exc))
         rows = study_rows(case, table, bound=not args.no_bound,
                           figure=args.figure or FIGURE)  # fmt: skip
     else:
