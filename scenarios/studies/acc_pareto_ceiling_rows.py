@@ -120,19 +120,38 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("folder", nargs="+", type=Path, help="a finished campaign's folder(s)")
     parser.add_argument("--merge-into", type=Path, action="append", default=[], metavar="OLD")
-    parser.add_argument("--save", type=Path, help="write the windows' ceilings here (JSON)")
-    parser.add_argument("--load", type=Path, help="windows' ceilings saved before (no solving)")
+    parser.add_argument("--save", type=Path, help="write the solved windows' ceilings (JSON)")
+    parser.add_argument(
+        "--load",
+        type=Path,
+        action="append",
+        default=[],
+        help="ceilings saved before (repeatable: a later file's windows replace "
+        "an earlier one's); without --windows nothing is solved",
+    )
+    parser.add_argument(
+        "--windows",
+        help="solve only these windows (comma-separated ids), on top of what --load gives",
+    )
     parser.add_argument("--workers", type=int, help="Dask workers (default: the CPU count)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         table, case = load_campaign(args.folder, args.merge_into)
         study = analyse(table)
-        if args.load:
-            ceilings = ceiling.load(args.load)
-        else:
-            ceilings = ceiling.window_ceilings(table, FAMILIES[REFERENCE].default,
-                                               study.campaign.windows, workers=args.workers,
-                                               save_to=args.save)  # fmt: skip
+        known = {c.window: c for path in args.load for c in ceiling.load(path)}
+        if args.windows or not args.load:
+            chosen = args.windows.split(",") if args.windows else list(study.campaign.windows)
+            unknown = [w for w in chosen if w not in study.campaign.windows]
+            if unknown:
+                raise ValueError(
+                    f"--windows: {unknown} are not windows of the campaign "
+                    f"(ids like {study.campaign.windows[0]!r})"
+                )
+            new = ceiling.window_ceilings(
+                table, FAMILIES[REFERENCE].default, chosen, workers=args.workers, save_to=args.save
+            )
+            known.update({c.window: c for c in new})
+        ceilings = [known[w] for w in study.campaign.windows if w in known]
     except ValueError as exc:
         parser.error(str(exc))
     print(format_results(ceiling_rows(case, study, ceilings)))

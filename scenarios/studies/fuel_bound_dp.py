@@ -276,12 +276,13 @@ def _start_value(values: np.ndarray, x: float, y: float, neighbours: list[int]) 
     return np.min(per_a, axis=0)
 
 
-def _rollout(lat: _Lattice, policies, lam: float, value: float, v0: float, e0: float,
-             x: float, jp: int) -> LambdaSolution:  # fmt: skip
-    """The optimal path from the lattice point nearest (v0, a_prev), nearest-e policy; its
-    gap error is integrated exactly along its own speeds from e0."""
+def _rollout(lat: _Lattice, policies, lam: float, value: float, e0: float,
+             jp: int) -> LambdaSolution:  # fmt: skip
+    """The optimal path from the lattice speed at or below v0 and the a_prev nearest, with the
+    policy of the nearest e; its gap error is integrated exactly along its own speeds from e0,
+    so its fuel and gap error are achievable on the model (an estimate of the duality gap)."""
     n, de = lat.lo.size - 1, float(lat.e[1] - lat.e[0])
-    i = lat.lo[0] + int(np.clip(np.rint(x), 0, lat.hi[0] - lat.lo[0]))
+    i = lat.lo[0]  # the lattice speed at or below v0: the path never starts with more energy
     err, fuel, gap_sq = float(e0), 0.0, 0.0
     acc, speed, gap_err, gears = [], [float(lat.speed(i))], [err], []
     margin_v, margin_e = np.inf, np.inf
@@ -401,7 +402,7 @@ def fuel_bound_dp(
         raise RuntimeError("fuel_bound_dp: no path reaches the terminal set on this grid")
     best = int(np.argmax(starts - lams * budget))
     _, policies = _backward(lat, lams[best : best + 1], keep_policy=True)
-    path = _rollout(lat, policies, lams[best], starts[best], v_ref[0], err_ref[0], x, jp)
+    path = _rollout(lat, policies, lams[best], starts[best], err_ref[0], jp)
     solutions = tuple(
         path
         if i == best
