@@ -134,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         help="solve only these windows (comma-separated ids), on top of what --load gives",
     )
     parser.add_argument("--workers", type=int, help="Dask workers (default: the CPU count)")
+    parser.add_argument("--figure", type=Path, help="write the fronts-and-ceiling figure here")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         table, case = load_campaign(args.folder, args.merge_into)
@@ -154,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
         ceilings = [known[w] for w in study.campaign.windows if w in known]
     except ValueError as exc:
         parser.error(str(exc))
+    if args.figure:
+        from mjdrive.scenarios.studies.acc_pareto_ceiling_figure import write_ceiling_figure
+
+        write_ceiling_figure(study, ceilings, args.figure)
     print(format_results(ceiling_rows(case, study, ceilings)))
     return 0
 
