@@ -28,8 +28,9 @@ class EconomicConfig:
     # Return funnel, T in s (0: off, the fixed corridor): the corridor holds, and the inner
     # pull is towards, a critically damped return of the gap error with this time constant
     # that only shrinks from step to step, so a gap error is priced by returning slower than
-    # that, not by its distance (control.acc_economic.return_path, EconomicNmpc._step_funnel)
-    corridor_return_s: float = 0.0
+    # that, not by its distance (control.acc_economic.return_path, EconomicNmpc._step_funnel).
+    # 1 s: the fronts' best return time over the 65 windows (docs/acc.md)
+    corridor_return_s: float = 1.0
     # The funnel is rebuilt from the current state when the gap error is outside the previous
     # step's funnel by more than this (a cut-in, a new front vehicle); else it only shrinks.
     corridor_reset_m: float = 1.0

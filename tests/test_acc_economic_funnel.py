@@ -45,7 +45,7 @@ def test_return_path_is_critically_damped_and_off_at_zero():
     # it overshoots with the closing speed, then returns monotonically
     low = int(np.argmin(e))
     assert e[low] < -2.0 and np.all(np.diff(e[low:]) > 0.0) and abs(e[-1]) < 0.3 * abs(e[low])
-    off = return_path(state, gap=gap, config=EconomicConfig())
+    off = return_path(state, gap=gap, config=EconomicConfig(corridor_return_s=0.0))
     assert np.array_equal(off, np.zeros(cfg.horizon))
 
 
@@ -54,8 +54,9 @@ def test_a_window_that_opens_inside_the_gap_brakes_comfortably(vehicle):
     weights return at the funnel's rate, and neither plan crosses the safety floor."""
     lead = np.zeros(30)
     state = _inside_and_closing()
-    hard = _nmpc(vehicle, **TIGHT).solve(state=state, lead_accel_mps2=lead,
-                                         set_speed_mps=30.0, gear=6)  # fmt: skip
+    hard = _nmpc(vehicle, **TIGHT, corridor_return_s=0.0).solve(
+        state=state, lead_accel_mps2=lead, set_speed_mps=30.0, gear=6
+    )
     soft = _nmpc(vehicle, **TIGHT, corridor_return_s=2.0).solve(
         state=state, lead_accel_mps2=lead, set_speed_mps=30.0, gear=6
     )
