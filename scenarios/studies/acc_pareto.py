@@ -40,6 +40,7 @@ WINDOW_AXIS = "traffic.start_s"
 # window only: its default matching window, so an NMPC could have braked that much earlier
 # (an onset at the window's first step, the front already braking, measures nothing).
 ONSET_FROM_S = 5.0
+BOUND_SHARE = 0.5  # issue 19: a family saves at least half of the whole-window bound
 
 
 @dataclass(frozen=True, slots=True)

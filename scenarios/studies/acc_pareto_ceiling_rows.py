@@ -18,13 +18,17 @@ import numpy as np
 
 from mjdrive.control.acc_evaluation import BRAKE_ONSET_MPS2
 from mjdrive.scenarios.studies import acc_pareto_ceiling as ceiling
-from mjdrive.scenarios.studies.acc_pareto import FAMILIES, ONSET_FROM_S, REFERENCE, ParetoStudy
+from mjdrive.scenarios.studies.acc_pareto import (
+    BOUND_SHARE,
+    FAMILIES,
+    ONSET_FROM_S,
+    REFERENCE,
+    ParetoStudy,
+)
 from mjdrive.scenarios.studies.acc_rows import THESIS_BRAKING_LEAD_S
 from mjdrive.scenarios.studies.fuel_bound import LIFT_OFF_MPS2
 from mjdrive.scenarios.studies.fuel_bound_dp import DpGrid
 from mjdrive.scenarios.studies.reproduce import ResultRow
-
-WORST_WINDOW_PCT = -1.0
 
 
 def _pct(ref: float, new: float) -> float:
@@ -102,7 +106,8 @@ def ceiling_rows(case: str, study: ParetoStudy, ceilings: list[ceiling.WindowCei
             f"({at_g - comparison.saving_pct:.2f} points left); per window (the ceiling at each "
             f"window's LQ gap error): left median {np.median(cap - fam):.1f} points, "
             f"{int(np.sum(fam > cap))} of {fam.size} windows above their ceiling",
-            "reported", None,
+            f">= half the ceiling ({BOUND_SHARE * at_g:.2f} %)",
+            bool(comparison.saving_pct >= BOUND_SHARE * at_g),
         ))  # fmt: skip
     return rows
 
@@ -112,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     from mjdrive.scenarios.studies.acc_pareto import analyse
-    from mjdrive.scenarios.studies.acc_pareto_rows import load_campaign
+    from mjdrive.scenarios.studies.acc_pareto_venues import load_campaign
     from mjdrive.scenarios.studies.reproduce import format_results
 
     parser = argparse.ArgumentParser(

@@ -14,7 +14,6 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import tempfile
@@ -22,23 +21,29 @@ from dataclasses import replace
 from pathlib import Path
 
 from mjdrive.scenarios.studies.acc_pareto import (
+    BOUND_SHARE,
     FAMILIES,
     REFERENCE,
     WINDOW_AXIS,
     Comparison,
     ParetoStudy,
-    merge_tables,
     window_ids,
 )
 from mjdrive.scenarios.studies.acc_pareto import analyse as analyse_table
-from mjdrive.scenarios.studies.acc_pareto_venues import FRONT_AXIS, SPEC, VENUES, Venue, venue_spec
+from mjdrive.scenarios.studies.acc_pareto_venues import (
+    FRONT_AXIS,
+    SPEC,
+    VENUES,
+    Venue,
+    load_campaign,
+    venue_spec,
+)
 from mjdrive.scenarios.studies.acc_rows import THESIS_BRAKING_LEAD_S, THESIS_FUEL_SAVING_PCT
 from mjdrive.scenarios.studies.recorded_offline import REPO
 from mjdrive.scenarios.studies.reproduce import ResultRow
 
 FIGURE = REPO / "docs" / "figures" / "acc-pareto.png"
 WORST_WINDOW_PCT = -1.0  # no window more than 1 % worse than the LQ
-BOUND_SHARE = 0.5  # at least half of the whole-window bound
 SOLVED = "Solve_Succeeded"
 
 
@@ -93,9 +98,10 @@ def _comparison_rows(case: str, c: Comparison, bound_pct: float | None) -> list[
             None if target_pct is None else bool(c.saving_pct >= target_pct),
         ),
         ResultRow(
-            case, f"saving against the whole-window bound: {title}", "-",
-            f"{c.saving_pct:+.2f} % of the bound's {2.0 * half:.2f} %",
-            f">= half the bound ({half:.2f} %)", bool(c.saving_pct >= half),
+            case, f"saving against the whole-window bound (LQ's gears, five-term fit): {title}",
+            "-", f"{c.saving_pct:+.2f} % of the bound's {2.0 * half:.2f} % (half: {half:.2f} %)",
+            "reported (no bound for a controller that picks its gear: the target is checked "
+            "against the ceiling, 'front vs ceiling')", None,
         ),
         ResultRow(
             case, f"per window at g*: worst window, windows worse than LQ: {title}", "-",
@@ -204,23 +210,6 @@ def reproduction_rows(quick: bool) -> list[ResultRow]:
     """Quick: the platoon windows of the spec's quick version; full: every venue."""
     venues = [VENUES["platoon"]] if quick else list(VENUES.values())
     return [row for venue in venues for row in venue_rows(venue, quick)]
-
-
-def load_campaign(folders: list[Path], merge_into: list[Path]):
-    """(table, case name) of a finished campaign: `folders` are the parts of one campaign,
-    whose families replace those of the `merge_into` campaigns (`acc_pareto.merge_tables`)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    for folder in (*merge_into, *folders):
-        if not (folder / "runs.parquet").is_file():
-            raise ValueError(f"{folder / 'runs.parquet'}: no campaign table there")
-    summary = folders[0] / "summary.json"
-    name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
-    case = f"{name} ({', '.join(str(f) for f in (*folders, *merge_into))})"
-    parts = [pq.read_table(f / "runs.parquet") for f in folders]
-    earlier = [pq.read_table(f / "runs.parquet") for f in merge_into]
-    return merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")]), case
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,9 +10,11 @@ A window is then one (front, start) pair.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
+from pathlib import Path
 
-from mjdrive.scenarios.studies.acc_pareto import WINDOW_AXIS
+from mjdrive.scenarios.studies.acc_pareto import WINDOW_AXIS, merge_tables
 from mjdrive.scenarios.sweep.spec import Axis, SweepSpec, load_spec
 
 SPEC = "acc-pareto"
@@ -93,3 +95,20 @@ def venue_spec(venue: Venue, *, quick: bool = False) -> SweepSpec:
         fixed=spec.fixed + venue.fixed,
         axes=tuple(axes),
     )
+
+
+def load_campaign(folders: list[Path], merge_into: list[Path]):
+    """(table, case name) of a finished campaign: `folders` are the parts of one campaign,
+    whose families replace those of the `merge_into` campaigns (`acc_pareto.merge_tables`)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for folder in (*merge_into, *folders):
+        if not (folder / "runs.parquet").is_file():
+            raise ValueError(f"{folder / 'runs.parquet'}: no campaign table there")
+    summary = folders[0] / "summary.json"
+    name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
+    case = f"{name} ({', '.join(str(f) for f in (*folders, *merge_into))})"
+    parts = [pq.read_table(f / "runs.parquet") for f in folders]
+    earlier = [pq.read_table(f / "runs.parquet") for f in merge_into]
+    return merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")]), case
