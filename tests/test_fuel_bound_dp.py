@@ -136,3 +136,55 @@ def test_onset_threshold_is_a_parameter_and_checked():
     assert braking_onsets(t, a, -0.2) == (pytest.approx(0.4),)
     with pytest.raises(ValueError, match="onset_mps2 must be below -0.1"):
         braking_onsets(t, a, 0.0)
+
+
+def test_ceiling_rows_check_half_the_ceiling_at_g_star():
+    """Two windows: the LQ default at 0.5 m, an economic setting saving 10 % at 0.5 m; the
+    ceiling at g* = 0.5 m is max(16 - 0, 19 - 0.1 x 60 x 0.25) = 17.5 g of 20: 12.5 %."""
+    import pyarrow as pa
+
+    from mjdrive.scenarios.studies.acc_pareto import FAMILIES, REFERENCE, analyse
+    from mjdrive.scenarios.studies.acc_pareto_ceiling_rows import ceiling_rows
+
+    rows = [{"status": "completed", "controller": label, "traffic.start_s": w,
+             "gap_err_rms_m": 0.5, "fuel_g": fuel, "min_time_gap_s": 1.5,
+             "peak_jerk_mps3": 2.0, "brake_onsets_s": "[]"}
+            for label, fuel in ((FAMILIES[REFERENCE].default, 10.0), ("econ:a", 9.0))
+            for w in (100.0, 200.0)]  # fmt: skip
+    study = analyse(pa.Table.from_pylist(rows))
+    ceilings = [
+        ceiling.WindowCeiling(
+            w,
+            "solved",
+            (0.0, 0.1),
+            (8.0, 9.5),
+            30.0,
+            10.0,
+            9.8,
+            10.2,
+            10.1,
+            0.5,
+            9.0,
+            9.1,
+            0.5,
+            1.0,
+            1.0,
+            2,
+            (10.0,),
+            (10.5,),
+        )  # fmt: skip
+        for w in ("100", "200")
+    ]
+    rows = ceiling_rows("t", study, ceilings)
+
+    def row(start: str):
+        return next(r for r in rows if r.quantity.startswith(start))
+
+    assert "12.50 % at g* = 0.500 m" in row("fuel ceiling at g*").ours
+    front = row("front vs ceiling at g*")
+    assert front.met is True and "+10.00 % of the ceiling's 12.50 %" in front.ours
+    assert front.target == ">= half the ceiling (6.25 %)"
+    assert row("ceiling's model vs the plant").ours.startswith("-1.96 % pooled")  # 10 vs 10.2 g
+    # the LQ brakes at 10 s, the optimum at 10.5 s in both windows; no lift-offs were given
+    braking = row("braking onset lead").ours
+    assert "braking -0.50 s over 2 matched" in braking and "lift-off nan s over 0" in braking
