@@ -14,7 +14,6 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import tempfile
@@ -22,23 +21,29 @@ from dataclasses import replace
 from pathlib import Path
 
 from mjdrive.scenarios.studies.acc_pareto import (
+    BOUND_SHARE,
     FAMILIES,
     REFERENCE,
     WINDOW_AXIS,
     Comparison,
     ParetoStudy,
-    merge_tables,
     window_ids,
 )
 from mjdrive.scenarios.studies.acc_pareto import analyse as analyse_table
-from mjdrive.scenarios.studies.acc_pareto_venues import FRONT_AXIS, SPEC, VENUES, Venue, venue_spec
+from mjdrive.scenarios.studies.acc_pareto_venues import (
+    FRONT_AXIS,
+    SPEC,
+    VENUES,
+    Venue,
+    load_campaign,
+    venue_spec,
+)
 from mjdrive.scenarios.studies.acc_rows import THESIS_BRAKING_LEAD_S, THESIS_FUEL_SAVING_PCT
 from mjdrive.scenarios.studies.recorded_offline import REPO
 from mjdrive.scenarios.studies.reproduce import ResultRow
 
 FIGURE = REPO / "docs" / "figures" / "acc-pareto.png"
 WORST_WINDOW_PCT = -1.0  # no window more than 1 % worse than the LQ
-BOUND_SHARE = 0.5  # at least half of the whole-window bound
 SOLVED = "Solve_Succeeded"
 
 
@@ -93,9 +98,10 @@ def _comparison_rows(case: str, c: Comparison, bound_pct: float | None) -> list[
             None if target_pct is None else bool(c.saving_pct >= target_pct),
         ),
         ResultRow(
-            case, f"saving against the whole-window bound: {title}", "-",
-            f"{c.saving_pct:+.2f} % of the bound's {2.0 * half:.2f} %",
-            f">= half the bound ({half:.2f} %)", bool(c.saving_pct >= half),
+            case, f"saving against the whole-window bound (LQ's gears, five-term fit): {title}",
+            "-", f"{c.saving_pct:+.2f} % of the bound's {2.0 * half:.2f} % (half: {half:.2f} %)",
+            "reported (no bound for a controller that picks its gear: the target is checked "
+            "against the ceiling, 'front vs ceiling')", None,
         ),
         ResultRow(
             case, f"per window at g*: worst window, windows worse than LQ: {title}", "-",
@@ -163,6 +169,13 @@ def study_rows(
         ))  # fmt: skip
     for comparison in study.comparisons.values():
         rows += _comparison_rows(case, comparison, bound_pct)
+    if bound:  # the ceiling: gear free, the plant's engine map (acc_pareto_ceiling_rows)
+        from mjdrive.scenarios.studies.acc_pareto_ceiling import window_ceilings
+        from mjdrive.scenarios.studies.acc_pareto_ceiling_rows import ceiling_rows
+
+        ceilings = window_ceilings(table, FAMILIES[REFERENCE].default, study.campaign.windows,
+                                   window_keys)  # fmt: skip
+        rows += ceiling_rows(case, study, ceilings)
     if figure is not None:
         from mjdrive.scenarios.studies.acc_pareto_figure import write_figure
 
@@ -203,9 +216,6 @@ def main(argv: list[str] | None = None) -> int:
     """Analyse a campaign folder, or run a venue's campaign (`--run`) and analyse it."""
     import argparse
 
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     from mjdrive.scenarios.studies.reproduce import format_results
 
     parser = argparse.ArgumentParser(prog="python -m mjdrive.scenarios.studies.acc_pareto_rows")
@@ -223,15 +233,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.run:
         rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
     elif args.folder:
-        for folder in (*args.merge_into, *args.folder):
-            if not (folder / "runs.parquet").is_file():
-                parser.error(f"{folder / 'runs.parquet'}: no campaign table there")
-        summary = args.folder[0] / "summary.json"
-        name = json.loads(summary.read_text()).get("name", SPEC) if summary.is_file() else SPEC
-        case = f"{name} ({', '.join(str(f) for f in (*args.folder, *args.merge_into))})"
-        parts = [pq.read_table(f / "runs.parquet") for f in args.folder]
-        earlier = [pq.read_table(f / "runs.parquet") for f in args.merge_into]
-        table = merge_tables([*earlier, pa.concat_tables(parts, promote_options="permissive")])
+        try:
+            table, case = load_campaign(args.folder, args.merge_into)
+        except ValueError as exc:
+            parser.error(str(exc))
         rows = study_rows(case, table, bound=not args.no_bound,
                           figure=args.figure or FIGURE)  # fmt: skip
     else:
