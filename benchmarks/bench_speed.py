@@ -19,6 +19,11 @@ run where the loop is split per phase:
   (`record_us_per_tick` of it). `*_us_per_tick` keys give every phase.
   `loop_cpu_us_per_tick` is the same loop in process CPU time (what the loop costs however
   loaded the machine is: a preempted process's wall time grows, its CPU time does not).
+- Bytecode: the fresh interpreters run with Python's bytecode cache on, in a prefix of the
+  bench's own (`PYTHONPYCACHEPREFIX`), warmed by the first run, as a user's Python keeps
+  `__pycache__` after its first run; an environment that sets `PYTHONDONTWRITEBYTECODE`
+  (some sandboxes and containers) would otherwise recompile the ~220 modules a run imports in
+  every process (0.2-0.4 s of CPU). `setup_s_cold` starts with that prefix empty too.
 - `trace_mb_per_sim_s`: that run's trace, bytes held per simulated second.
 - `peak_rss_mb_est_road`: peak resident memory of `mjdrive run est-road --no-rerun` (400 s,
   the whole run in a subprocess, from `wait4`'s rusage); `rss_mb_per_sim_s_est_road` the growth
@@ -51,6 +56,12 @@ print(json.dumps({"import_s": t1 - t0, "setup_s": t2 - t1}))
 """
 
 
+def _bytecode_env(prefix: Path, base: dict[str, str] | None = None) -> dict[str, str]:
+    """`base` (default: this environment) with Python's bytecode cache on, under `prefix`."""
+    env = {k: v for k, v in (base or os.environ).items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPYCACHEPREFIX": str(prefix)}
+
+
 def _cli(args: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
     """(wall seconds, peak RSS MB) of `mjdrive ARGS` in a fresh interpreter."""
     code = "import sys; from mjdrive.scenarios.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -77,11 +88,12 @@ def _setup(env: dict[str, str] | None = None) -> dict[str, float]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _lane_wall(folder: Path) -> dict[str, float]:
-    _cli(["run", "lk-road", "--duration", "1", "--no-rerun", "--out", str(folder / "warm")])
+def _lane_wall(folder: Path, env: dict[str, str]) -> dict[str, float]:
+    warm = ["run", "lk-road", "--duration", "1", "--no-rerun", "--out", str(folder / "warm")]
+    _cli(warm, env)
     out = folder / "lk"
     args = ["run", "lk-road", "--duration", str(LANE_RUN_S), "--no-rerun", "--out", str(out)]
-    wall, _ = _cli(args)
+    wall, _ = _cli(args, env)
     metrics = json.loads((out / "metrics.json").read_text())
     return {"lk_road_wall_s_120s": wall, "lk_road_loop_rtf": metrics["real_time_factor"]}
 
@@ -103,11 +115,11 @@ def _loop_phases() -> dict[str, float]:
     return out
 
 
-def _memory(folder: Path) -> dict[str, float]:
+def _memory(folder: Path, env: dict[str, str]) -> dict[str, float]:
     peaks = {}
     for duration in (100.0, 400.0):
         args = ["run", "est-road", "--duration", f"{duration:g}", "--no-rerun"]
-        _, peaks[duration] = _cli([*args, "--out", str(folder / f"est{duration:g}")])
+        _, peaks[duration] = _cli([*args, "--out", str(folder / f"est{duration:g}")], env)
     return {
         "peak_rss_mb_est_road": peaks[400.0],
         "rss_mb_per_sim_s_est_road": (peaks[400.0] - peaks[100.0]) / 300.0,
@@ -117,9 +129,13 @@ def _memory(folder: Path) -> dict[str, float]:
 def bench_speed() -> dict[str, float]:
     with tempfile.TemporaryDirectory(prefix="mjdrive-bench-speed-") as tmp:
         folder = Path(tmp)
-        results = _lane_wall(folder)
-        cached = _setup()
-        cold_env = {**os.environ, "XDG_CACHE_HOME": str(folder / "empty-cache")}
+        env = _bytecode_env(folder / "pycache")
+        results = _lane_wall(folder, env)
+        cached = _setup(env)
+        cold_env = {
+            **_bytecode_env(folder / "empty-pycache"),
+            "XDG_CACHE_HOME": str(folder / "empty-cache"),
+        }
         cold = _setup(cold_env)
         results.update(
             setup_s_cached=cached["setup_s"],
@@ -127,7 +143,7 @@ def bench_speed() -> dict[str, float]:
             setup_s_cold=cold["setup_s"],
         )
         results.update(_loop_phases())
-        results.update(_memory(folder))
+        results.update(_memory(folder, env))
     return results
 
 
