@@ -4,11 +4,11 @@ beside it, per window, each economic family's saving at g* against the window's 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from mjdrive.scenarios.run_folder import atomic_write
 from mjdrive.scenarios.studies import acc_pareto_ceiling as ceiling
 from mjdrive.scenarios.studies.acc_pareto import (
     FAMILIES,
@@ -65,8 +65,6 @@ def write_ceiling_figure(
     bx.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
-    os.replace(tmp, path)
     return path

@@ -4,11 +4,11 @@ pooled RMS gap error) in one panel, g* marked; beside it, each family's saving p
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from mjdrive.scenarios.run_folder import atomic_write
 from mjdrive.scenarios.studies.acc_pareto import FAMILIES, REFERENCE, ParetoStudy
 
 
@@ -56,8 +56,6 @@ def write_figure(study: ParetoStudy, path: Path, *, title: str = "acc-pareto") -
     bx.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
-    os.replace(tmp, path)
     return path
