@@ -24,6 +24,7 @@ from mjdrive.control.path_follower import (
 from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
+from mjdrive.scenarios.scenario_error import ScenarioError
 from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorSample
 
 if TYPE_CHECKING:
@@ -154,16 +155,12 @@ def _config_from(cls, overrides: dict[str, Any], where: str):
     known = {f.name for f in fields(cls)}
     for key in overrides:
         if key not in known:
-            from mjdrive.scenarios.config import ScenarioError
-
             raise ScenarioError(
                 f"scenario: unknown '{where}.{key}'; known: {', '.join(sorted(known))}"
             )
     try:
         return cls(**overrides)
     except (TypeError, ValueError) as exc:  # the config's own check names the field
-        from mjdrive.scenarios.config import ScenarioError
-
         raise ScenarioError(f"scenario: '{where}': {exc}") from exc
 
 
