@@ -141,7 +141,7 @@ class RhscQp:
     # the structures that depend on the horizon size N (and step), cached per size in `_sizes`
     _SIZED = (
         "n_u", "step_s", "n_z", "_prev_z", "_p_csc", "_p_rows", "_p_cols", "_a_csc", "_a_rows",
-        "_a_cols", "_diff", "_sel", "_r_rows", "_ey_rows", "_solver", "_templates_for", "_q0",
+        "_a_cols", "_diff", "_r_rows", "_ey_rows", "_solver", "_templates_for", "_q0",
         "_lo0", "_hi0", "_shifted", "_shift_index",
     )  # fmt: skip
 
@@ -183,7 +183,6 @@ class RhscQp:
         self._p_csc, self._p_rows, self._p_cols = _csc_pattern(p_mask)
         self._a_csc, self._a_rows, self._a_cols = _csc_pattern(a_mask)
         self._diff = np.eye(n_u) - np.eye(n_u, k=-1)
-        self._sel = (self.cfg.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
         n_x = len(STATE_NAMES)
         self._r_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("r")  # r_1..r_N in X
         self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
@@ -210,15 +209,20 @@ class RhscQp:
         index = np.floor(np.arange(n_u) * step_s / old_step + 1e-9).astype(int)
         self._prev_z[:n_u] = old_plan[np.minimum(index, old_plan.size - 1)]
 
-    def horizon_for(self, speed_mps: float) -> tuple[float, int]:
-        """The (step, N) that `set_speed(speed_mps)` would schedule, from the model in use."""
+    def _schedule(self, speed_mps: float) -> tuple[bool, float, int]:
+        """(dynamic, step, N) that `set_speed(speed_mps)` would take, from the model in use."""
         cfg = self.cfg
         dynamic = cfg.dynamic_model(
             yaw_mode_damping(self.p, speed_mps=speed_mps), dynamic_now=self.dynamic
         )
-        return cfg.horizon(
+        step_s, n_steps = cfg.horizon(
             dynamic=dynamic, yaw_frequency_radps=yaw_mode_frequency(self.p, speed_mps=speed_mps)
         )
+        return dynamic, step_s, n_steps
+
+    def horizon_for(self, speed_mps: float) -> tuple[float, int]:
+        """The (step, N) that `set_speed(speed_mps)` would schedule, from the model in use."""
+        return self._schedule(speed_mps)[1:]
 
     def rho_at(self, speed_mps: float) -> float:
         """The sliding coefficient per step at V (`RhscConfig.hold_manifold_distance`)."""
@@ -233,15 +237,12 @@ class RhscQp:
         solver is set up once)."""
         cfg = self.cfg
         self.speed_mps = speed_mps
-        step_s, n_steps = self.horizon_for(speed_mps)
-        self.dynamic = cfg.dynamic_model(
-            yaw_mode_damping(self.p, speed_mps=speed_mps), dynamic_now=self.dynamic
-        )
+        self.dynamic, step_s, n_steps = self._schedule(speed_mps)
         if (step_s, n_steps) != (self.step_s, self.n_u):
             self._switch_size(step_s, n_steps)
         n_u = self.n_u
-        self.rho = self.rho_at(speed_mps)
-        self._sel = (self.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
+        self.rho = self.rho_at(speed_mps)  # sel: s_i = rho e_i - e_{i+1} as rows over e_0..e_N
+        sel = (self.rho * np.eye(n_u + 1) - np.eye(n_u + 1, k=1))[:n_u]
         self._model = discretise_zoh(
             error_model(self.p, speed_mps=speed_mps, dynamic=self.dynamic), dt_s=self.step_s
         )
@@ -249,7 +250,7 @@ class RhscQp:
         c = error_weights(
             eta1_m=cfg.eta1_s * speed_mps, eta2_per_s=cfg.eta2_per_s, course_error=cfg.course_error
         )
-        self._ms = (self._sel[:, :, None] * c[None, None, :]).reshape(n_u, -1)  # s = ms @ X
+        self._ms = (sel[:, :, None] * c[None, None, :]).reshape(n_u, -1)  # s = ms @ X
         self._phi, self._gam, self._psi = phi, gam, psi
         gs, gr = self._ms @ gam, gam[self._r_rows]
         self._gs, self._gr, self._gey = gs, gr, gam[self._ey_rows]
