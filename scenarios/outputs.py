@@ -176,7 +176,6 @@ def run_built(
         reporter = None
         if background_report and spare_core():
             reporter = stack.enter_context(ReportProcess())
-        if reporter is not None:
             progress = _handing_panels(run, reporter, progress)
         try:
             run.run(progress=progress)
@@ -187,8 +186,8 @@ def run_built(
 
 
 def _handing_panels(run: ScenarioRun, reporter: ReportProcess, progress):
-    """`progress`, which also hands the report process the report's panels as soon as the
-    trace has a complete row (its second progress call), so it draws the figure once ahead."""
+    """`progress`, which also hands the report process the report's panels at the first call
+    that finds a closed row in the trace, so the child draws the figure once ahead."""
 
     def hook(now_s: float, duration_s: float) -> None:
         if not reporter.prepared and run.last_result is not None:

@@ -10,9 +10,8 @@ the run goes on (`report.ReportFigure`), then one `ReportData` job, which it dra
 given (the parent's atomic temporary, so the parent still renames a complete file or none),
 and exits. It runs in its own session and ignores SIGINT, so an interrupted run can still hand
 it its partial trace; a parent killed outright closes the pipe and the child exits without
-writing. If the child
-cannot be started or fails, the parent draws in-process and says so on stderr
-(`ReportProcess.render` returns False, `write_outputs` falls back).
+writing. If the child cannot be started or fails, the parent draws in-process and says so on
+stderr (`ReportProcess.render` returns False, `write_outputs` falls back).
 """
 
 from __future__ import annotations
