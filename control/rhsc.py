@@ -1,4 +1,4 @@
-"""Receding Horizon Sliding Control as a condensed QP solved by OSQP (thesis eq. 3.26-3.42).
+"""Receding Horizon Sliding Control as a condensed QP (thesis eq. 3.26-3.42).
 
 State x = [e_y, e_psi, beta, r, delta, I] (eq. 3.27 plus the offset integral I = int e_y dt of
 eq. 3.33), predicted by the exact zero-order-hold discretisation of the lane-keeping error model
@@ -7,10 +7,12 @@ Control error e = e_y + eta1 e_psi + eta2 I (3.33-3.34), sliding variable s_i = 
 (3.35), cost sum s^2 + w1 (r - V kappa)^2 + w2 r^2 (3.36) plus a small move penalty, limits on the
 steering angle and rate, a soft |e_y| limit (3.38-3.40; per-step slacks with an exact L1 plus
 an L2 penalty) and an optional terminal s = 0 (3.44).
-The OSQP solver is set up once per horizon size and updated in place (q, l, u always; Px, Ax
-when the speed changes), warm-started from the shifted previous plan. The prediction step and
-N follow the prediction model (`RhscConfig.horizon`): a switch swaps in that size's cached
-structures and solver (built on first use) and resamples the plan onto the new grid.
+The QP solver (DAQP by default, or OSQP: `RhscConfig.qp_solver`, `control/rhsc_qp_solvers.py`)
+is set up once per horizon size and updated in place (q, l, u always; P, A when the speed
+changes), warm-started (OSQP: the shifted previous plan; DAQP: its previous working set).
+The prediction step and N follow the prediction model (`RhscConfig.horizon`): a switch swaps
+in that size's cached structures and solver (built on first use) and resamples the plan onto
+the new grid.
 """
 
 from __future__ import annotations
@@ -20,15 +22,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
 from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
 from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping, yaw_mode_frequency
-from mjdrive.control.osqp_inplace import InPlaceOsqp
 from mjdrive.control.rhsc_config import RhscConfig
-
-_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+from mjdrive.control.rhsc_qp_solvers import RhscQpSolver, make_qp_solver
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,23 +124,14 @@ def manifold_speed(p: LateralParams, config: RhscConfig) -> float:
     return high
 
 
-def _csc_pattern(mask: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
-    """A CSC matrix with a fixed pattern, and the (row, col) of each stored entry in order."""
-    rows, cols = np.nonzero(mask)
-    mat = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=mask.shape)
-    mat.sort_indices()
-    col_of = np.repeat(np.arange(mask.shape[1]), np.diff(mat.indptr))
-    return mat, mat.indices.copy(), col_of
-
-
 class RhscQp:
     """Condensed RHSC QP over z = [u_0..u_{N-1}, slack_1..slack_N]; built once, updated in place."""
 
     # the structures that depend on the horizon size N (and step), cached per size in `_sizes`
     _SIZED = (
-        "n_u", "step_s", "n_z", "_prev_z", "_p_csc", "_p_rows", "_p_cols", "_a_csc", "_a_rows",
-        "_a_cols", "_diff", "_r_rows", "_ey_rows", "_solver", "_templates_for", "_q0",
-        "_lo0", "_hi0", "_shifted", "_shift_index",
+        "n_u", "step_s", "n_z", "_prev_z", "_p_mask", "_a_mask", "_diff", "_r_rows",
+        "_ey_rows", "_solver", "_templates_for", "_q0", "_lo0", "_hi0", "_shifted",
+        "_shift_index",
     )  # fmt: skip
 
     def __init__(
@@ -169,24 +158,26 @@ class RhscQp:
         self._prev_z = np.zeros(self.n_z)
         tri = np.tril(np.ones((n_u, n_u), dtype=bool))
         eye = np.eye(n_u, dtype=bool)
+        # rows: the commands' and the slacks' bounds first (a dense solver's simple bounds,
+        # `rhsc_qp_solvers.DaqpSolver`), then the rate limits, |e_y| above, |e_y| below,
+        # and the terminal s_N = 0 (free unless `terminal_sliding`)
         a_mask = np.zeros((5 * n_u + 1, self.n_z), dtype=bool)
         a_mask[:n_u, :n_u] = eye
-        a_mask[n_u : 2 * n_u, :n_u] = eye | np.eye(n_u, k=-1, dtype=bool)
-        a_mask[2 * n_u : 3 * n_u, :n_u] = tri
+        a_mask[2 * n_u : 3 * n_u, :n_u] = eye | np.eye(n_u, k=-1, dtype=bool)
         a_mask[3 * n_u : 4 * n_u, :n_u] = tri
-        for k in (2, 3, 4):
+        a_mask[4 * n_u : 5 * n_u, :n_u] = tri
+        for k in (1, 3, 4):
             a_mask[k * n_u : (k + 1) * n_u, n_u:] = eye
         a_mask[5 * n_u, :n_u] = True
         p_mask = np.zeros((self.n_z, self.n_z), dtype=bool)
         p_mask[:n_u, :n_u] = np.triu(np.ones((n_u, n_u), dtype=bool))
         p_mask[n_u:, n_u:] = eye
-        self._p_csc, self._p_rows, self._p_cols = _csc_pattern(p_mask)
-        self._a_csc, self._a_rows, self._a_cols = _csc_pattern(a_mask)
+        self._p_mask, self._a_mask = p_mask, a_mask  # the patterns OSQP stores
         self._diff = np.eye(n_u) - np.eye(n_u, k=-1)
         n_x = len(STATE_NAMES)
         self._r_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("r")  # r_1..r_N in X
         self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
-        self._solver: InPlaceOsqp | None = None
+        self._solver: RhscQpSolver | None = None
         self._templates_for: tuple[float, float] | None = None  # (max_angle, max_rate)
         self._q0 = self._lo0 = self._hi0 = self._shifted = np.zeros(0)  # `_set_templates`
         self._shift_index = np.zeros(0, dtype=int)
@@ -205,7 +196,7 @@ class RhscQp:
                 setattr(self, k, value)
             self._prev_z[:] = 0.0
             if self._solver is not None:
-                self._solver.solver.warm_start(y=np.zeros(5 * n_u + 1))
+                self._solver.reset_duals()
         index = np.floor(np.arange(n_u) * step_s / old_step + 1e-9).astype(int)
         self._prev_z[:n_u] = old_plan[np.minimum(index, old_plan.size - 1)]
 
@@ -233,7 +224,7 @@ class RhscQp:
 
     def set_speed(self, speed_mps: float) -> None:
         """Schedule the model, step and N for V (`RhscConfig.dynamic_model`, `.horizon`) and
-        rebuild the V-dependent matrices; Px and Ax are then updated in place (a new size's
+        rebuild the V-dependent matrices; P and A are then updated in place (a new size's
         solver is set up once)."""
         cfg = self.cfg
         self.speed_mps = speed_mps
@@ -261,34 +252,21 @@ class RhscQp:
         hess[n_u:, n_u:] = 2.0 * cfg.w_slack * np.eye(n_u)
         eye = np.eye(n_u)
         a = np.zeros((5 * n_u + 1, self.n_z))
-        a[:n_u, :n_u] = eye
-        a[n_u : 2 * n_u, :n_u] = self._diff
-        a[2 * n_u : 3 * n_u, :n_u] = self._gey
+        a[:n_u, :n_u] = eye  # row blocks as in `_build_size`
+        a[n_u : 2 * n_u, n_u:] = eye
+        a[2 * n_u : 3 * n_u, :n_u] = self._diff
         a[3 * n_u : 4 * n_u, :n_u] = self._gey
-        a[2 * n_u : 3 * n_u, n_u:] = -eye
-        a[3 * n_u : 4 * n_u, n_u:] = eye
+        a[4 * n_u : 5 * n_u, :n_u] = self._gey
+        a[3 * n_u : 4 * n_u, n_u:] = -eye
         a[4 * n_u : 5 * n_u, n_u:] = eye
         a[5 * n_u, :n_u] = gs[-1]
         self._build_maps(phi, gam, psi)
-        px, ax = hess[self._p_rows, self._p_cols], a[self._a_rows, self._a_cols]
         if self._solver is None:
-            self._p_csc.data[:], self._a_csc.data[:] = px, ax
-            n_c = a.shape[0]
-            self._solver = InPlaceOsqp(
-                P=self._p_csc,
-                q=np.zeros(self.n_z),
-                A=self._a_csc,
-                l=-np.ones(n_c),
-                u=np.ones(n_c),
-                verbose=False,
-                warm_starting=True,
-                polishing=cfg.osqp_polish,
-                eps_abs=cfg.osqp_eps,
-                eps_rel=cfg.osqp_eps,
-                max_iter=cfg.osqp_max_iter,  # no OSQP time_limit: it is wall time (below)
+            self._solver = make_qp_solver(
+                cfg, hess=hess, a=a, p_mask=self._p_mask, a_mask=self._a_mask
             )
         else:
-            self._solver.update_matrices(Px=px, Ax=ax)
+            self._solver.set_matrices(hess, a)
 
     def _set_templates(self) -> None:
         """q, l and u with their speed- and state-independent entries (copied per solve), in
@@ -301,8 +279,8 @@ class RhscQp:
         step[0] = self.max_rate * cfg.control_period_s
         angle, big, zero = np.full(n_u, self.max_angle), np.full(n_u, inf), np.zeros(n_u)
         self._q0 = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
-        self._lo0 = np.concatenate([-angle, -step, -big, zero, zero, [-inf]])
-        self._hi0 = np.concatenate([angle, step, zero, big, big, [inf]])
+        self._lo0 = np.concatenate([-angle, zero, -step, -big, zero, [-inf]])  # `_build_size`
+        self._hi0 = np.concatenate([angle, big, step, zero, big, [inf]])
         self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
         self._shift_index = np.minimum(np.arange(1, n_u + 1), n_u - 1)  # 1..N-1, N-1
 
@@ -378,22 +356,22 @@ class RhscQp:
         q[:n_u] = data[:n_u]
         hey = data[n_u : 2 * n_u]
         lo, hi = self._lo0.copy(), self._hi0.copy()
-        lo[n_u] += prev  # the rate limit around the previous command (d0 - step)
-        hi[n_u] += prev
-        np.subtract(-cfg.max_offset_m, hey, out=lo[3 * n_u : 4 * n_u])
-        np.subtract(cfg.max_offset_m, hey, out=hi[2 * n_u : 3 * n_u])
+        lo[2 * n_u] += prev  # the rate limit around the previous command (d0 - step)
+        hi[2 * n_u] += prev
+        np.subtract(-cfg.max_offset_m, hey, out=lo[4 * n_u : 5 * n_u])
+        np.subtract(cfg.max_offset_m, hey, out=hi[3 * n_u : 4 * n_u])
         if cfg.terminal_sliding:
             lo[-1] = hi[-1] = -data[-1]
-        self._solver.update_vectors(q=q, l=lo, u=hi)
+        self._solver.set_vectors(q, lo, hi)
         shifted = self._shifted  # the plan shifted by one (its last command held), slacks 0
         self._prev_z.take(self._shift_index, out=shifted[:n_u])
         self._solver.warm_start(shifted)
-        x, status_val, status, iterations = self._solver.solve()
+        x, solved, status, iterations = self._solver.solve()
         # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
         # same run however loaded the machine is
         late = time.thread_time() - c0 > cfg.time_budget_s
         plan = x[:n_u].copy()
-        ok = status_val in _OK and bool(np.isfinite(plan).all())
+        ok = solved and math.isfinite(plan.sum())  # a NaN or an infinity makes the sum one
         status = "late" if late else status
         ok = ok and not late
         if ok:

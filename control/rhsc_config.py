@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, fields
 
 PREDICTION_MODELS = ("scheduled", "steady-state", "dynamic")
+QP_SOLVERS = ("daqp", "osqp")  # the RHSC QP's solvers (`control/rhsc_qp_solvers.py`)
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +118,7 @@ class RhscConfig:
     # CPU time, not wall time: in the car the solver has its core, and a simulation's results
     # must not depend on the machine's load (wall time is still reported as solve_time_s).
     time_budget_s: float = 0.05
+    qp_solver: str = "daqp"  # or "osqp" (`control/rhsc_qp_solvers.py`; the same plans)
     osqp_eps: float = 1.0e-6
     osqp_max_iter: int = 4000
     osqp_polish: bool = False
@@ -147,6 +149,11 @@ class RhscConfig:
             raise ValueError(
                 f"RhscConfig.prediction_model must be one of {', '.join(PREDICTION_MODELS)}, "
                 f"got {self.prediction_model!r}"
+            )
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(
+                f"RhscConfig.qp_solver must be one of {', '.join(QP_SOLVERS)}, "
+                f"got {self.qp_solver!r}"
             )
         if not 0.0 <= self.xi_end <= 1.0:
             raise ValueError(f"RhscConfig.xi_end must lie in [0, 1], got {self.xi_end}")

@@ -55,8 +55,9 @@ def _problem(qp: RhscQp, n: int, *, ey=0.8, kappa=1 / 500.0, bank_accel=-0.5, sp
         {"course_error": False, "w2": 0.0},
     ],
 )
-def test_osqp_and_ipopt_give_the_same_steering(overrides):
-    cfg = RhscConfig(**overrides)
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_qp_and_ipopt_give_the_same_steering(overrides, solver):
+    cfg = RhscConfig(**overrides, qp_solver=solver)
     rate = cfg.max_rate_radps or PARAMS.steering.max_rate_radps
     qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=rate)
     ref = RhscReference(cfg, max_angle_rad=0.6, max_rate_radps=rate)
@@ -92,8 +93,9 @@ def test_soft_offset_limit_pulls_the_plan_inside():
     assert np.abs(b.states[1:, 0]).max() < np.abs(a.states[1:, 0]).max()
 
 
-def test_speed_change_updates_matrices_in_place():
-    cfg = RhscConfig()
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_speed_change_updates_matrices_in_place(solver):
+    cfg = RhscConfig(qp_solver=solver)
     qp = RhscQp(LAT, cfg, max_angle_rad=0.6, max_rate_radps=1.0)
     solver = qp._solver
     qp.solve(_problem(qp, 12, speed=10.0))
@@ -110,6 +112,8 @@ def test_config_rejects_bad_values():
         RhscConfig(rho=1.0)
     with pytest.raises(ValueError, match="max_offset_m"):
         RhscConfig(max_offset_m=0.0)
+    with pytest.raises(ValueError, match="qp_solver must be one of daqp, osqp"):
+        RhscConfig(qp_solver="qpoases")
 
 
 def _inputs(t: float, *, ey: float = 0.3, kappa: float = 0.0):
@@ -127,8 +131,10 @@ def test_holds_the_command_between_control_periods():
     assert first.predicted_y_m.shape == (13,) and first.sliding.shape == (12,)
 
 
-def test_infeasible_solve_falls_back_to_the_shifted_plan(caplog):
-    lk = LaneKeeper(PARAMS, RhscConfig(terminal_sliding=True), True, design_bank=fake_design_bank)
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_infeasible_solve_falls_back_to_the_shifted_plan(caplog, solver):
+    config = RhscConfig(terminal_sliding=True, qp_solver=solver)
+    lk = LaneKeeper(PARAMS, config, True, design_bank=fake_design_bank)
     ok = lk.step(**_inputs(0.0, ey=0.2))
     assert not ok.fallback
     # a 6 m offset with the terminal constraint s_N = 0 cannot be met within the rate limit

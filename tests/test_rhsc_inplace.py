@@ -50,11 +50,11 @@ def _reference_vectors(qp: RhscQp, prob) -> tuple[np.ndarray, ...]:
     step = np.full(n_u, qp.max_rate * cfg.prediction_step_s)
     step[0] = qp.max_rate * cfg.control_period_s
     lo = np.concatenate(
-        [np.full(n_u, -qp.max_angle), d0 - step, np.full(n_u, -inf), -cfg.max_offset_m - hey,
-         np.zeros(n_u), [-inf]]
+        [np.full(n_u, -qp.max_angle), np.zeros(n_u), d0 - step, np.full(n_u, -inf),
+         -cfg.max_offset_m - hey, [-inf]]
     )  # fmt: skip
     hi = np.concatenate(
-        [np.full(n_u, qp.max_angle), d0 + step, cfg.max_offset_m - hey, np.full(n_u, inf),
+        [np.full(n_u, qp.max_angle), np.full(n_u, inf), d0 + step, cfg.max_offset_m - hey,
          np.full(n_u, inf), [inf]]
     )  # fmt: skip
     if cfg.terminal_sliding:
@@ -63,17 +63,19 @@ def _reference_vectors(qp: RhscQp, prob) -> tuple[np.ndarray, ...]:
     return q, np.maximum(lo, -big), np.minimum(hi, big)
 
 
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
 @pytest.mark.parametrize("terminal", [False, True])
-def test_per_solve_data_equals_the_direct_construction(terminal, monkeypatch):
-    qp = RhscQp(LAT, RhscConfig(terminal_sliding=terminal), max_angle_rad=0.5, max_rate_radps=0.4)
+def test_per_solve_data_equals_the_direct_construction(terminal, solver, monkeypatch):
+    config = RhscConfig(terminal_sliding=terminal, qp_solver=solver)
+    qp = RhscQp(LAT, config, max_angle_rad=0.5, max_rate_radps=0.4)
     seen = {}
-    original = qp._solver.update_vectors
+    original = qp._solver.set_vectors
 
-    def capture(*, q, l, u):  # noqa: E741
-        seen.update(q=q.copy(), l=l.copy(), u=u.copy())
-        original(q=q, l=l, u=u)
+    def capture(q, lo, hi):
+        seen.update(q=q.copy(), l=lo.copy(), u=hi.copy())
+        original(q, lo, hi)
 
-    monkeypatch.setattr(qp._solver, "update_vectors", capture)
+    monkeypatch.setattr(qp._solver, "set_vectors", capture)
     for k, speed in enumerate((25.0, 25.1, 12.0, 31.0)):
         prob = _problem(qp, speed=speed, k=k)
         sol = qp.solve(prob)
