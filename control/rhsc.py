@@ -130,7 +130,7 @@ class RhscQp:
     # the structures that depend on the horizon size N (and step), cached per size in `_sizes`
     _SIZED = (
         "n_u", "step_s", "n_z", "_prev_z", "_p_mask", "_a_mask", "_diff", "_r_rows",
-        "_ey_rows", "_solver", "_templates_for", "_q0", "_lo0", "_hi0", "_shifted",
+        "_ey_rows", "_solver", "_templates_for", "_q0", "_lo0", "_hi0", "_first_step", "_shifted",
         "_shift_index",
     )  # fmt: skip
 
@@ -180,6 +180,7 @@ class RhscQp:
         self._solver: RhscQpSolver | None = None
         self._templates_for: tuple[float, float] | None = None  # (max_angle, max_rate)
         self._q0 = self._lo0 = self._hi0 = self._shifted = np.zeros(0)  # `_set_templates`
+        self._first_step = 0.0
         self._shift_index = np.zeros(0, dtype=int)
 
     def _switch_size(self, step_s: float, n_u: int) -> None:
@@ -278,9 +279,11 @@ class RhscQp:
         step = np.full(n_u, self.max_rate * self.step_s)
         step[0] = self.max_rate * cfg.control_period_s
         angle, big, zero = np.full(n_u, self.max_angle), np.full(n_u, inf), np.zeros(n_u)
+        # the per-solve vectors, written in place: only the state-dependent entries change
         self._q0 = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
         self._lo0 = np.concatenate([-angle, zero, -step, -big, zero, [-inf]])  # `_build_size`
         self._hi0 = np.concatenate([angle, big, step, zero, big, [inf]])
+        self._first_step = step[0]  # the rate limit around the previous command
         self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
         self._shift_index = np.minimum(np.arange(1, n_u + 1), n_u - 1)  # 1..N-1, N-1
 
@@ -352,20 +355,20 @@ class RhscQp:
         d = prob.steer_disturbance_rad
         if d != 0.0:
             data += d * self._maps_d
-        q = self._q0.copy()
+        q, lo, hi = self._q0, self._lo0, self._hi0  # written in place (`_set_templates`)
         q[:n_u] = data[:n_u]
         hey = data[n_u : 2 * n_u]
-        lo, hi = self._lo0.copy(), self._hi0.copy()
-        lo[2 * n_u] += prev  # the rate limit around the previous command (d0 - step)
-        hi[2 * n_u] += prev
+        lo[2 * n_u] = prev - self._first_step  # the rate limit around the previous command
+        hi[2 * n_u] = prev + self._first_step
         np.subtract(-cfg.max_offset_m, hey, out=lo[4 * n_u : 5 * n_u])
         np.subtract(cfg.max_offset_m, hey, out=hi[3 * n_u : 4 * n_u])
         if cfg.terminal_sliding:
             lo[-1] = hi[-1] = -data[-1]
         self._solver.set_vectors(q, lo, hi)
-        shifted = self._shifted  # the plan shifted by one (its last command held), slacks 0
-        self._prev_z.take(self._shift_index, out=shifted[:n_u])
-        self._solver.warm_start(shifted)
+        if self._solver.primal_warm_start:  # OSQP; DAQP starts from its working set
+            shifted = self._shifted  # the plan shifted by one (its last command held), slacks 0
+            self._prev_z.take(self._shift_index, out=shifted[:n_u])
+            self._solver.warm_start(shifted)
         x, solved, status, iterations = self._solver.solve()
         # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
         # same run however loaded the machine is

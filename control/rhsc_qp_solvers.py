@@ -41,6 +41,7 @@ class RhscQpSolver(Protocol):
     """What `RhscQp` asks of a solver: data in, plan out, warm start across solves."""
 
     infinity: float
+    primal_warm_start: bool  # whether `warm_start` uses the primal guess it is given
 
     def set_matrices(self, hess: np.ndarray, a: np.ndarray) -> None: ...
     def set_vectors(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None: ...
@@ -71,6 +72,7 @@ class OsqpSolver:
             **settings,
         )  # fmt: skip
         self.infinity = self.osqp.infinity
+        self.primal_warm_start = True
         self._ok = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
     def set_matrices(self, hess: np.ndarray, a: np.ndarray) -> None:
@@ -97,6 +99,7 @@ class DaqpSolver:
     """DAQP's workspace (`daqp.Model`), set up once; its working set carries between solves."""
 
     infinity = _DAQP_INFINITY
+    primal_warm_start = False  # it starts from its previous working set
 
     def __init__(self, *, hess: np.ndarray, a: np.ndarray) -> None:
         import daqp
@@ -137,7 +140,7 @@ class DaqpSolver:
             self._model.update(f=self._q, bupper=self._hi, blower=self._lo)
 
     def warm_start(self, z: np.ndarray) -> None:
-        """Nothing to do: DAQP starts from its previous working set (its warm start)."""
+        """Nothing to do: DAQP starts from its previous working set."""
 
     def reset_duals(self) -> None:
         """Forget the working set (a new horizon size): the next solve sets up afresh."""
