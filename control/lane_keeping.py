@@ -24,8 +24,9 @@ from mjdrive.control.lateral_models import (
     sideslip_lag,
     steady_state,
 )
-from mjdrive.control.rhsc import RhscProblem, RhscQp, error_weights, predict, sliding_values
+from mjdrive.control.rhsc import RhscQp
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_problem import RhscProblem, error_weights, predict, sliding_values
 from mjdrive.models.params import GRAVITY_MPS2, VehicleParams
 from mjdrive.vehicle.bus import LanePreview, SensorSample, finite_or_zero
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mjdrive.control.rhsc import RhscProblem, error_weights
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_problem import RhscProblem, error_weights
 
 
 @dataclass(frozen=True, slots=True)

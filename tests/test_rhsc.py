@@ -16,8 +16,9 @@ from mjdrive.control.lateral_sim import (
     settling_time_s,
     simulate_lane_keeping,
 )
-from mjdrive.control.rhsc import RhscQp, predict, sliding_values
+from mjdrive.control.rhsc import RhscQp
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_problem import predict, sliding_values
 from mjdrive.control.rhsc_reference import RhscReference
 from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 

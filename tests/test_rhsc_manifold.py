@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping
-from mjdrive.control.rhsc import RhscQp, manifold_speed, sliding_values
+from mjdrive.control.rhsc import RhscQp
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_problem import manifold_speed, sliding_values
 from mjdrive.models.params import load_vehicle
 
 LAT = LateralParams.from_vehicle(load_vehicle())

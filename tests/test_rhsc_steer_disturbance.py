@@ -9,8 +9,9 @@ from lane_inputs import lane_keeper_inputs
 
 from mjdrive.control.lane_keeping import LaneKeeper
 from mjdrive.control.lateral_models import LateralParams
-from mjdrive.control.rhsc import RhscQp, predict
+from mjdrive.control.rhsc import RhscQp
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_problem import predict
 from mjdrive.control.rhsc_reference import RhscReference
 from mjdrive.models.params import load_vehicle
 
