@@ -1,10 +1,11 @@
 """Why a run stops before its `duration_s`: the end of the road or of a lead trace.
 
 A run that drives past the end of its road (or of the MuJoCo surface built for it, see
-`runner.reachable_stations`) would score the car falling off the edge; a trace-driven lead
-whose measured trace has run out would hold its last speed for the rest of the run, which no
-driver did. The runner asks `RunEnd.reason` at every recorded row and, given a reason, ends the
-run there cleanly: `metrics.json` carries `end_reason` and the console says so. Reasons:
+`scenario_setup.reachable_stations`) would score the car falling off the edge; a
+trace-driven lead whose measured trace has run out would hold its last speed for the rest of
+the run, which no driver did. The runner asks `RunEnd.reason` at every recorded row and, given
+a reason, ends the run there cleanly: `metrics.json` carries `end_reason` and the console says
+so. Reasons:
 
 - `"duration"`: the run reached `duration_s` (the normal end);
 - `"road_end"`: the car's front bumper came within `END_MARGIN_M` of the road's end;

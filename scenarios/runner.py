@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import VehicleParams, load_vehicle
 from mjdrive.scenarios.components import StackBuilder
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.driver import KPH, DrivingPlan
@@ -30,6 +29,14 @@ from mjdrive.scenarios.protocols import ComponentContext
 from mjdrive.scenarios.rates import check_rate_periods
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.run_end import RunEnd
+from mjdrive.scenarios.scenario_setup import (
+    build_params,
+    ego_lane,
+    load_scenario_road,
+    road_speed_profile,
+    sensor_config,
+    surface_options,
+)
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
     Estimates,
@@ -55,7 +62,6 @@ from mjdrive.vehicle.bus import (
     finite_or_zero,
 )
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
-from mjdrive.world.road_cache import cached_road
 
 ProgressCallback = Callable[[float, float], None]
 
@@ -76,104 +82,6 @@ class RunResult:
     end_reason: str = "duration"  # scenarios.run_end.REASONS
     plant_path: str = ""  # Plant.compute_path: which plant code ran
     lead_path: str = ""  # the lead predictor's compute_path ("" without one)
-
-
-def ego_lane(road, lane: int, station_m: float = 0.0) -> LaneGeometry:
-    """The ego's lane (TOML roads: 0 = rightmost, as in right-hand traffic; OpenDRIVE roads:
-    the route's ego lane, chosen when the route was built, followed along the road)."""
-    if road.lanes is not None:
-        centre, width, _, _ = road.lanes.ego(station_m)
-        return LaneGeometry(centre_offset_m=centre, width_m=width, lanes=road.lanes)
-    if not 0 <= lane < road.lane_count:
-        raise ScenarioError(
-            f"scenario: 'road.lane' = {lane} does not exist; "
-            f"the road has lanes 0..{road.lane_count - 1}"
-        )
-    return LaneGeometry(centre_offset_m=road.lane_center_t_m(lane), width_m=road.lane_width_m)
-
-
-def reachable_stations(scenario: dict[str, Any], road) -> tuple[float, float]:
-    """The stations a run can reach: its start to start + duration x a speed bound (the larger
-    of the initial, set and profile speeds, plus 30 %), with margins; only these are built as
-    MuJoCo surface, which keeps long roads cheap for short runs."""
-    driver = scenario["driver"]
-    profile = [row[1] for row in driver["speed_profile"]]
-    speed = max([scenario["initial"]["speed_kph"], driver["set_speed_kph"], *profile]) * KPH
-    start = scenario["initial"]["station_m"]
-    end = start + 1.3 * speed * scenario["duration_s"] + 100.0
-    return max(0.0, start - 30.0), min(road.length_m, end)
-
-
-def surface_options(scenario: dict[str, Any], road) -> dict[str, Any]:
-    """`Plant` surface options: the contact kind; the tiling's tolerances and the stations
-    it covers apply to `road.contact = "tiles"` only (planes cost the same on any road)."""
-    spec = scenario["road"]
-    if spec["contact"] == "planes":
-        return {"contact": "planes"}
-    return {
-        "contact": "tiles",
-        "s_range": reachable_stations(scenario, road),
-        "max_height_error_m": spec["surface_height_error_m"],
-        "max_normal_error_rad": math.radians(spec["surface_normal_error_deg"]),
-    }
-
-
-def build_params(scenario: dict[str, Any]) -> tuple[VehicleParams, VehicleParams]:
-    """(plant parameters, nominal parameters): each an explicit perturbation of the file."""
-    base = load_vehicle(scenario["vehicle"]["name"])
-    plant = base.with_overrides(scenario["vehicle"]["plant_overrides"])
-    nominal = base.with_overrides(scenario["vehicle"]["nominal_overrides"])
-    return plant, nominal
-
-
-def load_scenario_road(scenario: dict[str, Any]):
-    spec = scenario["road"]
-    path = spec["file"] or spec["name"]
-    if not str(path).endswith(".xodr"):
-        if spec["route"] or spec["start_road"] or spec["goal_road"]:
-            raise ScenarioError(
-                "scenario: 'road.route', 'road.start_road' and 'road.goal_road' need an "
-                f"OpenDRIVE road.file (.xodr), got '{path}'"
-            )
-        return cached_road(path)  # parsed once per process (sweep workers)
-    from mjdrive.world.opendrive import load_opendrive
-
-    return load_opendrive(
-        path,
-        route=[str(r) for r in spec["route"]] or None,
-        lane=spec["lane"] or None,
-        start_road=spec["start_road"] or None,
-        goal_road=spec["goal_road"] or None,
-    )
-
-
-def road_speed_profile(road) -> list[list[float]]:
-    """`driver.speed_profile` rows [station_m, speed_kph] from the route's road type speed
-    records: a lower limit is reached 50 m before its record, a higher one 50 m after."""
-    rows: list[list[float]] = []
-    for station, speed in road.lanes.speed_records():
-        kph = speed / KPH
-        if rows and kph < rows[-1][1]:
-            rows.append([max(station - 50.0, rows[-1][0]), rows[-1][1]])
-            rows.append([station, kph])
-        elif rows:
-            rows.append([station, rows[-1][1]])
-            rows.append([station + 50.0, kph])
-        else:
-            rows.append([station, kph])
-    return rows
-
-
-def _sensor_config(scenario: dict[str, Any]):
-    from mjdrive.vehicle.sensors import SensorConfig
-
-    config = SensorConfig.default().scaled_noise(scenario["sensors"]["noise_scale"])
-    if scenario["sensors"]["overrides"]:
-        try:
-            config = config.with_overrides(scenario["sensors"]["overrides"])
-        except (ValueError, TypeError) as exc:
-            raise ScenarioError(f"scenario: 'sensors.overrides': {exc}") from exc
-    return config
 
 
 class ScenarioRun:
@@ -227,7 +135,7 @@ class ScenarioRun:
                 speed_mps=init["speed_kph"] * KPH,
                 heading_error_rad=math.radians(init["heading_error_deg"]),
             ),
-            sensors=_sensor_config(scenario),
+            sensors=sensor_config(scenario),
             rng=np.random.default_rng(seeds[0]),
             physics_step_s=scenario["physics_step_s"],
             surface_options=surface,

@@ -177,7 +177,7 @@ def test_camera_reports_the_lanes_geodesic_curvature_on_the_twisted_speedway():
     from pathlib import Path
     from types import SimpleNamespace
 
-    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.scenarios.scenario_setup import ego_lane
     from mjdrive.vehicle.camera import CameraConfig, LaneCamera
     from mjdrive.world.opendrive import load_opendrive
 

@@ -318,7 +318,7 @@ def test_crossfall_surface_mesh_within_tolerance():
 
 
 def test_speed_records_and_lane_ids():
-    from mjdrive.scenarios.runner import road_speed_profile
+    from mjdrive.scenarios.scenario_setup import road_speed_profile
 
     road = load_road_quiet_route(BANKED, ["1", "2", "3"])
     assert road.lanes.speed_records() == [
@@ -342,7 +342,7 @@ def test_camera_follows_the_true_lane_centre():
     centre, aligned with it, sees zero offset and zero heading error."""
     from types import SimpleNamespace
 
-    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.scenarios.scenario_setup import ego_lane
     from mjdrive.vehicle.camera import CameraConfig, LaneCamera
 
     road = load_road(DATA / "two_plus_one.xodr")  # the ego lane -1 -> -2 -> -1, centre -1.75
@@ -399,7 +399,7 @@ def test_road_command_lists_networks_and_samples_routes(capsys, tmp_path):
 
 def test_route_keys_need_an_opendrive_file():
     from mjdrive.scenarios.config import ScenarioError, resolve_scenario
-    from mjdrive.scenarios.runner import load_scenario_road
+    from mjdrive.scenarios.scenario_setup import load_scenario_road
 
     sc = resolve_scenario("lk-curve", ['road.route=["1"]'])
     with pytest.raises(ScenarioError, match="road.route.*OpenDRIVE"):

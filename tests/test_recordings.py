@@ -219,7 +219,7 @@ def test_recording_holds_every_planned_entity_and_verifies(lane_run) -> None:
 def test_ego_geometry_is_the_compiled_model_and_stands_on_the_road(lane_run) -> None:
     from mjdrive.scenarios.config import resolve_scenario
     from mjdrive.scenarios.ego_geometry import lowest_point_m
-    from mjdrive.scenarios.runner import load_scenario_road
+    from mjdrive.scenarios.scenario_setup import load_scenario_road
     from mjdrive.vehicle.truth import road_frame_fast
 
     folder, outputs = lane_run

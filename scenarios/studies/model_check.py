@@ -233,7 +233,7 @@ def run_case(
 ) -> ModelCheckCase:
     """Drive the plant open loop and run the three models on its bus signals."""
     from mjdrive.models.engine_map import load_engine_map
-    from mjdrive.scenarios.runner import ego_lane
+    from mjdrive.scenarios.scenario_setup import ego_lane
     from mjdrive.vehicle.lowlevel import AccelerationTracker
     from mjdrive.vehicle.plant import InitialState, Plant
     from mjdrive.vehicle.sensors import SensorConfig
