@@ -30,6 +30,7 @@ from mjdrive.control.acc_economic import EconomicNmpc, extend_lead_accel
 from mjdrive.control.acc_follower import NmpcFollower
 from mjdrive.control.acc_lq import LqAcc
 from mjdrive.control.acc_nmpc import AccNmpc, FollowState, NmpcPlan
+from mjdrive.control.acc_wander import LeadWander
 from mjdrive.control.fuel_model import FuelModel
 from mjdrive.control.fuel_model_plant import PlantFuelModel
 from mjdrive.control.gear_selection import GearChoice, select_gear
@@ -151,6 +152,7 @@ class Acc:
             engine_map=engine_map,
         )
         self.economic: EconomicNmpc | None = None
+        self.wander: LeadWander | None = None
         self.follower = NmpcFollower(self.nmpc)
         self.gear_config = cfg.gear
         if mode == "economic":
@@ -163,6 +165,7 @@ class Acc:
                 lq=cfg.lq,
             )
             self.follower = NmpcFollower(self.economic)  # type: ignore[arg-type]
+            self.wander = LeadWander(cfg.economic)
             threshold = cfg.economic.gear_cost_threshold_g
             self.gear_config = dataclasses.replace(cfg.gear, cost_threshold=threshold)
         self._last: AccOutput | None = None
@@ -176,6 +179,8 @@ class Acc:
 
     def reset(self) -> None:
         self.follower.reset()
+        if self.wander is not None:
+            self.wander.reset()
         self._last, self._gear_request = None, None
 
     def _gear(self, sample: SensorSample, speed: float) -> int:
@@ -249,6 +254,10 @@ class Acc:
                         lead_speed_mps=speed + state.rel_speed_mps,
                         config=self.economic.config,
                     )
+                if self.wander is not None and self.wander.enabled:
+                    v_f = speed + state.rel_speed_mps
+                    self.wander.update(v_f, front.track_id)
+                    lead = self.wander.lead_accel(lead, v_f, covered)
                 solve, solve_time = None, 0.0
                 use_gears = self.mode in ("nmpc_gear", "economic")
                 use_gears = use_gears and speed >= cfg.gear.min_speed_mps

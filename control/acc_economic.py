@@ -36,6 +36,7 @@ chain (`control.acc_follower`) and the gear selection (`control.gear_selection`)
 from __future__ import annotations
 
 import time
+from collections.abc import Hashable
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from mjdrive.control.acc_nmpc import FollowState, NmpcPlan, WarmStart, simulate_
 from mjdrive.control.acc_rti import QpResult, RtiQp
 from mjdrive.control.fuel_model_plant import PlantFuelModel
 from mjdrive.models.engine_map import EngineMap
+
+# A gear candidate: an int (held over the horizon) or (first, then) (`EconomicNmpc.schedule`)
+GearKey = Hashable
 
 
 def extend_lead_accel(
@@ -99,6 +103,9 @@ class EconomicNmpc:
         self.engine_map = engine_map
         n, ts = config.horizon, config.sample_time_s
         self._fuel = BatchedFuel(fuel_model)
+        d = fuel_model.driveline  # (ratio, eta, m_eff) by gear, row 0 unused
+        self._gear_terms = np.array([d.gear_terms(max(g, 1))
+                                     for g in range(len(d.gear_ratios) + 1)])  # fmt: skip
         # condensed prediction: quantities at k = 1..N are free(x0, a_f) + G u
         self._free_x = self._response(np.eye(4), None)  # (4 states, 4 x0 components) per k
         self._free_f = self._response(None, np.eye(n))
@@ -214,8 +221,8 @@ class EconomicNmpc:
         *,
         state: FollowState,
         lead_accel_mps2: np.ndarray,
-        warm_starts: dict[int, WarmStart | None],
-    ) -> dict[int, NmpcPlan]:
+        warm_starts: dict[GearKey, WarmStart | None],
+    ) -> dict[GearKey, NmpcPlan]:
         """The QPs of several gears in one step (sec. 5.3.3's keep / up / down), each gear held
         over the horizon and linearised about its own warm start. The gear changes only the
         fuel model's parameters and the full-load cap, so the free response, the bounds and
@@ -317,13 +324,22 @@ class EconomicNmpc:
         kappa_speed = max(state.speed_mps, 1.0)
         return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed}
 
-    def _points(self, gear: int, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
-        """The fuel model's arguments (v, a, ratio, eta, m_eff, locked) in `gear`, (6, M)."""
-        ratio, eta, m_eff = self.fuel_model.driveline.gear_terms(gear)
+    def schedule(self, key: GearKey) -> np.ndarray:
+        """The gear at each step k = 0..N-1 of a candidate: an int is held over the horizon;
+        (first, then) is `first` for the first `gear_pulse_steps` steps, then `then` (a shift
+        inside the plan: a lower gear for a short pulse, then back up)."""
+        n = self.config.horizon
+        if isinstance(key, tuple):
+            k = min(self.config.gear_pulse_steps, n)
+            return np.concatenate([np.full(k, key[0]), np.full(n - k, key[1])]).astype(int)
+        return np.full(n, int(key))
+
+    def _points(self, gears: np.ndarray, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
+        """The fuel model's arguments (v, a, ratio, eta, m_eff, locked) with `gears[i]`
+        engaged at point i, (6, M)."""
+        terms = self._gear_terms[np.asarray(gears, dtype=int)]  # (M, 3)
         locked = (speeds >= self.fuel_model.driveline.lockup_speed_mps).astype(float)
-        m = speeds.size
-        return np.stack([speeds, accels, np.full(m, ratio), np.full(m, eta), np.full(m, m_eff),
-                         locked])  # fmt: skip
+        return np.stack([speeds, accels, terms[:, 0], terms[:, 1], terms[:, 2], locked])
 
     def _linearise(self, common, candidates) -> dict[int, tuple]:
         """Per gear, the fuel model's gradient (n, 2) and PSD-projected Hessian (3 arrays of
@@ -332,9 +348,10 @@ class EconomicNmpc:
         n = self.config.horizon
         gv, ga, _, _ = self._g
         fv, fa = common["free"][0], common["free"][1]
-        cols = [  # the horizon's n points, then kappa's point (v_0, 0)
+        cols = [  # the horizon's n points, then kappa's point (v_0, 0) in the final gear
             self._points(
-                g, np.append(fv + gv @ u, common["kappa_speed"]), np.append(fa + ga @ u, 0.0)
+                np.append(sched := self.schedule(g), sched[-1]),
+                np.append(fv + gv @ u, common["kappa_speed"]), np.append(fa + ga @ u, 0.0),
             )  # fmt: skip
             for g, u in candidates
         ]
@@ -362,7 +379,9 @@ class EconomicNmpc:
         if cfg.terminal_fuel_credit:
             q_u -= cfg.weight_fuel * kappa * gv[-1]
         ubx = self._ubx.copy()
-        ubx[:n] = self._accel_cap(state.speed_mps, gear)
+        sched = self.schedule(gear)
+        caps = {int(g): self._accel_cap(state.speed_mps, int(g)) for g in np.unique(sched)}
+        ubx[:n] = [caps[int(g)] for g in sched]
         return {
             "h_block": self._hess_fixed + hf,  # _hess_fixed holds the damping's 2 w_prox I
             "g": np.concatenate([q_u, self._slack_lin]),
@@ -421,7 +440,7 @@ class EconomicNmpc:
         if not gears:
             return costs
         wide_lo, wide_hi = self._widening(state, funnel)
-        pts = [self._points(g, states[g][0][1:], states[g][1][1:]) for g in gears]
+        pts = [self._points(self.schedule(g), states[g][0][1:], states[g][1][1:]) for g in gears]
         rates = self._fuel.evaluate(np.hstack(pts), derivatives=False)[0]
         for i, g in enumerate(gears):
             v, a, j, d, vr = (x[1:] for x in states[g])

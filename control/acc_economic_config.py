@@ -38,6 +38,18 @@ class EconomicConfig:
     terminal_fuel_credit: bool = True  # speed lacking at N costs df/da per m/s (eq. 5.8)
     safety_slack_weight: float = 1e4  # exact penalty on the hard safety floor (eq. 5.43)
     lead_accel_decay_s: float = 1.5  # beyond the prediction's end a_f decays to 0 with this
+    # The front car's small speed wander treated as noise (control.acc_wander; 0: off, the
+    # prediction as it is): while the front car's speed is within this of its mean (filtered
+    # over lead_mean_time_s) and its prediction within lead_wander_accel_mps2, its predicted
+    # motion is a return to the mean speed with time constant lead_revert_s.
+    lead_wander_mps: float = 0.0
+    lead_wander_accel_mps2: float = 0.5
+    lead_mean_time_s: float = 5.0
+    lead_revert_s: float = 2.0
+    # Gear candidates with a shift inside the plan (control.gear_selection.pulse_candidates;
+    # 0: off, every candidate holds its gear over the horizon): one gear down for this many
+    # steps then back, two down then back, and the current gear then one up.
+    gear_pulse_steps: int = 0
     gear_cost_threshold_g: float = 0.1  # sec. 5.3.3 hysteresis, in grams over the horizon
     sqp_iterations: int = 1  # real-time iteration: one QP per step
     # Levenberg-Marquardt damping of the iteration, g per (m/s^2)^2 of change from the
@@ -51,7 +63,8 @@ class EconomicConfig:
     max_solve_time_s: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("sample_time_s", "actuator_lag_s", "max_solve_time_s", "qp_eps"):
+        for name in ("sample_time_s", "actuator_lag_s", "max_solve_time_s", "qp_eps",
+                     "lead_mean_time_s", "lead_revert_s"):  # fmt: skip
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"EconomicConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in (
@@ -59,9 +72,13 @@ class EconomicConfig:
             "corridor_above_s", "weight_corridor", "weight_corridor_linear", "terminal_weight",
             "corridor_return_s", "corridor_reset_m",
             "safety_slack_weight", "lead_accel_decay_s", "gear_cost_threshold_g", "weight_prox",
+            "lead_wander_mps", "lead_wander_accel_mps2",
         ):  # fmt: skip
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"EconomicConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.gear_pulse_steps < self.horizon:
+            raise ValueError(f"EconomicConfig.gear_pulse_steps must be in 0..horizon - 1, got "
+                             f"{self.gear_pulse_steps}")  # fmt: skip
         if self.horizon < 2:
             raise ValueError(f"EconomicConfig.horizon must be >= 2, got {self.horizon}")
         if self.sqp_iterations < 1 or self.qp_max_iter < 1:

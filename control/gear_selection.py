@@ -54,6 +54,30 @@ def feasible_gears(
     return tuple(out)
 
 
+def pulse_candidates(
+    *, speed_mps: float, gear: int, driveline: Driveline, config: GearConfig
+) -> tuple[tuple[int, int], ...]:
+    """Candidates with a shift inside the plan (the economic NMPC's `gear_pulse_steps`):
+    (g - 1, g) and (g - 2, g), a lower gear for a short pulse then back, and (g, g + 1), the
+    current gear then one up; each first gear within the post-shift engine speed limits
+    now, each second gear within them at the current speed."""
+    n = len(driveline.gear_ratios)
+
+    def rpm(g: int) -> float:
+        return driveline.engine_speed_radps(speed_mps, g) * RPM_PER_RADPS
+
+    out = []
+    for first, then in ((gear - 1, gear), (gear - 2, gear), (gear, gear + 1)):
+        if not (1 <= first <= n and 1 <= then <= n):
+            continue
+        if first < gear and not rpm(first) < config.max_engine_speed_rpm:
+            continue
+        if then > gear and not rpm(then) > config.min_engine_speed_rpm:
+            continue
+        out.append((first, then))
+    return tuple(out)
+
+
 def select_gear(
     *,
     follower: NmpcFollower,
@@ -65,13 +89,18 @@ def select_gear(
 ) -> GearChoice:
     """Solve the keep / up / down problems and pick the gear (section 5.3.3)."""
     driveline = follower.nmpc.fuel_model.driveline
+    gears: tuple = feasible_gears(
+        speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
+    )
+    if getattr(follower.nmpc.config, "gear_pulse_steps", 0) > 0:
+        gears += pulse_candidates(
+            speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
+        )
     plans = follower.solve_gears(
         state=state,
         lead_accel_mps2=lead_accel_mps2,
         set_speed_mps=set_speed_mps,
-        gears=feasible_gears(
-            speed_mps=state.speed_mps, gear=gear, driveline=driveline, config=config
-        ),
+        gears=gears,
     )
     keep = plans[gear]
 
@@ -83,16 +112,19 @@ def select_gear(
 
     d_up, d_down = delta(gear + 1), delta(gear - 1)
     best, best_delta = gear, -config.cost_threshold
-    for cand, d in ((gear + 1, d_up), (gear - 1, d_down)):
+    others = (gear + 1, gear - 1, *(c for c in gears if isinstance(c, tuple)))
+    for cand in others:
+        d = delta(cand)
         if np.isfinite(d) and d < best_delta:
             best, best_delta = cand, d
+    first = best[0] if isinstance(best, tuple) else best  # a schedule requests its first gear
     return GearChoice(
-        gear=best,
+        gear=first,
         plan=plans[best],
         cost_keep=keep.cost,
         delta_up=d_up,
         delta_down=d_down,
-        shifted=best != gear,
+        shifted=first != gear,
         solve_time_s=float(sum(p.solve_time_s for p in plans.values())),
         solve_cpu_s=float(sum(p.solve_cpu_s for p in plans.values())),
     )

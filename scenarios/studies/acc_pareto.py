@@ -65,6 +65,11 @@ FAMILIES: dict[str, Family] = {
         Family("nmpc-v2v", "thesis NMPC, V2V plan", "tab:green", TARGET_FUEL_SAVING_PCT),
         Family("econ", "economic NMPC, ch. 4 prediction", "tab:red", THESIS_FUEL_SAVING_PCT),
         Family("econ-v2v", "economic NMPC, V2V plan", "tab:purple", TARGET_FUEL_SAVING_PCT),
+        # the same with the front car's small wander taken as noise (`lead_wander_mps`)
+        Family("econ-w", "economic NMPC, ch. 4, wander as noise", "tab:brown",
+               THESIS_FUEL_SAVING_PCT),
+        Family("econ-v2v-w", "economic NMPC, V2V, wander as noise", "tab:pink",
+               TARGET_FUEL_SAVING_PCT),
     )
 }
 
