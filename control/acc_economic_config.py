@@ -43,7 +43,7 @@ class EconomicConfig:
     # over lead_mean_time_s) and its prediction within lead_wander_accel_mps2, its predicted
     # motion is a return to the mean speed with time constant lead_revert_s.
     lead_wander_mps: float = 0.0
-    lead_wander_accel_mps2: float = 0.5
+    lead_wander_accel_mps2: float = 0.8
     lead_mean_time_s: float = 5.0
     lead_revert_s: float = 2.0
     # Gear candidates with a shift inside the plan (control.gear_selection.pulse_candidates;
