@@ -322,7 +322,9 @@ class EconomicNmpc:
         lba = np.concatenate([lim.jerk_min_mps3 - fj, -inf, -fm, -flo - wide_lo, -inf])
         uba = np.concatenate([inf, lim.jerk_max_mps3 - fj, inf, inf, wide_hi - fhi])
         kappa_speed = max(state.speed_mps, 1.0)
-        return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed}
+        v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
+        return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed,
+                "v_lead_end": v_lead_end}  # fmt: skip
 
     def schedule(self, key: GearKey) -> np.ndarray:
         """The gear at each step k = 0..N-1 of a candidate: an int is held over the horizon;
@@ -376,8 +378,11 @@ class EconomicNmpc:
         hf = wf * (gv.T @ m_v + ga.T @ m_a)
         q_u = wf * (gv.T @ grad[:, 0] + ga.T @ grad[:, 1]) - hf @ u_ref
         q_u += common["q_u"] - 2.0 * cfg.weight_prox * u_ref  # damping about u_ref
-        if cfg.terminal_fuel_credit:
-            q_u -= cfg.weight_fuel * kappa * gv[-1]
+        if cfg.terminal_fuel_credit:  # the slope of the side u_ref ends on (`_speed_credit`)
+            v_end = float(common["free"][0][-1] + gv[-1] @ u_ref)
+            surplus = v_end > common["v_lead_end"]
+            q_u -= cfg.weight_fuel * kappa * gv[-1] * (cfg.terminal_surplus_credit if surplus
+                                                       else 1.0)  # fmt: skip
         ubx = self._ubx.copy()
         sched = self.schedule(gear)
         caps = {int(g): self._accel_cap(state.speed_mps, int(g)) for g in np.unique(sched)}
@@ -427,6 +432,15 @@ class EconomicNmpc:
         below = np.maximum(-funnel[0] - cfg.corridor_below_s * v0, 0.0)
         return below, np.maximum(funnel[1] - cfg.corridor_above_s * v0, 0.0)
 
+    def _speed_credit(self, lacking_mps: float) -> float:
+        """The terminal term's speed, in m/s priced at kappa: the speed lacking against the
+        front vehicle's predicted end speed, a surplus (negative) scaled by
+        `terminal_surplus_credit` (1: the linear term of eq. 5.8; below 1 a speed surplus is
+        worth less than regaining the same deficit costs, as a surplus is shed by coasting)."""
+        if lacking_mps < 0.0:
+            return self.config.terminal_surplus_credit * lacking_mps
+        return lacking_mps
+
     def _gj_free(self, free_a: np.ndarray, a0: float) -> np.ndarray:
         ts = self.config.sample_time_s
         return (free_a - np.concatenate([[a0], free_a[:-1]])) / ts
@@ -458,7 +472,7 @@ class EconomicNmpc:
             cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
             if cfg.terminal_fuel_credit:
                 v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
-                cost += cfg.weight_fuel * kappa[g] * (v_lead_end - v[-1])
+                cost += cfg.weight_fuel * kappa[g] * self._speed_credit(v_lead_end - v[-1])
             costs[g] = float(cost)
         return costs
 

@@ -36,6 +36,8 @@ class EconomicConfig:
     corridor_reset_m: float = 1.0
     terminal_weight: float = 0.1  # scale of the LQ Riccati cost-to-go on [d_e, v_rel] at N
     terminal_fuel_credit: bool = True  # speed lacking at N costs df/da per m/s (eq. 5.8)
+    # ... and a speed surplus at N is credited at this fraction of it (1: linear, as before)
+    terminal_surplus_credit: float = 1.0
     safety_slack_weight: float = 1e4  # exact penalty on the hard safety floor (eq. 5.43)
     lead_accel_decay_s: float = 1.5  # beyond the prediction's end a_f decays to 0 with this
     # The front car's small speed wander treated as noise (control.acc_wander; 0: off, the
@@ -72,7 +74,7 @@ class EconomicConfig:
             "corridor_above_s", "weight_corridor", "weight_corridor_linear", "terminal_weight",
             "corridor_return_s", "corridor_reset_m",
             "safety_slack_weight", "lead_accel_decay_s", "gear_cost_threshold_g", "weight_prox",
-            "lead_wander_mps", "lead_wander_accel_mps2",
+            "lead_wander_mps", "lead_wander_accel_mps2", "terminal_surplus_credit",
         ):  # fmt: skip
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"EconomicConfig.{name} must be >= 0, got {getattr(self, name)}")

@@ -128,3 +128,21 @@ def test_without_pulses_the_candidates_are_the_thesis_three(vehicle):
     choice = select_gear(follower=acc.follower, state=state, lead_accel_mps2=np.zeros(30),
                          set_speed_mps=30.0, gear=5, config=acc.gear_config)  # fmt: skip
     assert seen == [(4, 5, 6)] and choice.gear in (4, 5, 6)
+
+
+def test_a_speed_surplus_at_the_end_can_be_credited_less(vehicle):
+    """`terminal_surplus_credit`: 1 is the linear term of eq. 5.8; below 1 a plan that ends
+    faster than the front car is credited less for it, a deficit is priced as before."""
+    tight = {"weight_gap_inner": 1.0, "weight_corridor": 10.0, "corridor_below_s": 0.02,
+             "corridor_above_s": 0.03}  # fmt: skip
+    linear = _acc(vehicle, **tight).economic
+    half = _acc(vehicle, **tight, terminal_surplus_credit=0.5).economic
+    assert linear._speed_credit(-0.4) == -0.4 and half._speed_credit(-0.4) == -0.2
+    assert half._speed_credit(0.3) == linear._speed_credit(0.3) == 0.3
+    # behind, accelerating, the front car 0.3 m/s faster: the linear credit lets the plan end
+    # faster than the front car; crediting that surplus at half, it ends slower
+    state = FollowState(18.0, 0.3, 5.0 + 1.665 * 18.0 + 1.0, 0.3)
+    plans = [n.solve(state=state, lead_accel_mps2=np.zeros(30), set_speed_mps=30.0, gear=6)
+             for n in (linear, half)]  # fmt: skip
+    assert all(p.success for p in plans)
+    assert plans[0].speed_mps[-1] > 18.3 and plans[1].speed_mps[-1] < plans[0].speed_mps[-1] - 0.05
