@@ -379,14 +379,18 @@ class EconomicNmpc:
         q_u = wf * (gv.T @ grad[:, 0] + ga.T @ grad[:, 1]) - hf @ u_ref
         q_u += common["q_u"] - 2.0 * cfg.weight_prox * u_ref  # damping about u_ref
         if cfg.terminal_fuel_credit:  # the slope of the side u_ref ends on (`_speed_credit`)
-            v_end = float(common["free"][0][-1] + gv[-1] @ u_ref)
-            surplus = v_end > common["v_lead_end"]
-            q_u -= cfg.weight_fuel * kappa * gv[-1] * (cfg.terminal_surplus_credit if surplus
-                                                       else 1.0)  # fmt: skip
+            slope = 1.0
+            if cfg.terminal_surplus_credit != 1.0:
+                v_end = float(common["free"][0][-1] + gv[-1] @ u_ref)
+                slope = cfg.terminal_surplus_credit if v_end > common["v_lead_end"] else 1.0
+            q_u -= cfg.weight_fuel * kappa * slope * gv[-1]
         ubx = self._ubx.copy()
-        sched = self.schedule(gear)
-        caps = {int(g): self._accel_cap(state.speed_mps, int(g)) for g in np.unique(sched)}
-        ubx[:n] = [caps[int(g)] for g in sched]
+        if isinstance(gear, tuple):  # a shift inside the plan: each step's own gear's cap
+            sched = self.schedule(gear)
+            caps = {int(g): self._accel_cap(state.speed_mps, int(g)) for g in np.unique(sched)}
+            ubx[:n] = [caps[int(g)] for g in sched]
+        else:
+            ubx[:n] = self._accel_cap(state.speed_mps, gear)
         return {
             "h_block": self._hess_fixed + hf,  # _hess_fixed holds the damping's 2 w_prox I
             "g": np.concatenate([q_u, self._slack_lin]),
