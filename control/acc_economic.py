@@ -36,6 +36,7 @@ chain (`control.acc_follower`) and the gear selection (`control.gear_selection`)
 from __future__ import annotations
 
 import time
+from collections.abc import Hashable
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from mjdrive.control.acc_nmpc import FollowState, NmpcPlan, WarmStart, simulate_
 from mjdrive.control.acc_rti import QpResult, RtiQp
 from mjdrive.control.fuel_model_plant import PlantFuelModel
 from mjdrive.models.engine_map import EngineMap
+
+# A gear candidate: an int (held over the horizon) or (first, then) (`EconomicNmpc.schedule`)
+GearKey = Hashable
 
 
 def extend_lead_accel(
@@ -99,6 +103,9 @@ class EconomicNmpc:
         self.engine_map = engine_map
         n, ts = config.horizon, config.sample_time_s
         self._fuel = BatchedFuel(fuel_model)
+        d = fuel_model.driveline  # (ratio, eta, m_eff) by gear, row 0 unused
+        self._gear_terms = np.array([d.gear_terms(max(g, 1))
+                                     for g in range(len(d.gear_ratios) + 1)])  # fmt: skip
         # condensed prediction: quantities at k = 1..N are free(x0, a_f) + G u
         self._free_x = self._response(np.eye(4), None)  # (4 states, 4 x0 components) per k
         self._free_f = self._response(None, np.eye(n))
@@ -214,8 +221,8 @@ class EconomicNmpc:
         *,
         state: FollowState,
         lead_accel_mps2: np.ndarray,
-        warm_starts: dict[int, WarmStart | None],
-    ) -> dict[int, NmpcPlan]:
+        warm_starts: dict[GearKey, WarmStart | None],
+    ) -> dict[GearKey, NmpcPlan]:
         """The QPs of several gears in one step (sec. 5.3.3's keep / up / down), each gear held
         over the horizon and linearised about its own warm start. The gear changes only the
         fuel model's parameters and the full-load cap, so the free response, the bounds and
@@ -315,15 +322,26 @@ class EconomicNmpc:
         lba = np.concatenate([lim.jerk_min_mps3 - fj, -inf, -fm, -flo - wide_lo, -inf])
         uba = np.concatenate([inf, lim.jerk_max_mps3 - fj, inf, inf, wide_hi - fhi])
         kappa_speed = max(state.speed_mps, 1.0)
-        return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed}
+        v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
+        return {"free": free, "q_u": q_u, "lba": lba, "uba": uba, "kappa_speed": kappa_speed,
+                "v_lead_end": v_lead_end}  # fmt: skip
 
-    def _points(self, gear: int, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
-        """The fuel model's arguments (v, a, ratio, eta, m_eff, locked) in `gear`, (6, M)."""
-        ratio, eta, m_eff = self.fuel_model.driveline.gear_terms(gear)
+    def schedule(self, key: GearKey) -> np.ndarray:
+        """The gear at each step k = 0..N-1 of a candidate: an int is held over the horizon;
+        (first, then) is `first` for the first `gear_pulse_steps` steps, then `then` (a shift
+        inside the plan: a lower gear for a short pulse, then back up)."""
+        n = self.config.horizon
+        if isinstance(key, tuple):
+            k = min(self.config.gear_pulse_steps, n)
+            return np.concatenate([np.full(k, key[0]), np.full(n - k, key[1])]).astype(int)
+        return np.full(n, int(key))
+
+    def _points(self, gears: np.ndarray, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
+        """The fuel model's arguments (v, a, ratio, eta, m_eff, locked) with `gears[i]`
+        engaged at point i, (6, M)."""
+        terms = self._gear_terms[np.asarray(gears, dtype=int)]  # (M, 3)
         locked = (speeds >= self.fuel_model.driveline.lockup_speed_mps).astype(float)
-        m = speeds.size
-        return np.stack([speeds, accels, np.full(m, ratio), np.full(m, eta), np.full(m, m_eff),
-                         locked])  # fmt: skip
+        return np.stack([speeds, accels, terms[:, 0], terms[:, 1], terms[:, 2], locked])
 
     def _linearise(self, common, candidates) -> dict[int, tuple]:
         """Per gear, the fuel model's gradient (n, 2) and PSD-projected Hessian (3 arrays of
@@ -332,9 +350,10 @@ class EconomicNmpc:
         n = self.config.horizon
         gv, ga, _, _ = self._g
         fv, fa = common["free"][0], common["free"][1]
-        cols = [  # the horizon's n points, then kappa's point (v_0, 0)
+        cols = [  # the horizon's n points, then kappa's point (v_0, 0) in the final gear
             self._points(
-                g, np.append(fv + gv @ u, common["kappa_speed"]), np.append(fa + ga @ u, 0.0)
+                np.append(sched := self.schedule(g), sched[-1]),
+                np.append(fv + gv @ u, common["kappa_speed"]), np.append(fa + ga @ u, 0.0),
             )  # fmt: skip
             for g, u in candidates
         ]
@@ -359,10 +378,19 @@ class EconomicNmpc:
         hf = wf * (gv.T @ m_v + ga.T @ m_a)
         q_u = wf * (gv.T @ grad[:, 0] + ga.T @ grad[:, 1]) - hf @ u_ref
         q_u += common["q_u"] - 2.0 * cfg.weight_prox * u_ref  # damping about u_ref
-        if cfg.terminal_fuel_credit:
-            q_u -= cfg.weight_fuel * kappa * gv[-1]
+        if cfg.terminal_fuel_credit:  # the slope of the side u_ref ends on (`_speed_credit`)
+            slope = 1.0
+            if cfg.terminal_surplus_credit != 1.0:
+                v_end = float(common["free"][0][-1] + gv[-1] @ u_ref)
+                slope = cfg.terminal_surplus_credit if v_end > common["v_lead_end"] else 1.0
+            q_u -= cfg.weight_fuel * kappa * slope * gv[-1]
         ubx = self._ubx.copy()
-        ubx[:n] = self._accel_cap(state.speed_mps, gear)
+        if isinstance(gear, tuple):  # a shift inside the plan: each step's own gear's cap
+            sched = self.schedule(gear)
+            caps = {int(g): self._accel_cap(state.speed_mps, int(g)) for g in np.unique(sched)}
+            ubx[:n] = [caps[int(g)] for g in sched]
+        else:
+            ubx[:n] = self._accel_cap(state.speed_mps, gear)
         return {
             "h_block": self._hess_fixed + hf,  # _hess_fixed holds the damping's 2 w_prox I
             "g": np.concatenate([q_u, self._slack_lin]),
@@ -408,6 +436,15 @@ class EconomicNmpc:
         below = np.maximum(-funnel[0] - cfg.corridor_below_s * v0, 0.0)
         return below, np.maximum(funnel[1] - cfg.corridor_above_s * v0, 0.0)
 
+    def _speed_credit(self, lacking_mps: float) -> float:
+        """The terminal term's speed, in m/s priced at kappa: the speed lacking against the
+        front vehicle's predicted end speed, a surplus (negative) scaled by
+        `terminal_surplus_credit` (1: the linear term of eq. 5.8; below 1 a speed surplus is
+        worth less than regaining the same deficit costs, as a surplus is shed by coasting)."""
+        if lacking_mps < 0.0:
+            return self.config.terminal_surplus_credit * lacking_mps
+        return lacking_mps
+
     def _gj_free(self, free_a: np.ndarray, a0: float) -> np.ndarray:
         ts = self.config.sample_time_s
         return (free_a - np.concatenate([[a0], free_a[:-1]])) / ts
@@ -421,7 +458,7 @@ class EconomicNmpc:
         if not gears:
             return costs
         wide_lo, wide_hi = self._widening(state, funnel)
-        pts = [self._points(g, states[g][0][1:], states[g][1][1:]) for g in gears]
+        pts = [self._points(self.schedule(g), states[g][0][1:], states[g][1][1:]) for g in gears]
         rates = self._fuel.evaluate(np.hstack(pts), derivatives=False)[0]
         for i, g in enumerate(gears):
             v, a, j, d, vr = (x[1:] for x in states[g])
@@ -439,7 +476,7 @@ class EconomicNmpc:
             cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
             if cfg.terminal_fuel_credit:
                 v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
-                cost += cfg.weight_fuel * kappa[g] * (v_lead_end - v[-1])
+                cost += cfg.weight_fuel * kappa[g] * self._speed_credit(v_lead_end - v[-1])
             costs[g] = float(cost)
         return costs
 
