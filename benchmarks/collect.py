@@ -1,7 +1,8 @@
 """`mjdrive bench`: runs every benchmark and merges their flat results into one object.
 
 Each benchmark is a function returning a flat dict of numbers with units in the keys. Timing
-lives here, never in tests.
+lives here, never in tests. Around them, a fixed reference workload says how fast the machine
+was (`machine_ref_ms_start` / `_end`, `benchmarks/machine_reference.py`).
 """
 
 from __future__ import annotations
@@ -37,12 +38,15 @@ def run_benchmarks(only: list[str] | None = None) -> dict[str, float]:
         raise ScenarioError(
             f"unknown benchmark(s) {', '.join(unknown)}; known: {', '.join(BENCHMARKS)}"
         )
-    results: dict[str, float] = {}
+    from mjdrive.benchmarks.machine_reference import machine_reference_ms
+
+    results: dict[str, float] = {"machine_ref_ms_start": machine_reference_ms()}
     for name in names:
         started = time.perf_counter()
         values = _load(BENCHMARKS[name])()
         results.update({k: float(v) for k, v in values.items()})
         results[f"bench_{name}_wall_s"] = time.perf_counter() - started
+    results["machine_ref_ms_end"] = machine_reference_ms()  # `benchmarks/machine_reference.py`
     return results
 
 
