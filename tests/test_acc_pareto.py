@@ -222,6 +222,30 @@ def test_venues_keep_the_controller_axis_and_change_the_windows():
     ]  # fmt: skip
 
 
+def test_venue_spec_keeps_some_settings_and_every_nth_window():
+    from mjdrive.scenarios.studies.acc_pareto_venues import VENUES, venue_spec
+
+    keep = ("lq:g0.05,v0.1", "econ-w:T1,i0.5,c5,w0.02", "econ:T1,i1,c10,w0.02")
+    full = venue_spec(VENUES["hwfet"])
+    cut = venue_spec(VENUES["hwfet"], controllers=keep, every=2)
+    controller = cut.axes[-1]
+    assert controller.labels == ("lq:g0.05,v0.1", "econ:T1,i1,c10,w0.02",
+                                 "econ-w:T1,i0.5,c5,w0.02")  # the spec's order  # fmt: skip
+    by_label = dict(zip(full.axes[-1].labels, full.axes[-1].values, strict=True))
+    assert controller.values == tuple(by_label[lab] for lab in controller.labels)
+    assert cut.axes[0].values == tuple(30.0 * k for k in range(0, 25, 2))
+    followers = venue_spec(VENUES["followers"], controllers=keep[:1], every=2)
+    assert len(expand(followers)) == 3 * 5 * 1
+    platoon = venue_spec(VENUES["platoon"], controllers=keep[:2], every=13)
+    assert [p.columns["traffic.start_s"] for p in expand(platoon)][::2] == [
+        31.0, 421.0, 811.0, 1201.0, 1591.0,
+    ]  # fmt: skip
+    with pytest.raises(ValueError, match="'econ-w:T9'"):
+        venue_spec(VENUES["hwfet"], controllers=("econ-w:T9",))
+    with pytest.raises(ValueError, match="every must be >= 1"):
+        venue_spec(VENUES["hwfet"], every=0)
+
+
 @pytest.mark.slow
 def test_derive_rules_for_followers_and_drive_cycles():
     from mjdrive.scenarios.config import resolve_scenario

@@ -183,18 +183,29 @@ def study_rows(
     return rows if targets else [_reported(r) for r in rows]
 
 
-def venue_rows(venue: Venue, quick: bool, *, out: Path | None = None) -> list[ResultRow]:
-    """Run `venue`'s campaign (in `out`, else a temporary folder) and report it."""
+def venue_rows(
+    venue: Venue,
+    quick: bool,
+    *,
+    out: Path | None = None,
+    controllers: tuple[str, ...] = (),
+    every: int = 1,
+    bound: bool = True,
+) -> list[ResultRow]:
+    """Run `venue`'s campaign (in `out`, else a temporary folder) and report it; `controllers`
+    and `every` cut it to some settings and every n-th window (`venue_spec`), `bound=False`
+    skips the whole-window bound and the ceiling."""
     from mjdrive.scenarios.studies.sweep_rows import _health_rows
     from mjdrive.scenarios.sweep import sweep
 
-    spec = venue_spec(venue, quick=quick)
+    spec = venue_spec(venue, quick=quick, controllers=controllers, every=every)
     with tempfile.TemporaryDirectory(prefix=f"mjdrive-{spec.name}-") as folder:
         result = sweep(spec, out=out or Path(folder) / spec.name)
     n = len(set(window_ids(result.table, venue.window_keys)))
-    case = f"{spec.name} ({n} {venue.where}; {_command(venue, quick)})"
+    subset = f", {len(controllers)} settings" if controllers else ""
+    case = f"{spec.name} ({n} {venue.where}{subset}; {_command(venue, quick)})"
     figure = FIGURE if venue.name == "platoon" else FIGURE.with_name(f"{spec.name}.png")
-    rows = study_rows(case, result.table, figure=figure, targets=venue.targets,
+    rows = study_rows(case, result.table, bound=bound, figure=figure, targets=venue.targets,
                       window_keys=venue.window_keys)  # fmt: skip
     return [*_health_rows(case, result), *rows]
 
@@ -224,6 +235,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run", choices=list(VENUES), help="run this venue's campaign first")
     parser.add_argument("--out", type=Path, help="--run: the campaign folder (default: temp)")
     parser.add_argument("--quick", action="store_true", help="--run: the quick version")
+    parser.add_argument("--controller", action="append", default=[], metavar="LABEL",
+                        help="--run: only this setting of the spec's controller axis "
+                        "(repeatable; default: all)")
+    parser.add_argument("--every", type=int, default=1, metavar="N",
+                        help="--run: every N-th window of the venue's grid (default 1)")
     parser.add_argument("--no-bound", action="store_true", help="skip the whole-window bound")
     parser.add_argument("--figure", type=Path, help=f"figure path (default {FIGURE})")
     parser.add_argument("--merge-into", type=Path, action="append", default=[], metavar="OLD",
@@ -231,7 +247,14 @@ def main(argv: list[str] | None = None) -> int:
                         "the folder does not have are analysed with it (repeatable)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.run:
-        rows = venue_rows(VENUES[args.run], args.quick, out=args.out)
+        try:
+            venue_spec(VENUES[args.run], quick=args.quick, controllers=tuple(args.controller),
+                       every=args.every)  # fmt: skip
+        except ValueError as exc:
+            parser.error(str(exc))
+        rows = venue_rows(VENUES[args.run], args.quick, out=args.out,
+                          controllers=tuple(args.controller), every=args.every,
+                          bound=not args.no_bound)  # fmt: skip
     elif args.folder:
         try:
             table, case = load_campaign(args.folder, args.merge_into)

@@ -14,7 +14,7 @@ import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from mjdrive.scenarios.studies.acc_pareto import WINDOW_AXIS, merge_tables
+from mjdrive.scenarios.studies.acc_pareto import CONTROLLER_AXIS, WINDOW_AXIS, merge_tables
 from mjdrive.scenarios.sweep.spec import Axis, SweepSpec, load_spec
 
 SPEC = "acc-pareto"
@@ -70,10 +70,34 @@ VENUES: dict[str, Venue] = {
 }
 
 
-def venue_spec(venue: Venue, *, quick: bool = False) -> SweepSpec:
-    """The campaign of `venue` (the spec's quick version with `quick`)."""
+def keep_controllers(axis: Axis, labels: tuple[str, ...]) -> Axis:
+    """The controller axis with only the settings `labels` (in the axis's order); a label the
+    spec does not have is an error naming it."""
+    missing = [lab for lab in labels if lab not in axis.labels]
+    if missing:
+        raise ValueError(f"acc_pareto_venues: controller labels not in the spec '{SPEC}': "
+                         f"{missing} (expected labels of its controller axis, e.g. "
+                         f"{axis.labels[0]!r})")  # fmt: skip
+    keep = [i for i, lab in enumerate(axis.labels) if lab in labels]
+    return replace(axis, values=tuple(axis.values[i] for i in keep),
+                   labels=tuple(axis.labels[i] for i in keep), quick=())  # fmt: skip
+
+
+def venue_spec(
+    venue: Venue, *, quick: bool = False, controllers: tuple[str, ...] = (), every: int = 1
+) -> SweepSpec:
+    """The campaign of `venue` (the spec's quick version with `quick`); `controllers` keeps
+    only those settings of the controller axis (labels; (): all), `every` every n-th window
+    of the venue's grid (on top of `quick`'s)."""
+    if every < 1:
+        raise ValueError(f"acc_pareto_venues: every must be >= 1, got {every}")
     spec = load_spec(SPEC)
     spec = spec.shortened() if quick else spec
+    if controllers or every > 1:
+        spec = replace(spec, axes=tuple(
+            keep_controllers(a, controllers) if a.key == CONTROLLER_AXIS and controllers
+            else replace(a, values=a.values[::every]) if a.key == WINDOW_AXIS and every > 1
+            else a for a in spec.axes))  # fmt: skip
     if venue.name == "platoon":
         return spec
     axes = []
@@ -83,7 +107,7 @@ def venue_spec(venue: Venue, *, quick: bool = False) -> SweepSpec:
         axes.append(Axis(key=FRONT_AXIS, kind="sets", values=sets, labels=labels))
     for axis in spec.axes:
         if axis.key == WINDOW_AXIS and venue.windows_s:
-            values = venue.windows_s[:: QUICK_EVERY if quick else 1]
+            values = venue.windows_s[:: (QUICK_EVERY if quick else 1) * every]
             axis = Axis(key=WINDOW_AXIS, kind="grid", values=values)
         axes.append(axis)
     return replace(
