@@ -48,6 +48,10 @@ class EconomicConfig:
     lead_wander_accel_mps2: float = 0.8
     lead_mean_time_s: float = 5.0
     lead_revert_s: float = 2.0
+    # ... only beyond the steps the prediction covers (False: over the whole horizon, as
+    # before): a V2V plan is kept where it reaches and the return to the mean continues it
+    # from its last speed, instead of its last acceleration decaying (extend_lead_accel)
+    lead_wander_after_preview: bool = False
     # Gear candidates with a shift inside the plan (control.gear_selection.pulse_candidates;
     # 0: off, every candidate holds its gear over the horizon): one gear down for this many
     # steps then back, two down then back, and the current gear then one up.

@@ -15,6 +15,8 @@ vbar_f: the front car's speed (ego speed plus range rate) low-pass filtered with
 the prediction only while the wander is small: |v_f,0 - vbar_f| <= `lead_wander_mps` and the
 prediction's own accelerations within `lead_wander_accel_mps2` (a front car that really
 brakes or accelerates keeps its prediction). The filter restarts with a new front track.
+With `lead_wander_after_preview` the prediction is kept over the steps it covers (a V2V plan's
+4 s) and the return to the mean starts from its last speed, v_f,0 + Ts sum a_f over them.
 Inputs are the radar's front track and the ego's wheel speed: no truth.
 """
 
@@ -57,12 +59,18 @@ class LeadWander:
         cfg, seq = self.config, np.asarray(lead_accel_mps2, dtype=float)
         if not self.enabled or self._mean is None:
             return seq
-        dev = float(lead_speed_mps) - self._mean
-        own = seq[: max(int(covered), 1)]
+        ts, kept = cfg.sample_time_s, max(int(covered), 1)
+        own = seq[:kept]
+        if cfg.lead_wander_after_preview:  # the return starts where the prediction ends
+            if kept >= seq.size:
+                return seq
+            dev = float(lead_speed_mps) + ts * float(np.sum(own)) - self._mean
+        else:
+            dev, kept = float(lead_speed_mps) - self._mean, 0
         if abs(dev) > cfg.lead_wander_mps or np.max(np.abs(own)) > cfg.lead_wander_accel_mps2:
             return seq
-        t = cfg.sample_time_s * np.arange(seq.size)
+        t = ts * np.arange(seq.size - kept)
         # the mean over each step of the exponential return (so v_f lands on the path exactly)
-        tr, ts = cfg.lead_revert_s, cfg.sample_time_s
+        tr = cfg.lead_revert_s
         step = np.exp(-t / tr) * (1.0 - np.exp(-ts / tr)) * tr / ts
-        return -dev / tr * step
+        return np.concatenate([seq[:kept], -dev / tr * step])

@@ -54,6 +54,22 @@ def test_a_small_wander_is_predicted_to_return_to_the_mean():
     np.testing.assert_allclose(v, mean + (18.3 - mean) * np.exp(-t / 2.0), atol=1e-12)
 
 
+def test_after_the_preview_the_plan_is_kept_and_the_return_continues_it():
+    cfg = EconomicConfig(**WANDER, lead_revert_s=2.0, lead_wander_after_preview=True)
+    wander = _settled(cfg)
+    preview = np.concatenate([np.full(20, 0.05), np.full(10, 0.05)])  # a V2V plan, 4 s
+    a = wander.lead_accel(preview, 18.1, covered=20)
+    np.testing.assert_array_equal(a[:20], preview[:20])  # the plan where it reaches
+    v_end = 18.1 + cfg.sample_time_s * 20 * 0.05  # 18.3 m/s, 0.3 above the mean of 18
+    v = v_end + cfg.sample_time_s * np.cumsum(a[20:])
+    t = cfg.sample_time_s * np.arange(1, 11)
+    np.testing.assert_allclose(v, 18.0 + 0.3 * np.exp(-t / 2.0), atol=1e-12)
+    # a plan that covers the horizon, or ends far from the mean, is kept as it is
+    assert np.array_equal(wander.lead_accel(preview, 18.1, covered=30), preview)
+    fast = np.full(30, 0.6)  # 18.1 + 2.4 m/s at its end: not wander
+    assert np.array_equal(wander.lead_accel(fast, 18.1, covered=20), fast)
+
+
 def test_a_real_manoeuvre_keeps_its_prediction():
     cfg = EconomicConfig(**WANDER)
     wander = _settled(cfg)
