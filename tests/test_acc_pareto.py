@@ -246,6 +246,15 @@ def test_venue_spec_keeps_some_settings_and_every_nth_window():
         venue_spec(VENUES["hwfet"], every=0)
 
 
+def test_venue_run_rejects_an_unknown_setting_before_running(capsys):
+    from mjdrive.scenarios.studies.acc_pareto_rows import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--run", "hwfet", "--controller", "econ-w:T9", "--no-bound"])
+    assert exit_info.value.code == 2
+    assert "'econ-w:T9'" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_derive_rules_for_followers_and_drive_cycles():
     from mjdrive.scenarios.config import resolve_scenario
