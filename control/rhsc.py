@@ -41,7 +41,7 @@ class RhscQp:
     # the structures that depend on the horizon size N (and step), cached per size in `_sizes`
     _SIZED = (
         "n_u", "step_s", "n_z", "_prev_z", "_p_mask", "_a_mask", "_diff", "_r_rows",
-        "_ey_rows", "_solver", "_templates_for", "_q0", "_lo0", "_hi0", "_first_step", "_shifted",
+        "_ey_rows", "_solver", "_templates_for", "_q", "_lo", "_hi", "_first_step", "_shifted",
         "_shift_index",
     )  # fmt: skip
 
@@ -90,7 +90,7 @@ class RhscQp:
         self._ey_rows = n_x * np.arange(1, n_u + 1) + STATE_NAMES.index("e_y")
         self._solver: RhscQpSolver | None = None
         self._templates_for: tuple[float, float] | None = None  # (max_angle, max_rate)
-        self._q0 = self._lo0 = self._hi0 = self._shifted = np.zeros(0)  # `_set_templates`
+        self._q = self._lo = self._hi = self._shifted = np.zeros(0)  # `_set_templates`
         self._first_step = 0.0
         self._shift_index = np.zeros(0, dtype=int)
 
@@ -191,9 +191,9 @@ class RhscQp:
         step[0] = self.max_rate * cfg.control_period_s
         angle, big, zero = np.full(n_u, self.max_angle), np.full(n_u, inf), np.zeros(n_u)
         # the per-solve vectors, written in place: only the state-dependent entries change
-        self._q0 = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
-        self._lo0 = np.concatenate([-angle, zero, -step, -big, zero, [-inf]])  # `_build_size`
-        self._hi0 = np.concatenate([angle, big, step, zero, big, [inf]])
+        self._q = np.full(self.n_z, cfg.w_slack_linear)  # slacks: exact L1 plus quadratic
+        self._lo = np.concatenate([-angle, zero, -step, -big, zero, [-inf]])  # `_build_size`
+        self._hi = np.concatenate([angle, big, step, zero, big, [inf]])
         self._first_step = step[0]  # the rate limit around the previous command
         self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
         self._shift_index = np.minimum(np.arange(1, n_u + 1), n_u - 1)  # 1..N-1, N-1
@@ -266,7 +266,7 @@ class RhscQp:
         d = prob.steer_disturbance_rad
         if d != 0.0:
             data += d * self._maps_d
-        q, lo, hi = self._q0, self._lo0, self._hi0  # written in place (`_set_templates`)
+        q, lo, hi = self._q, self._lo, self._hi  # written in place (`_set_templates`)
         q[:n_u] = data[:n_u]
         hey = data[n_u : 2 * n_u]
         lo[2 * n_u] = prev - self._first_step  # the rate limit around the previous command
