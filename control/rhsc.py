@@ -181,8 +181,8 @@ class RhscQp:
             self._solver.set_matrices(hess, a)
 
     def _set_templates(self) -> None:
-        """q, l and u with their speed- and state-independent entries (copied per solve), in
-        OSQP's infinity; the rate limits around a zero previous command. Rebuilt when
+        """q, l and u with their speed- and state-independent entries, in the solver's
+        infinity (each solve writes the state-dependent ones in place). Rebuilt when
         `max_angle` or `max_rate` is changed."""
         assert self._solver is not None
         cfg, n_u, inf = self.cfg, self.n_u, self._solver.infinity
