@@ -236,11 +236,12 @@ class Acc:
                 )
                 following, status = "lq", "ok"
             else:
+                lead_speed = speed + state.rel_speed_mps
                 lead = lead_accel_sequence(
                     prediction=prediction,
                     now_s=now,
                     radar_accel_mps2=front.acceleration_mps2,
-                    lead_speed_mps=speed + state.rel_speed_mps,
+                    lead_speed_mps=lead_speed,
                     horizon=self.follow_config.horizon,
                     sample_time_s=ts,
                 )
@@ -251,13 +252,12 @@ class Acc:
                     lead = extend_lead_accel(
                         lead,
                         covered=covered,
-                        lead_speed_mps=speed + state.rel_speed_mps,
+                        lead_speed_mps=lead_speed,
                         config=self.economic.config,
                     )
                 if self.wander is not None and self.wander.enabled:
-                    v_f = speed + state.rel_speed_mps
-                    self.wander.update(v_f, front.track_id)
-                    lead = self.wander.lead_accel(lead, v_f, covered)
+                    self.wander.update(lead_speed, front.track_id)
+                    lead = self.wander.lead_accel(lead, lead_speed, covered)
                 solve, solve_time = None, 0.0
                 use_gears = self.mode in ("nmpc_gear", "economic")
                 use_gears = use_gears and speed >= cfg.gear.min_speed_mps

@@ -117,7 +117,8 @@ class DaqpSolver:
         self._in_order = bool((self._order == np.arange(self._order.size)).all())
         self._general = general
         self._sense = np.zeros(self._order.size, dtype=np.int32)
-        self._hess, self._a = hess.copy(), a.copy()
+        self._hess = hess.copy()
+        self._a_general = np.ascontiguousarray(a[general])  # DAQP's general rows of A
         self._model = None  # set up by the first solve (`_setup`), with its vectors
         self._q = np.zeros(n)
         self._lo = np.zeros(self._order.size)
@@ -125,9 +126,10 @@ class DaqpSolver:
 
     def set_matrices(self, hess: np.ndarray, a: np.ndarray) -> None:
         """New H and A (same bound rows: a speed change keeps the constraint structure)."""
-        self._hess, self._a = hess.copy(), a.copy()
+        self._hess = hess.copy()
+        self._a_general = np.ascontiguousarray(a[self._general])
         if self._model is not None:
-            self._model.update(H=self._hess, A=np.ascontiguousarray(self._a[self._general]))
+            self._model.update(H=self._hess, A=self._a_general)
 
     def set_vectors(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
         self._q[:] = q
@@ -148,10 +150,7 @@ class DaqpSolver:
 
     def _setup(self) -> None:
         self._model = self._daqp.Model()
-        self._model.setup(
-            self._hess, self._q, np.ascontiguousarray(self._a[self._general]), self._hi,
-            self._lo, self._sense,
-        )  # fmt: skip
+        self._model.setup(self._hess, self._q, self._a_general, self._hi, self._lo, self._sense)
 
     def solve(self) -> tuple[np.ndarray, bool, str, int]:
         if self._model is None:
