@@ -148,6 +148,7 @@ class LaneKeeper:
         self._delta_hat = 0.0
         self._mismatch = 0.0  # measured road-wheel angle - actuator model, last solve
         self._last: LaneKeepingOutput | None = None
+        self._held: LaneKeepingOutput | None = None  # `_last` as not fresh, made once per solve
         if getattr(self, "_observer", None) is not None:
             self._observer.reset()
 
@@ -201,7 +202,9 @@ class LaneKeeper:
             and self._last_t is not None
             and t < self._last_t + cfg.control_period_s - 1e-6
         ):
-            return dataclasses.replace(self._last, fresh=False)
+            if self._held is None:  # frozen: one copy serves every held step
+                self._held = dataclasses.replace(self._last, fresh=False)
+            return self._held
         dt = cfg.control_period_s if self._last_t is None else t - self._last_t
         self._last_t = t
         v = max(float(speed_mps), cfg.min_speed_mps) if math.isfinite(speed_mps) else math.nan
@@ -318,6 +321,7 @@ class LaneKeeper:
             eta2_per_s=cfg.eta2_per_s,
             course_error=cfg.course_error,
         )
+        self._held = None
         self._last = LaneKeepingOutput(
             road_wheel_angle_rad=self._command,
             predicted_x_m=dist,

@@ -48,28 +48,34 @@ class LaneFilterState:
 
 
 class LaneObserver:
-    """Three-state Kalman filter [e_y, e_psi, b_r]; one `step` per controller call."""
+    """Three-state Kalman filter [e_y, e_psi, b_r]; one `step` per controller call.
+
+    Written out in scalars (the state, the six entries of the symmetric covariance and the
+    2x2 innovation inverse): at 100 Hz numpy's per-call cost on 3x3 arrays was most of the
+    lane keeper's time. `tests/test_lane_observer.py` checks it against the matrix form."""
 
     def __init__(self, config: LaneFilterConfig | None = None) -> None:
         self.config = cfg = config or LaneFilterConfig()
-        # constant matrices, built once: process noise per second, measurement map and noise
-        self._q_rate = np.diag(
-            [
-                cfg.offset_process_std_mps**2,
-                cfg.heading_process_std_radps**2,
-                cfg.bias_process_std_radps2**2,
-            ]
+        # process noise per second (diagonal) and measurement noise (diagonal), built once
+        self._q_rate = (
+            cfg.offset_process_std_mps**2,
+            cfg.heading_process_std_radps**2,
+            cfg.bias_process_std_radps2**2,
         )
-        self._h = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        self._r = np.diag([cfg.offset_meas_std_m**2, cfg.heading_meas_std_rad**2])
-        self._eye = np.eye(3)
+        self._r = (cfg.offset_meas_std_m**2, cfg.heading_meas_std_rad**2)
         self.reset()
 
     def reset(self) -> None:
-        self._x: np.ndarray | None = None
-        self._p = np.zeros((3, 3))
+        self._x: tuple[float, float, float] | None = None
+        self._p = (0.0,) * 6  # p00, p01, p02, p11, p12, p22 of the symmetric covariance
         self._last_camera_t: float | None = None
         self._since_camera_s = 0.0
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The 3x3 covariance of [e_y, e_psi, b_r]."""
+        p00, p01, p02, p11, p12, p22 = self._p
+        return np.array([[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]])
 
     def step(
         self,
@@ -88,51 +94,70 @@ class LaneObserver:
         After more than `max_camera_gap_s` without a camera sample the filter resets and
         returns NaN errors (the lane keeper then falls back) until the camera returns."""
         cfg = self.config
-        meas = np.array([offset_m, heading_rad])
         meas_ok = math.isfinite(offset_m) and math.isfinite(heading_rad)
         if self._x is None:
             if not meas_ok:
                 return LaneFilterState(offset_m, heading_rad, 0.0)
-            self._x = np.array([offset_m, heading_rad, 0.0])
-            self._p = np.diag(
-                [
-                    cfg.offset_meas_std_m**2,
-                    cfg.heading_meas_std_rad**2,
-                    cfg.initial_bias_std_radps**2,
-                ]
-            )
+            self._x = (float(offset_m), float(heading_rad), 0.0)
+            self._p = (
+                cfg.offset_meas_std_m**2, 0.0, 0.0,
+                cfg.heading_meas_std_rad**2, 0.0,
+                cfg.initial_bias_std_radps**2,
+            )  # fmt: skip
             self._last_camera_t = camera_time_s
             return self.state
         v, t = speed_mps, max(dt_s, 0.0)
         if t > 0.0 and all(
             math.isfinite(x) for x in (v, sideslip_rad, yaw_rate_radps, curvature_1pm)
         ):
-            # x+ = F x + G w, F = [[1, vT, -vT^2/2], [0, 1, -T], [0, 0, 1]] (exact for held inputs)
-            f = np.array([[1.0, v * t, -0.5 * v * t * t], [0.0, 1.0, -t], [0.0, 0.0, 1.0]])
-            heading_rate = yaw_rate_radps - v * curvature_1pm
-            drive = np.array(
-                [v * t * sideslip_rad + 0.5 * v * t * t * heading_rate, t * heading_rate, 0.0]
-            )
-            q = self._q_rate * t  # diag(std^2 t)
-            self._x = f @ self._x + drive
-            self._p = f @ self._p @ f.T + q
+            self._predict(v, t, sideslip_rad, yaw_rate_radps - v * curvature_1pm)
         new = self._last_camera_t is None or camera_time_s > self._last_camera_t
         self._since_camera_s += t
         if new and meas_ok:
             self._last_camera_t = camera_time_s
             self._since_camera_s = 0.0
-            h, r = self._h, self._r
-            s = h @ self._p @ h.T + r
-            k = np.linalg.solve(s, h @ self._p).T
-            self._x = self._x + k @ (meas - h @ self._x)
-            self._p = (self._eye - k @ h) @ self._p
-            self._p = 0.5 * (self._p + self._p.T)
+            self._correct(offset_m, heading_rad)
         elif self._since_camera_s > cfg.max_camera_gap_s:
             self.reset()
             return LaneFilterState(math.nan, math.nan, 0.0)
         return self.state
 
+    def _predict(self, v: float, t: float, sideslip: float, heading_rate: float) -> None:
+        """x+ = F x + d, P+ = F P F^T + Q t with F = [[1, vT, -vT^2/2], [0, 1, -T], [0, 0, 1]]
+        (eq. 3.17-3.18, exact for inputs held over the step)."""
+        a, b = v * t, -0.5 * v * t * t
+        x0, x1, x2 = self._x
+        self._x = (x0 + a * x1 + b * x2 + a * sideslip - b * heading_rate,
+                   x1 - t * x2 + t * heading_rate, x2)  # fmt: skip
+        p00, p01, p02, p11, p12, p22 = self._p
+        f00, f01, f02 = p00 + a * p01 + b * p02, p01 + a * p11 + b * p12, p02 + a * p12 + b * p22
+        f11, f12 = p11 - t * p12, p12 - t * p22  # rows 0 and 1 of F P (row 2 is P's)
+        q0, q1, q2 = self._q_rate
+        self._p = (f00 + a * f01 + b * f02 + q0 * t, f01 - t * f02, f02,
+                   f11 - t * f12 + q1 * t, f12, p22 + q2 * t)  # fmt: skip
+
+    def _correct(self, offset_m: float, heading_rad: float) -> None:
+        """The camera's update: H = [I2 0], K = P H^T S^-1, P+ = (I - K H) P, symmetrised."""
+        p00, p01, p02, p11, p12, p22 = self._p
+        s00, s11 = p00 + self._r[0], p11 + self._r[1]
+        det = s00 * s11 - p01 * p01
+        i00, i01, i11 = s11 / det, -p01 / det, s00 / det  # S^-1
+        ph = ((p00, p01), (p01, p11), (p02, p12))  # P H^T
+        k = [(pa * i00 + pb * i01, pa * i01 + pb * i11) for pa, pb in ph]
+        x0, x1, x2 = self._x
+        y0, y1 = offset_m - x0, heading_rad - x1
+        self._x = (x0 + k[0][0] * y0 + k[0][1] * y1, x1 + k[1][0] * y0 + k[1][1] * y1,
+                   x2 + k[2][0] * y0 + k[2][1] * y1)  # fmt: skip
+        rows = ((p00, p01, p02), (p01, p11, p12))  # H P
+
+        def entry(i: int, j: int, pij: float) -> float:
+            return pij - k[i][0] * rows[0][j] - k[i][1] * rows[1][j]
+
+        self._p = (entry(0, 0, p00), 0.5 * (entry(0, 1, p01) + entry(1, 0, p01)),
+                   0.5 * (entry(0, 2, p02) + entry(2, 0, p02)), entry(1, 1, p11),
+                   0.5 * (entry(1, 2, p12) + entry(2, 1, p12)), entry(2, 2, p22))  # fmt: skip
+
     @property
     def state(self) -> LaneFilterState:
-        x = self._x if self._x is not None else np.zeros(3)
+        x = self._x if self._x is not None else (0.0, 0.0, 0.0)
         return LaneFilterState(float(x[0]), float(x[1]), float(x[2]))

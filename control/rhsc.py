@@ -203,8 +203,9 @@ class RhscQp:
         reference, previous command] (precomputed per speed, one product per solve): rows
         q_u (the plan's linear cost), e_y free response (the offset limits), s_{N-1} free
         response (the terminal constraint); and X = [Phi Psi Gamma] [x0, W, U]. A steering
-        disturbance d adds to every command: its column of each map (`_maps_d`, `_states_d`,
-        the maps applied to Gamma 1) is added only when d != 0."""
+        disturbance d adds to every command: its column of the maps (`_maps_d`, the maps
+        applied to Gamma 1) is added only when d != 0; it is the last column of `_post_map`,
+        which gives the states and the sliding values from [x0, W, U, d] in one product."""
         cfg, n_u = self.cfg, self.n_u
         free = np.hstack([phi, psi])  # h = free @ [x0, W]: the free response
         q_of_h = 2.0 * (self._gs.T @ self._ms)
@@ -217,10 +218,11 @@ class RhscQp:
         maps[n_u : 2 * n_u, : free.shape[1]] = free[self._ey_rows]
         maps[2 * n_u, : free.shape[1]] = self._ms[-1] @ free
         self._maps = maps
-        self._states_map = np.hstack([free, gam])
         ones = gam.sum(axis=1)  # the states' response to d on every command (Gamma 1)
-        self._states_d = ones
         self._maps_d = np.concatenate((q_of_h @ ones, ones[self._ey_rows], [self._ms[-1] @ ones]))
+        # after the solve, [states (row-major); sliding] = post @ [x0, W, U, d] in one product
+        states_map = np.hstack([free, gam, ones[:, None]])
+        self._post_map = np.vstack([states_map, self._ms @ states_map])
 
     def problem(
         self,
@@ -283,18 +285,17 @@ class RhscQp:
         x, solved, status, iterations = self._solver.solve()
         # late on CPU time, not wall time (RhscConfig.time_budget_s): the same seed gives the
         # same run however loaded the machine is
-        late = time.thread_time() - c0 > cfg.time_budget_s
+        c1 = time.thread_time()
+        late = c1 - c0 > cfg.time_budget_s
         plan = x[:n_u].copy()
-        ok = solved and math.isfinite(plan.sum())  # a NaN or an infinity makes the sum one
+        ok = solved and not late and all(map(math.isfinite, plan.tolist()))
         status = "late" if late else status
-        ok = ok and not late
         if ok:
             self._prev_z = x.copy()
-            states = self._states_map.dot(np.concatenate((v[: -n_u - 1], plan)))
-            if d != 0.0:
-                states += d * self._states_d
-            states = states.reshape(n_u + 1, -1)
-            sliding = self._ms.dot(states.ravel())
+            n_in = v.size - n_u - 1  # x0 and W, the start of v
+            post = self._post_map.dot(np.concatenate((v[:n_in], plan, (d,))))
+            n_states = post.size - n_u
+            states, sliding = post[:n_states].reshape(n_u + 1, -1), post[n_states:]
         else:
             plan = np.full(n_u, np.nan)
             states = np.full((n_u + 1, prob.x0.size), np.nan)
@@ -307,7 +308,7 @@ class RhscQp:
             ok=ok,
             iterations=iterations,
             solve_time_s=time.perf_counter() - t0,
-            cpu_time_s=time.thread_time() - c0,
+            cpu_time_s=c1 - c0,
         )
 
     def reset_warm_start(self, plan: np.ndarray) -> None:

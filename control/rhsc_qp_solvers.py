@@ -132,8 +132,11 @@ class DaqpSolver:
             self._model.update(H=self._hess, A=self._a_general)
 
     def set_vectors(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        if self._model is not None and self._in_order:  # the RHSC's rows are DAQP's
+            self._model.update(f=q, bupper=hi, blower=lo)  # DAQP copies them in
+            return
         self._q[:] = q
-        if self._in_order:  # the caller's rows are DAQP's (the RHSC's are)
+        if self._in_order:
             self._lo[:], self._hi[:] = lo, hi
         else:
             lo.take(self._order, out=self._lo)

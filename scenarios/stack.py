@@ -106,6 +106,7 @@ class LaneKeepingLateral:
 
     def __init__(self, keeper) -> None:
         self._keeper = keeper
+        self._reused: tuple[object, dict[str, float], np.ndarray] | None = None
 
     def step(self, inputs: LateralInputs) -> LateralOutput:
         estimate = inputs.estimate
@@ -131,23 +132,29 @@ class LaneKeepingLateral:
             yaw_rate_radps=yaw_rate,
             sideslip_rad=sideslip,
         )
-        details = {
-            "target_offset_m": 0.0,
-            "control_error_m": out.control_error_m,
-            "sliding_first": float(out.sliding[0]) if out.sliding.size else math.nan,
-            "bank_feedforward_deg": math.degrees(float(out.bank_horizon_rad[0])),
-            "offset_integral_ms": out.offset_integral_ms,
-            "solve_ms": 1e3 * out.solve_time_s,
-            "fallback": 1.0 if out.fallback else 0.0,
-            "lane_lost": 1.0 if lane_lost else 0.0,  # the keeper dead-reckons, then falls back
-            "yaw_rate_from_estimate": 1.0 if yaw_from_estimate else 0.0,
-        }
-        path = np.empty((out.predicted_x_m.size, 2))  # [x, y] rows, as np.stack(axis=-1)
-        path[:, 0], path[:, 1] = out.predicted_x_m, out.predicted_y_m
+        if self._reused is not None and self._reused[0] is out:  # a held step: the same output
+            _, base, path = self._reused
+        else:
+            base = {
+                "target_offset_m": 0.0,
+                "control_error_m": out.control_error_m,
+                "sliding_first": float(out.sliding[0]) if out.sliding.size else math.nan,
+                "bank_feedforward_deg": math.degrees(float(out.bank_horizon_rad[0])),
+                "offset_integral_ms": out.offset_integral_ms,
+                "solve_ms": 1e3 * out.solve_time_s,
+                "fallback": 1.0 if out.fallback else 0.0,
+            }
+            path = np.empty((out.predicted_x_m.size, 2))  # [x, y] rows, as np.stack(axis=-1)
+            path[:, 0], path[:, 1] = out.predicted_x_m, out.predicted_y_m
+            path = path.ravel()
+            self._reused = (out, base, path)
+        details = dict(base)
+        details["lane_lost"] = 1.0 if lane_lost else 0.0  # the keeper dead-reckons, then falls back
+        details["yaw_rate_from_estimate"] = 1.0 if yaw_from_estimate else 0.0
         return LateralOutput(
             road_wheel_angle_rad=out.road_wheel_angle_rad,
             details=details,
-            vectors={"control/predicted_path_lane_frame": path.ravel()},
+            vectors={"control/predicted_path_lane_frame": path},
         )
 
 
