@@ -25,6 +25,8 @@ import numpy as np
 from mjdrive.control.lane_error_model import STATE_NAMES, ErrorModel, discretise_zoh, error_model
 from mjdrive.control.lateral_models import LateralParams, yaw_mode_damping, yaw_mode_frequency
 from mjdrive.control.rhsc_config import RhscConfig
+from mjdrive.control.rhsc_native import RhscKernels
+from mjdrive.control.rhsc_native import library as rhsc_library
 from mjdrive.control.rhsc_problem import (
     RhscProblem,
     RhscSolution,
@@ -42,7 +44,7 @@ class RhscQp:
     _SIZED = (
         "n_u", "step_s", "n_z", "_prev_z", "_p_mask", "_a_mask", "_diff", "_r_rows",
         "_ey_rows", "_solver", "_templates_for", "_q", "_lo", "_hi", "_first_step", "_shifted",
-        "_shift_index",
+        "_shift_index", "_kernels",
     )  # fmt: skip
 
     def __init__(
@@ -57,6 +59,9 @@ class RhscQp:
         self.manifold_speed_mps = manifold_speed(p, config)  # V_s of `hold_manifold_distance`
         self.rho = config.rho  # per step at the current speed (`rho_at`)
         self.builds = 0  # horizon sizes built (each once: a switch back reuses the cache)
+        # the per-solve vector work: "compiled" (control.rhsc_native) or "python" (numpy)
+        self._library = rhsc_library()
+        self.compute_path = "compiled" if self._library is not None else "python"
         self._build_size(config.prediction_step_s, config.horizon_steps)
         self.set_speed(max(1.0, config.min_speed_mps))
 
@@ -93,6 +98,8 @@ class RhscQp:
         self._q = self._lo = self._hi = self._shifted = np.zeros(0)  # `_set_templates`
         self._first_step = 0.0
         self._shift_index = np.zeros(0, dtype=int)
+        lib = self._library
+        self._kernels = RhscKernels(lib, n=n_u, nx=n_x) if lib is not None else None
 
     def _switch_size(self, step_s: float, n_u: int) -> None:
         """Store this size's structures, swap in those of (step_s, n_u) (built on first use),
@@ -197,6 +204,8 @@ class RhscQp:
         self._first_step = step[0]  # the rate limit around the previous command
         self._shifted = np.zeros(self.n_z)  # warm start: the plan shifted, slacks zero
         self._shift_index = np.minimum(np.arange(1, n_u + 1), n_u - 1)  # 1..N-1, N-1
+        if self._kernels is not None:
+            self._kernels.bind_vectors(self._q, self._lo, self._hi)
 
     def _build_maps(self, phi: np.ndarray, gam: np.ndarray, psi: np.ndarray) -> None:
         """The per-solve data as linear maps of v = [x0, exogenous (row-major), yaw-rate
@@ -223,6 +232,8 @@ class RhscQp:
         # after the solve, [states (row-major); sliding] = post @ [x0, W, U, d] in one product
         states_map = np.hstack([free, gam, ones[:, None]])
         self._post_map = np.vstack([states_map, self._ms @ states_map])
+        if self._kernels is not None:
+            self._kernels.bind_maps(maps=maps, maps_d=self._maps_d, post=self._post_map)
 
     def problem(
         self,
@@ -262,21 +273,28 @@ class RhscQp:
         assert self._solver is not None
         if self._templates_for != (self.max_angle, self.max_rate):
             self._set_templates()
-        prev = prob.previous_command_rad
-        v = np.concatenate((prob.x0, prob.exogenous.ravel(), prob.yaw_rate_ref, (prev,)))
-        data = self._maps.dot(v)  # q_u, free e_y, free s_{N-1} (`_build_maps`)
-        d = prob.steer_disturbance_rad
-        if d != 0.0:
-            data += d * self._maps_d
+        prev, d = prob.previous_command_rad, prob.steer_disturbance_rad
         q, lo, hi = self._q, self._lo, self._hi  # written in place (`_set_templates`)
-        q[:n_u] = data[:n_u]
-        hey = data[n_u : 2 * n_u]
-        lo[2 * n_u] = prev - self._first_step  # the rate limit around the previous command
-        hi[2 * n_u] = prev + self._first_step
-        np.subtract(-cfg.max_offset_m, hey, out=lo[4 * n_u : 5 * n_u])
-        np.subtract(cfg.max_offset_m, hey, out=hi[3 * n_u : 4 * n_u])
-        if cfg.terminal_sliding:
-            lo[-1] = hi[-1] = -data[-1]
+        kernels = self._kernels
+        if kernels is not None:
+            kernels.vectors(
+                x0=prob.x0, exogenous=prob.exogenous, yaw_rate_ref=prob.yaw_rate_ref,
+                previous=prev, disturbance=d, first_step=self._first_step,
+                max_offset=cfg.max_offset_m, terminal=cfg.terminal_sliding,
+            )  # fmt: skip
+        else:
+            v = np.concatenate((prob.x0, prob.exogenous.ravel(), prob.yaw_rate_ref, (prev,)))
+            data = self._maps.dot(v)  # q_u, free e_y, free s_{N-1} (`_build_maps`)
+            if d != 0.0:
+                data += d * self._maps_d
+            q[:n_u] = data[:n_u]
+            hey = data[n_u : 2 * n_u]
+            lo[2 * n_u] = prev - self._first_step  # the rate limit around the previous command
+            hi[2 * n_u] = prev + self._first_step
+            np.subtract(-cfg.max_offset_m, hey, out=lo[4 * n_u : 5 * n_u])
+            np.subtract(cfg.max_offset_m, hey, out=hi[3 * n_u : 4 * n_u])
+            if cfg.terminal_sliding:
+                lo[-1] = hi[-1] = -data[-1]
         self._solver.set_vectors(q, lo, hi)
         if self._solver.primal_warm_start:  # OSQP; DAQP starts from its working set
             shifted = self._shifted  # the plan shifted by one (its last command held), slacks 0
@@ -292,8 +310,11 @@ class RhscQp:
         status = "late" if late else status
         if ok:
             self._prev_z = x.copy()
-            n_in = v.size - n_u - 1  # x0 and W, the start of v
-            post = self._post_map.dot(np.concatenate((v[:n_in], plan, (d,))))
+            if kernels is not None:
+                post = kernels.post(plan, d)
+            else:
+                n_in = v.size - n_u - 1  # x0 and W, the start of v
+                post = self._post_map.dot(np.concatenate((v[:n_in], plan, (d,))))
             n_states = post.size - n_u
             states, sliding = post[:n_states].reshape(n_u + 1, -1), post[n_states:]
         else:

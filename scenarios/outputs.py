@@ -114,6 +114,8 @@ def write_outputs(
     metrics["plant_path"] = result.plant_path
     if result.lead_path:  # 1.0: the compiled lead kernels ran, 0.0: the Python paths
         metrics["lead_kernels_compiled"] = float(result.lead_path == "compiled")
+    if result.lateral_path:  # 1.0: the RHSC's compiled vector kernels ran, 0.0: numpy
+        metrics["rhsc_kernels_compiled"] = float(result.lateral_path == "compiled")
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]

@@ -82,6 +82,7 @@ class RunResult:
     end_reason: str = "duration"  # scenarios.run_end.REASONS
     plant_path: str = ""  # Plant.compute_path: which plant code ran
     lead_path: str = ""  # the lead predictor's compute_path ("" without one)
+    lateral_path: str = ""  # the RHSC's vector kernels: "compiled" or "python" ("" without)
 
 
 class ScenarioRun:
@@ -228,6 +229,7 @@ class ScenarioRun:
         result.trace.static["ego_geometry"] = ego_geometry(self.plant)  # for the 3D recording
         result.plant_path = self.plant.compute_path
         result.lead_path = str(getattr(self.lead_estimator, "compute_path", ""))
+        result.lateral_path = str(getattr(self.lateral, "compute_path", ""))
         self.last_result = result
         started = time.perf_counter()
         try:

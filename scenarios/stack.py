@@ -108,6 +108,11 @@ class LaneKeepingLateral:
         self._keeper = keeper
         self._reused: tuple[object, dict[str, float], np.ndarray] | None = None
 
+    @property
+    def compute_path(self) -> str:
+        """The RHSC's vector kernels ("compiled" or "python"); "" for the LQR keeper."""
+        return str(getattr(getattr(self._keeper, "qp", None), "compute_path", ""))
+
     def step(self, inputs: LateralInputs) -> LateralOutput:
         estimate = inputs.estimate
         bank = getattr(estimate, "bank_rad", None)
