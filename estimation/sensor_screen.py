@@ -69,6 +69,8 @@ class SensorScreen:
         self._frozen = [False] * n
         self._frozen_after = max(1, round(cfg.frozen_s * cfg.rate_hz))
         self._live_need = cfg.live_fraction  # times the ring's fill
+        self._tolerance_mps = cfg.wheel_tolerance_mps
+        self._tolerance_ratio = cfg.wheel_tolerance_ratio
         self.flags: tuple[str, ...] = ()
 
     def _frozen_check(self, k: int, value: float) -> bool:
@@ -101,15 +103,20 @@ class SensorScreen:
 
     def _wheel_outliers(self, wheels: list[float], complete: bool) -> list[int]:
         """The one wheel far from the median of the others (`complete`: all four finite)."""
-        cfg = self.config
+        tolerance_mps, ratio = self._tolerance_mps, self._tolerance_ratio
         if complete:
             # all four finite: the median of the other three is the 3rd smallest of the four
             # for a wheel below it, else the 2nd (equal values where both apply)
-            _, low, high, _ = sorted(wheels)
+            lowest, low, high, highest = sorted(wheels)
+            # every wheel and its reference lie in [lowest, highest] and every tolerance is at
+            # least the one of the smaller reference: a spread within that clears all four
+            # (rounding is monotonic, so the float test implies each wheel's own)
+            if highest - lowest <= tolerance_mps + ratio * min(abs(low), abs(high)):
+                return []
             bad = []
             for i, w in enumerate(wheels):
                 ref = high if w < high else low
-                if abs(w - ref) > cfg.wheel_tolerance_mps + cfg.wheel_tolerance_ratio * abs(ref):
+                if abs(w - ref) > tolerance_mps + ratio * abs(ref):
                     bad.append(i)
             return bad if len(bad) == 1 else []
         bad = []
@@ -118,7 +125,7 @@ class SensorScreen:
             if len(others) < 2 or not isfinite(wheels[i]):
                 continue
             ref = statistics.median(others)
-            tolerance = cfg.wheel_tolerance_mps + cfg.wheel_tolerance_ratio * abs(ref)
+            tolerance = tolerance_mps + ratio * abs(ref)
             if abs(wheels[i] - ref) > tolerance:
                 bad.append(i)
         return bad if len(bad) == 1 else []  # two or more disagreeing: cannot tell which
@@ -130,6 +137,9 @@ class SensorScreen:
         values = (fx, fy, fz, float(sample.yaw_rate_radps), float(sample.roll_rate_radps))
         changes: dict[str, float] = {}
         lasts, frozen, window = self._last, self._frozen, self._window
+        repeats, rings, positions, filled, counts = (
+            self._repeats, self._ring, self._pos, self._filled, self._changed_count
+        )  # fmt: skip
         for k, value in enumerate(values):
             if not isfinite(value):
                 flags.append(f"{_NAMES[k]} missing")
@@ -139,15 +149,15 @@ class SensorScreen:
                 # the usual sample, `_frozen_check` inlined: a moving channel, not frozen; its
                 # repeat run restarts and the liveness ring takes a 1
                 lasts[k] = value
-                self._repeats[k] = 0
-                ring, pos, count = self._ring[k], self._pos[k], self._changed_count[k]
-                if self._filled[k] == window:
+                repeats[k] = 0
+                ring, pos, count = rings[k], positions[k], counts[k]
+                if filled[k] == window:
                     count -= ring[pos]
                 else:
-                    self._filled[k] += 1
+                    filled[k] += 1
                 ring[pos] = 1
-                self._pos[k] = pos + 1 if pos + 1 < window else 0
-                self._changed_count[k] = count + 1
+                positions[k] = pos + 1 if pos + 1 < window else 0
+                counts[k] = count + 1
             elif self._frozen_check(k, value):
                 name = _NAMES[k]
                 flags.append(f"{name} frozen")
@@ -165,9 +175,10 @@ class SensorScreen:
         for i in outliers:
             flags.append(f"wheel_speed {WHEEL_ORDER[i]} implausible")
             wheels[i] = math.nan
-        self.flags = tuple(flags)
         if not flags:
+            self.flags = ()
             return sample
+        self.flags = tuple(flags)
         return dataclasses.replace(
             sample,
             specific_force_mps2=force,

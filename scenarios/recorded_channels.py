@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from mjdrive.scenarios.trace import Trace
+from mjdrive.scenarios.trace import Trace, pair_channel_names
 from mjdrive.vehicle.bus import as_floats
 
 DEG = 180.0 / math.pi
@@ -34,43 +34,57 @@ def record_row(
     station = truth.station_m
     heading_error = truth.heading_error_rad - lane.heading_at(station)  # to the lane's centre
     offset = truth.lateral_offset_m - lane.centre_at(station)
-    s = trace.scalar
-    s("truth/station_m", station)
-    s("truth/lateral_offset_m", offset)
-    s("truth/heading_error_deg", heading_error * DEG)
-    s("truth/x_m", truth.x_m)
-    s("truth/y_m", truth.y_m)
-    s("truth/z_m", truth.z_m)
-    s("truth/speed_kph", truth.speed_mps * KPH_PER_MPS)
-    s("truth/ax_mps2", truth.ax_mps2)
-    s("truth/ay_mps2", truth.ay_mps2)
-    s("truth/road_wheel_angle_deg", truth.road_wheel_angle_rad * DEG)
-    s("truth/steering_wheel_deg", truth.road_wheel_angle_rad * steering_ratio * DEG)
-    s("truth/engine_speed_rpm", truth.engine_speed_radps * 60.0 / (2.0 * math.pi))
-    s("truth/gear", truth.gear)
-    s("truth/fuel_rate_gps", truth.fuel_rate_gps)
+    scalars = trace.scalars  # each group's channels in one call, in the order of _*_NAMES
+    scalars(
+        _TRUTH_NAMES,
+        (
+            station,
+            offset,
+            heading_error * DEG,
+            truth.x_m,
+            truth.y_m,
+            truth.z_m,
+            truth.speed_mps * KPH_PER_MPS,
+            truth.ax_mps2,
+            truth.ay_mps2,
+            truth.road_wheel_angle_rad * DEG,
+            truth.road_wheel_angle_rad * steering_ratio * DEG,
+            truth.engine_speed_radps * 60.0 / (2.0 * math.pi),
+            truth.gear,
+            truth.fuel_rate_gps,
+        ),
+    )
     loads = as_floats(truth.wheel_normal_load_n)
     names = (
         _LOAD_NAMES if len(loads) == 4 else [f"truth/normal_load_{i}_n" for i in range(len(loads))]
     )
-    for name, load in zip(names, loads, strict=True):
-        s(name, load)
+    scalars(names, loads)
     if sample is not None:
         ax, ay = as_floats(sample.specific_force_mps2)[:2]
-        s("sensors/ax_mps2", ax)
-        s("sensors/ay_mps2", ay)
-        s("sensors/yaw_rate_degps", sample.yaw_rate_radps * DEG)
-        s("sensors/steering_wheel_deg", sample.steering_wheel_angle_rad * DEG)
-        s("sensors/engine_torque_nm", sample.engine_torque_nm)
-        s("sensors/brake_pressure_bar", sample.brake_pressure_bar)
-        s("sensors/wheel_speed_mean_kph", _nanmean(sample.wheel_speed_mps) * KPH_PER_MPS)
+        scalars(
+            _SENSOR_NAMES,
+            (
+                ax,
+                ay,
+                sample.yaw_rate_radps * DEG,
+                sample.steering_wheel_angle_rad * DEG,
+                sample.engine_torque_nm,
+                sample.brake_pressure_bar,
+                _nanmean(sample.wheel_speed_mps) * KPH_PER_MPS,
+            ),
+        )
     if command is not None:
-        s("commands/steering_wheel_deg", command.road_wheel_angle_rad * steering_ratio * DEG)
-        s("commands/throttle", command.throttle)
-        s("commands/brake_pressure_bar", command.brake_pressure_bar)
-    s("commands/acceleration_mps2", accel_cmd_mps2)
-    for key, value in lateral_details.items():
-        s(_CONTROL_NAMES.get(key) or _control_name(key), value)
+        scalars(
+            _COMMAND_NAMES,
+            (
+                command.road_wheel_angle_rad * steering_ratio * DEG,
+                command.throttle,
+                command.brake_pressure_bar,
+            ),
+        )
+    trace.scalar("commands/acceleration_mps2", accel_cmd_mps2)
+    keys = tuple(lateral_details)
+    scalars(_DETAIL_NAMES.get(keys) or _detail_names(keys), lateral_details.values())
     _record_pairs(trace, truth, estimate)
     if pose is not None:
         trace.vector("pose/body", np.concatenate([pose.body_position_m, pose.body_quat_wxyz]))
@@ -82,40 +96,44 @@ def record_row(
 
 def _record_pairs(trace: Trace, truth, estimate) -> None:
     """Every quantity the stack estimates, beside its truth (always logged, NaN if no estimate)."""
-    truth_values = {
-        "grade_deg": truth.road_grade_rad * DEG,
-        "bank_deg": truth.road_bank_rad * DEG,
-        "roll_deg": truth.roll_rad * DEG,
-        "bank_plus_roll_deg": (truth.road_bank_rad + truth.roll_rad) * DEG,
-        "vx_mps": truth.vx_mps,
-        "vy_mps": truth.vy_mps,
-        "yaw_rate_degps": truth.yaw_rate_radps * DEG,
-        "sideslip_deg": truth.sideslip_rad * DEG,
-    }
+    truth_values = (
+        truth.road_grade_rad * DEG,
+        truth.road_bank_rad * DEG,
+        truth.roll_rad * DEG,
+        (truth.road_bank_rad + truth.roll_rad) * DEG,
+        truth.vx_mps,
+        truth.vy_mps,
+        truth.yaw_rate_radps * DEG,
+        truth.sideslip_rad * DEG,
+    )
     if estimate is None or not hasattr(estimate, "grade_rad"):
-        for name, value in truth_values.items():
-            trace.scalar(f"truth/{name}", value)
+        trace.scalars(_TRUTH_PAIR_NAMES, truth_values)
         return
-    estimates = {
-        "grade_deg": estimate.grade_rad * DEG,
-        "bank_deg": estimate.bank_rad * DEG,
-        "roll_deg": estimate.roll_rad * DEG,
-        "bank_plus_roll_deg": (estimate.bank_rad + estimate.roll_rad) * DEG,
-        "vx_mps": estimate.vx_mps,
-        "vy_mps": estimate.vy_mps,
-        "yaw_rate_degps": estimate.yaw_rate_radps * DEG,
-        "sideslip_deg": estimate.sideslip_rad * DEG,
-    }
-    stds = _estimate_stds(estimate)
-    for name, value in truth_values.items():
-        trace.pair(name, estimate=estimates[name], truth=value, std=stds.get(name, np.nan))
-    innovation_std = getattr(estimate, "innovation_std", {})
-    for key, value in getattr(estimate, "innovation", {}).items():
-        names, scale = _INNOVATION_NAMES.get(key) or _innovation_names(key)
-        std = innovation_std.get(key, np.nan)
-        trace.scalar(names[0], scale * value)
-        trace.scalar(names[1], 3.0 * scale * std)
-        trace.scalar(names[2], -3.0 * scale * std)
+    estimates = (
+        estimate.grade_rad * DEG,
+        estimate.bank_rad * DEG,
+        estimate.roll_rad * DEG,
+        (estimate.bank_rad + estimate.roll_rad) * DEG,
+        estimate.vx_mps,
+        estimate.vy_mps,
+        estimate.yaw_rate_radps * DEG,
+        estimate.sideslip_rad * DEG,
+    )
+    # `trace.pair(name, estimate=e, truth=t, std=s)` of each, in order: (e, t, s) per pair
+    values = [math.nan] * len(_PAIR_CHANNELS)
+    values[0::3], values[1::3], values[2::3] = estimates, truth_values, _estimate_stds(estimate)
+    trace.scalars(_PAIR_CHANNELS, values)
+    innovation = getattr(estimate, "innovation", {})
+    if innovation:
+        nan = math.nan
+        innovation_std = getattr(estimate, "innovation_std", {})
+        keys = tuple(innovation)
+        channels = _INNOVATION_ROWS.get(keys) or _innovation_rows(keys)
+        values = []
+        for (key, scale), value in zip(channels[1], innovation.values(), strict=True):
+            std = innovation_std.get(key, nan)
+            values += (scale * value, 3.0 * scale * std, -3.0 * scale * std)
+        trace.scalars(channels[0], values)
 
 
 # Innovation keys of estimation.estimate_builder.MEASUREMENT_KEYS -> channel name with its unit,
@@ -130,14 +148,52 @@ INNOVATION_CHANNELS = {
 }
 
 
+_TRUTH_NAMES = tuple(
+    f"truth/{name}"
+    for name in (
+        "station_m", "lateral_offset_m", "heading_error_deg", "x_m", "y_m", "z_m", "speed_kph",
+        "ax_mps2", "ay_mps2", "road_wheel_angle_deg", "steering_wheel_deg", "engine_speed_rpm",
+        "gear", "fuel_rate_gps",
+    )
+)  # fmt: skip
 _LOAD_NAMES = tuple(f"truth/normal_load_{i}_n" for i in range(4))
-_CONTROL_NAMES: dict[str, str] = {}  # controller detail key -> channel name, made once
+_SENSOR_NAMES = tuple(
+    f"sensors/{name}"
+    for name in (
+        "ax_mps2", "ay_mps2", "yaw_rate_degps", "steering_wheel_deg", "engine_torque_nm",
+        "brake_pressure_bar", "wheel_speed_mean_kph",
+    )
+)  # fmt: skip
+_COMMAND_NAMES = ("commands/steering_wheel_deg", "commands/throttle", "commands/brake_pressure_bar")
+# the estimate/truth pairs: their names, and the flat (estimate, truth, std) channels of each
+_PAIR_KEYS = (
+    "grade_deg", "bank_deg", "roll_deg", "bank_plus_roll_deg", "vx_mps", "vy_mps",
+    "yaw_rate_degps", "sideslip_deg",
+)  # fmt: skip
+_TRUTH_PAIR_NAMES = tuple(f"truth/{name}" for name in _PAIR_KEYS)
+_PAIR_CHANNELS = tuple(channel for name in _PAIR_KEYS for channel in pair_channel_names(name))
+_DETAIL_NAMES: dict[tuple[str, ...], tuple[str, ...]] = {}  # controller detail keys -> channels
+# innovation keys -> (their value and +-3 sigma channels, flat; (key, display factor) of each)
+_INNOVATION_ROWS: dict[tuple[str, ...], tuple[tuple[str, ...], tuple[tuple[str, float], ...]]] = {}
 _INNOVATION_NAMES: dict[str, tuple[tuple[str, str, str], float]] = {}
 
 
-def _control_name(key: str) -> str:
-    name = _CONTROL_NAMES[key] = f"control/{key}"
-    return name
+def _detail_names(keys: tuple[str, ...]) -> tuple[str, ...]:
+    """The channel names (`control/<key>`) of a controller's detail keys, made once per set."""
+    names = _DETAIL_NAMES[keys] = tuple(f"control/{key}" for key in keys)
+    return names
+
+
+def _innovation_rows(
+    keys: tuple[str, ...],
+) -> tuple[tuple[str, ...], tuple[tuple[str, float], ...]]:
+    """The flat channel names and (key, factor) pairs of a set of innovation keys."""
+    entries = [_INNOVATION_NAMES.get(key) or _innovation_names(key) for key in keys]
+    rows = _INNOVATION_ROWS[keys] = (
+        tuple(name for names, _ in entries for name in names),
+        tuple((key, scale) for key, (_, scale) in zip(keys, entries, strict=True)),
+    )
+    return rows
 
 
 def _innovation_names(key: str) -> tuple[tuple[str, str, str], float]:
@@ -162,24 +218,24 @@ def _nanmean(values) -> float:
     return total / count if count else math.nan
 
 
-def _estimate_stds(estimate) -> dict[str, float]:
-    """1-sigma of each recorded estimate from the filter's covariance (`estimate.std`, in SI),
-    in the channel's display unit. Side-slip beta = atan(vy / vx) (eq. 2.37) takes the
-    first-order propagation of the vx and vy sigmas (their cross-covariance is not exported)."""
+def _estimate_stds(estimate) -> tuple[float, ...]:
+    """1-sigma of each recorded estimate (in `_PAIR_KEYS` order) from the filter's covariance
+    (`estimate.std`, in SI), in the channel's display unit; NaN where the filter gives none.
+    Side-slip beta = atan(vy / vx) (eq. 2.37) takes the first-order propagation of the vx and vy
+    sigmas (their cross-covariance is not exported)."""
     std = getattr(estimate, "std", {}) or {}
     nan = math.nan
-    out = {
-        "grade_deg": std.get("grade_rad", nan) * DEG,
-        "bank_deg": std.get("bank_rad", nan) * DEG,
-        "roll_deg": std.get("roll_rad", nan) * DEG,
-        "bank_plus_roll_deg": std.get("bankroll_rad", nan) * DEG,
-        "vx_mps": std.get("vx_mps", nan),
-        "vy_mps": std.get("vy_mps", nan),
-        "yaw_rate_degps": std.get("yaw_rate_radps", nan) * DEG,
-    }
+    s_vx, s_vy = std.get("vx_mps", nan), std.get("vy_mps", nan)
     vx, vy = estimate.vx_mps, estimate.vy_mps
     speed2 = vx * vx + vy * vy
-    if speed2 > 1e-6:
-        s_vx, s_vy = std.get("vx_mps", nan), std.get("vy_mps", nan)
-        out["sideslip_deg"] = DEG * math.hypot(vy * s_vx, vx * s_vy) / speed2
-    return out
+    sideslip = DEG * math.hypot(vy * s_vx, vx * s_vy) / speed2 if speed2 > 1e-6 else nan
+    return (
+        std.get("grade_rad", nan) * DEG,
+        std.get("bank_rad", nan) * DEG,
+        std.get("roll_rad", nan) * DEG,
+        std.get("bankroll_rad", nan) * DEG,
+        s_vx,
+        s_vy,
+        std.get("yaw_rate_radps", nan) * DEG,
+        sideslip,
+    )

@@ -9,38 +9,65 @@ from its compiled model, `scenarios.ego_geometry`). Rows are appended at the rec
 channel missing in a row is NaN.
 
 Storage is compact (issue 15: a run's memory must not grow beyond a small cost per simulated
-second): every scalar column and every vector channel is a growing `array.array('d')`, 8 bytes
-a value (a list of Python floats costs 32), and a row touches only the channels it logs.
+second): values live in growing `array.array('d')`s, 8 bytes a value (a list of Python floats
+costs 32), and a row stores only the channels it logs. A row collects its names (one entry per
+`scalar`/`scalars`/`pair` call) and values in two lists, without a dict; it is then stored
+row-major under its layout (those names, in order: a channel logged twice in a row keeps its
+first place and its last value, as a dict would), one `extend` of its values plus its row number
+(the usual row has the previous row's layout: no lookup), and `column()` gathers a channel's
+values from the layouts that hold it, NaN elsewhere.
 """
 
 from __future__ import annotations
 
-import math
 from array import array
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import numpy as np
 
-_NAN_BLOCK = array("d", [math.nan]) * 1024
-
-
 _PAIR_NAMES: dict[str, tuple[str, str, str]] = {}
 
 
-def _pair_names(name: str) -> tuple[str, str, str]:
-    """The channel names of `Trace.pair(name)` (made once per name)."""
-    names = _PAIR_NAMES[name] = (
-        f"pairs/{name}/estimate",
-        f"pairs/{name}/truth",
-        f"pairs/{name}/std",
-    )
+def pair_channel_names(name: str) -> tuple[str, str, str]:
+    """The channel names of `Trace.pair(name)`: estimate, truth, std (made once per name)."""
+    names = _PAIR_NAMES.get(name)
+    if names is None:
+        names = _PAIR_NAMES[name] = (
+            f"pairs/{name}/estimate",
+            f"pairs/{name}/truth",
+            f"pairs/{name}/std",
+        )
     return names
 
 
-def _pad(column: array, length: int) -> None:
-    """Extend `column` with NaN up to `length` values."""
-    while len(column) < length:
-        column.extend(_NAN_BLOCK[: length - len(column)])
+class _Layout:
+    """The rows that logged one tuple of channel names: their row numbers and their values,
+    row-major (`values[r * width + j]` is channel j of the layout's r-th row)."""
+
+    __slots__ = ("index", "take", "rows", "values")
+
+    def __init__(self, key: tuple[str | tuple[str, ...], ...]) -> None:
+        flat = [n for item in key for n in ((item,) if isinstance(item, str) else item)]
+        last: dict[str, int] = {}
+        for k, name in enumerate(flat):
+            last[name] = k  # a repeated name: its first place, its last value
+        self.index = {name: j for j, name in enumerate(last)}
+        # the row's values to keep (None: all, no channel repeated)
+        self.take = None if len(last) == len(flat) else list(last.values())
+        self.rows = array("q")
+        self.values = array("d")
+
+    def store(self, row: int, values: list[float]) -> None:
+        self.rows.append(row)
+        take = self.take
+        self.values.extend(values if take is None else [values[k] for k in take])
+
+    def column(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """(row numbers, values of channel j) of this layout's rows (copies)."""
+        rows = np.frombuffer(self.rows, dtype=np.int64).copy()
+        values = np.frombuffer(self.values, dtype=float).reshape(rows.size, len(self.index))
+        return rows, values[:, j].copy()
 
 
 class _VectorChannel:
@@ -83,13 +110,17 @@ class _VectorChannel:
 class Trace:
     def __init__(self) -> None:
         self._time = array("d")
-        self._columns: dict[str, array] = {}
+        self._names: dict[str, None] = {}  # every scalar channel, in first-logged order
+        self._layouts: dict[tuple[str | tuple[str, ...], ...], _Layout] = {}
         self._vectors: dict[str, _VectorChannel] = {}
-        self._row: dict[str, float] = {}
-        # the last flushed row's channel names and columns: a row with the same names in the
-        # same order (the usual case) appends without a lookup or a length check
-        self._row_keys: tuple[str, ...] = ()
-        self._row_columns: list[array] = []
+        # the open row: a name (`scalar`) or a tuple of names (`scalars`, `pair`) per call, and
+        # the values, flat
+        self._row_names: list[str | tuple[str, ...]] = []
+        self._row_values: list[float] = []
+        # the last flushed row's names and layout: a row with the same names in the same order
+        # (the usual case) is stored without a lookup
+        self._row_keys: tuple[str | tuple[str, ...], ...] | None = None
+        self._row_layout: _Layout | None = None
         self.events: list[tuple[float, str]] = []
         self.static: dict[str, Any] = {}
 
@@ -98,16 +129,26 @@ class Trace:
         self._time.append(float(time_s))
 
     def scalar(self, name: str, value: float) -> None:
-        self._row[name] = float(value)
+        self._row_names.append(name)
+        self._row_values.append(float(value))
+
+    def scalars(self, names: Sequence[str], values: Collection[float]) -> None:
+        """`scalar(name, value)` for each pair in order (one call for a row's fixed channels:
+        pass the same `names` tuple every row)."""
+        if len(names) != len(values):
+            raise ValueError(f"Trace.scalars: {len(names)} names for {len(values)} values")
+        self._row_names.append(names if type(names) is tuple else tuple(names))
+        self._row_values.extend(map(float, values))
 
     def pair(self, name: str, *, estimate: float, truth: float, std: float | None = None) -> None:
         """Log an estimate beside its ground truth (and its 1-sigma, if the estimator has one)."""
-        names = _PAIR_NAMES.get(name) or _pair_names(name)
-        row = self._row
-        row[names[0]] = float(estimate)
-        row[names[1]] = float(truth)
-        if std is not None:
-            row[names[2]] = float(std)
+        names = _PAIR_NAMES.get(name) or pair_channel_names(name)
+        if std is None:
+            self._row_names.append(names[:2])
+            self._row_values += (float(estimate), float(truth))
+        else:
+            self._row_names.append(names)
+            self._row_values += (float(estimate), float(truth), float(std))
 
     def vector(self, name: str, value: np.ndarray) -> None:
         """A fixed-size vector channel (poses, predicted paths), stamped with the row's time."""
@@ -122,52 +163,46 @@ class Trace:
     def _flush_row(self) -> None:
         if not self._time:
             return
-        row = self._row
-        self._row = {}
-        keys = tuple(row)
-        if keys == self._row_keys:  # every column was appended by the previous row: length n
-            for column, value in zip(self._row_columns, row.values(), strict=True):
-                column.append(value)
-            return
-        n = len(self._time) - 1  # the row being closed; columns it skips are padded lazily
-        columns = self._columns
-        for name, value in row.items():
-            column = columns.get(name)
-            if column is None:
-                column = columns[name] = array("d")
-            if len(column) < n:
-                _pad(column, n)
-            column.append(value)
-        self._row_keys, self._row_columns = keys, [columns[name] for name in keys]
+        keys, values = tuple(self._row_names), self._row_values
+        self._row_names, self._row_values = [], []
+        layout = self._row_layout
+        if keys != self._row_keys or layout is None:
+            layout = self._layouts.get(keys)
+            if layout is None:
+                layout = self._layouts[keys] = _Layout(keys)
+                self._names.update(dict.fromkeys(layout.index))
+            self._row_keys, self._row_layout = keys, layout
+        layout.store(len(self._time) - 1, values)
 
     def finish(self) -> None:
         """Close the current row (call before reading)."""
         self._flush_row()
-        n = len(self._time)
-        for column in self._columns.values():
-            _pad(column, n)
 
     @property
     def time_s(self) -> np.ndarray:
         return np.array(self._time)
 
     def names(self) -> list[str]:
-        return sorted(self._columns)
+        return sorted(self._names)
 
     def vector_names(self) -> list[str]:
         return sorted(self._vectors)
 
     def __contains__(self, name: str) -> bool:
-        return name in self._columns
+        return name in self._names
 
     def column(self, name: str) -> np.ndarray:
-        if name not in self._columns:
+        """One value per row (the open row's, before `finish`, and rows that skipped the
+        channel: NaN)."""
+        if name not in self._names:
             raise KeyError(f"trace has no channel '{name}'")
-        values = np.array(self._columns[name], dtype=float)
-        n = len(self._time)
-        if values.size < n:
-            values = np.concatenate([values, np.full(n - values.size, np.nan)])
-        return values
+        out = np.full(len(self._time), np.nan)
+        for layout in self._layouts.values():
+            j = layout.index.get(name)
+            if j is not None:
+                rows, values = layout.column(j)
+                out[rows] = values
+        return out
 
     def vectors(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(times, stacked vectors) of the rows in which the vector channel was logged."""
@@ -179,7 +214,8 @@ class Trace:
     def nbytes(self) -> int:
         """Bytes held by the columns and vectors (what grows with a run's duration)."""
         size = self._time.itemsize * len(self._time)
-        size += sum(c.itemsize * len(c) for c in self._columns.values())
+        for layout in self._layouts.values():
+            size += 8 * (len(layout.rows) + len(layout.values))
         for channel in self._vectors.values():
             size += 8 * (len(channel.times) + len(channel.values))
             size += sum(v.nbytes for v in channel.ragged or ())

@@ -83,32 +83,36 @@ class LaneCamera:
         self._lane = lane
         self._config = config
         self._rng = rng
-        self._noise = np.zeros(3)
+        self._noise = [0.0, 0.0, 0.0]
         self._last_time: float | None = None
         self._ramp = np.arange(0, config.preview_points, dtype=float)  # np.linspace's ramp
         # the Gauss-Markov step of the last interval (the camera's period, mostly): (dt, decay,
         # std * sqrt(1 - decay^2))
-        self._step_for: tuple[float, np.ndarray, np.ndarray] | None = None
-        self._std = np.array(
-            [
-                config.offset_noise_std_m,
-                config.heading_noise_std_rad,
-                config.curvature_noise_std_1pm,
-            ]
-        )
+        self._step_for: tuple[float, float, list[float]] | None = None
+        self._std = [
+            config.offset_noise_std_m,
+            config.heading_noise_std_rad,
+            config.curvature_noise_std_1pm,
+        ]
+        self._std_array = np.array(self._std)
 
-    def _correlated_noise(self, time_s: float) -> np.ndarray:
-        """Advance the Gauss-Markov errors to `time_s` (exact discretisation)."""
+    def _correlated_noise(self, time_s: float) -> list[float]:
+        """Advance the Gauss-Markov errors to `time_s` (exact discretisation), in Python floats
+        (the same products and sums, element by element, as the 3-vector arithmetic)."""
+        z = self._rng.standard_normal(3).tolist()
         if self._last_time is None:
-            self._noise = self._std * self._rng.standard_normal(3)
+            self._noise = [s * v for s, v in zip(self._std, z, strict=True)]
         else:
             dt = time_s - self._last_time
             step = self._step_for
             if step is None or step[0] != dt:
                 decay = np.exp(-dt / self._config.noise_correlation_s)
-                step = self._step_for = (dt, decay, self._std * np.sqrt(1.0 - decay**2))
-            drive = step[2] * self._rng.standard_normal(3)
-            self._noise = step[1] * self._noise + drive
+                drive_std = (self._std_array * np.sqrt(1.0 - decay**2)).tolist()
+                step = self._step_for = (dt, float(decay), drive_std)
+            _, decay, drive_std = step
+            self._noise = [
+                decay * n + s * v for n, s, v in zip(self._noise, drive_std, z, strict=True)
+            ]
         self._last_time = time_s
         return self._noise
 
@@ -141,9 +145,9 @@ class LaneCamera:
         # changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))
         superelevation = self._road.superelevation
         if not superelevation.is_zero:
-            phi_s = superelevation.evaluate(stations, 1)
-            kappa_lane = kappa_lane * np.cos(superelevation.evaluate(stations)) - tau * phi_s**2
-        n_offset, n_heading, n_curvature = self._correlated_noise(time_s).tolist()
+            phi, phi_s = superelevation.values_and_slopes(stations)
+            kappa_lane = kappa_lane * np.cos(phi) - tau * (phi_s * phi_s)  # phi_s**2's bits
+        n_offset, n_heading, n_curvature = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
             lateral_offset_m=offset + n_offset,
@@ -160,8 +164,7 @@ class LaneCamera:
         step = horizon / (n - 1) if n > 1 else 0.0
         if not (step > 0.0 and math.isfinite(step)):
             return np.linspace(0.0, horizon, n)
-        y = self._ramp * step
-        y += 0.0
+        y = self._ramp * step  # linspace's `+ start` (0.0) left out: no -0.0 with step > 0
         y[-1] = horizon
         return y
 

@@ -146,6 +146,7 @@ class PlanView:
         self.segment_starts_m = np.array(starts)
         self.length_m = s
         self._ks = np.array(ks)
+        self._ks_tail = self._ks[1:].copy()
         self._kx = np.array(kx)
         self._ky = np.array(ky)
         self._kh = np.array(kh)
@@ -162,8 +163,9 @@ class PlanView:
         """(knot index, distance past that knot) of each station; beyond the ends the first
         or last knot."""
         s = np.asarray(s_m, dtype=float)
-        # searchsorted gives 0..len: only the lower bound can bind (np.clip's slow wrapper)
-        i = np.maximum(np.searchsorted(self._ks, s, side="right") - 1, 0)
+        # max(searchsorted(knots, s) - 1, 0) in one call: the count of the knots after the
+        # first at or before s
+        i = np.searchsorted(self._ks_tail, s, side="right")
         return i, s - self._ks[i]
 
     def evaluate(self, s_m: np.ndarray | float) -> PlanSample:

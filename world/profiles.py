@@ -23,6 +23,7 @@ class CubicProfile:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_s_list", [float(v) for v in self.s_m])
+        object.__setattr__(self, "_s_tail", np.array(self.s_m[1:], dtype=float))
         object.__setattr__(self, "_rows", [tuple(map(float, r)) for r in self.coefficients])
         object.__setattr__(self, "_is_zero", not np.any(self.coefficients))  # a hot-path test
 
@@ -33,8 +34,9 @@ class CubicProfile:
     def evaluate(self, s: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """Value (derivative 0), slope (1) or second derivative (2) at stations s."""
         s = np.asarray(s, dtype=float)
-        # searchsorted gives 0..len: only the lower bound can bind (np.clip's slow wrapper)
-        i = np.maximum(np.searchsorted(self.s_m, s, side="right") - 1, 0)
+        # the record index, max(searchsorted(s_m, s) - 1, 0), in one call: the count of the
+        # record starts after the first at or before s
+        i = np.searchsorted(self._s_tail, s, side="right")
         rows = self.coefficients[i]  # one gather of the records' rows, then views of it
         a, b, c, d = rows[..., 0], rows[..., 1], rows[..., 2], rows[..., 3]
         u = s - self.s_m[i]
@@ -45,6 +47,21 @@ class CubicProfile:
         if derivative == 2:
             return 2.0 * c + 6.0 * d * u
         raise ValueError("derivative must be 0, 1 or 2")
+
+    def values_and_slopes(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`evaluate(s)` and `evaluate(s, 1)` of increasing stations `s` (a camera's preview)
+        from one record lookup: when the first and the last station fall in the same record
+        (the usual case: records are hundreds of metres long), by that record's Python-float
+        coefficients, else by `evaluate`'s gather. The same arithmetic either way, so the same
+        bits as `evaluate`."""
+        s_list = self._s_list
+        last = len(s_list) - 1
+        i = min(max(bisect.bisect_right(s_list, s[0]) - 1, 0), last)
+        if i == last or s[-1] < s_list[i + 1]:
+            a, b, c, d = self._rows[i]
+            u = s - s_list[i]
+            return a + u * (b + u * (c + u * d)), b + u * (2.0 * c + 3.0 * d * u)
+        return self.evaluate(s), self.evaluate(s, 1)
 
     def value_and_slope(self, s: float) -> tuple[float, float]:
         """Scalar fast path: f(s) and f'(s)."""
