@@ -68,7 +68,8 @@ class FaultRuntime:
         if self.injector is not None:
             sample = self.injector.sample(sample)
         screened = self.screen.screen(sample)
-        self._screened.update(dict.fromkeys(self.screen.flags))
+        if self.screen.flags:  # the usual sample has none
+            self._screened.update(dict.fromkeys(self.screen.flags))
         return screened
 
     def preview(self, preview: LanePreview) -> LanePreview:
