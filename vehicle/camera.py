@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.vehicle.bus import LanePreview
+from mjdrive.vehicle.camera_native import CompiledPreview, compiled_preview
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +87,9 @@ class LaneCamera:
         self._noise = [0.0, 0.0, 0.0]
         self._last_time: float | None = None
         self._ramp = np.arange(0, config.preview_points, dtype=float)  # np.linspace's ramp
+        # the preview in C where it applies (no OpenDRIVE lanes), else None (numpy); looked up
+        # at the first observation
+        self._compiled: CompiledPreview | None | bool = False
         # the Gauss-Markov step of the last interval (the camera's period, mostly): (dt, decay,
         # std * sqrt(1 - decay^2))
         self._step_for: tuple[float, float, list[float]] | None = None
@@ -123,30 +127,29 @@ class LaneCamera:
         lane = self._lane
         speed_mps = truth.speed_mps
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
-        distances = self._distances(horizon)
-        stations = truth.station_m + distances
-        # distances run from 0 to the horizon: every station on the road leaves the clip a no-op
-        if not (truth.station_m + 0.0 > 0.0 and truth.station_m + horizon < self._road.length_m):
-            stations = np.clip(stations, 0.0, self._road.length_m)
-        kappa = self._road.plan_view.curvature(stations)
         if lane.lanes is None:
             offset = truth.lateral_offset_m - lane.centre_offset_m
             heading_error = truth.heading_error_rad
-            kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
             width = lane.width_m
-            tau = lane.centre_offset_m
+            compiled = self._compiled
+            if compiled is False:
+                compiled = self._compiled = compiled_preview(
+                    road=self._road, lane=lane, points=cfg.preview_points
+                )
+            preview = None if compiled is None else compiled(truth.station_m, horizon)
+            if preview is None:
+                distances, stations = self._stations(truth.station_m, horizon)
+                kappa = self._road.plan_view.curvature(stations)
+                kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
+                kappa_lane = self._on_surface(stations, kappa_lane, lane.centre_offset_m)
+            else:
+                distances, kappa_lane = preview  # the same numbers (vehicle.camera_native)
         else:
+            distances, stations = self._stations(truth.station_m, horizon)
+            kappa = self._road.plan_view.curvature(stations)
             offset, heading_error, kappa_lane, tau = self._lane_centre(truth, stations, kappa)
+            kappa_lane = self._on_surface(stations, kappa_lane, tau)
             width = lane.width_at(truth.station_m)
-        # the camera sees the lane markings in the road surface: their geodesic curvature,
-        # kappa cos(phi) - tau phi_s^2 (a plan curvature kappa on a bank phi curves in that plane
-        # by kappa cos(phi): 0.5 % less at 6 deg, half at 60 deg; the lane at tau from the
-        # reference line that the superelevation turns about gains -tau phi_s^2 where the bank
-        # changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))
-        superelevation = self._road.superelevation
-        if not superelevation.is_zero:
-            phi, phi_s = superelevation.values_and_slopes(stations)
-            kappa_lane = kappa_lane * np.cos(phi) - tau * (phi_s * phi_s)  # phi_s**2's bits
         n_offset, n_heading, n_curvature = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
@@ -156,6 +159,27 @@ class LaneCamera:
             curvature_1pm=kappa_lane + n_curvature,
             lane_width_m=width,
         )
+
+    def _stations(self, station_m: float, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+        """The preview distances and their stations on the road (clipped to its ends)."""
+        distances = self._distances(horizon)
+        stations = station_m + distances
+        # distances run from 0 to the horizon: every station on the road leaves the clip a no-op
+        if not (station_m + 0.0 > 0.0 and station_m + horizon < self._road.length_m):
+            stations = np.clip(stations, 0.0, self._road.length_m)
+        return distances, stations
+
+    def _on_surface(self, stations: np.ndarray, kappa_lane: np.ndarray, tau) -> np.ndarray:
+        """The camera sees the lane markings in the road surface: their geodesic curvature,
+        kappa cos(phi) - tau phi_s^2 (a plan curvature kappa on a bank phi curves in that plane
+        by kappa cos(phi): 0.5 % less at 6 deg, half at 60 deg; the lane at tau from the
+        reference line that the superelevation turns about gains -tau phi_s^2 where the bank
+        changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))."""
+        superelevation = self._road.superelevation
+        if superelevation.is_zero:
+            return kappa_lane
+        phi, phi_s = superelevation.values_and_slopes(stations)
+        return kappa_lane * np.cos(phi) - tau * (phi_s * phi_s)  # phi_s**2's bits
 
     def _distances(self, horizon: float) -> np.ndarray:
         """`np.linspace(0.0, horizon, preview_points)` by linspace's own steps (ramp times
