@@ -108,13 +108,17 @@ class FaultRuntime:
             if time_s - self._announced.get(text, -math.inf) > EPISODE_GAP_S:
                 trace.event(time_s, f"detected: {text}")
             self._announced[text] = time_s
-        trace.scalar("detect/screen", float(len(self._screened)))
-        trace.scalar("detect/ukf_gated", float(len(gated)))
-        trace.scalar("detect/radar_rejected", float(self._rejected))
-        trace.scalar("detect/radar_coasting", float(coasting))
-        trace.scalar("detect/lane_lost", float(lane_lost))
-        trace.scalar("detect/any", float(bool(detected)))
+        trace.scalars(
+            _DETECT_CHANNELS,
+            (len(self._screened), len(gated), self._rejected, coasting, lane_lost, bool(detected)),
+        )
         self._screened, self._rejected = {}, 0
+
+
+_DETECT_CHANNELS = tuple(
+    f"detect/{name}"
+    for name in ("screen", "ukf_gated", "radar_rejected", "radar_coasting", "lane_lost", "any")
+)
 
 
 def _flag(details: dict[str, float], key: str) -> float:
