@@ -100,3 +100,22 @@ def test_compiled_preview_leaves_the_numpy_path_its_own_cases() -> None:
     assert compiled_preview(road=road, lane=lane, points=1)(100.0, 30.0) is None
     lanes = LaneGeometry(centre_offset_m=0.0, width_m=3.6, lanes=object())
     assert compiled_preview(road=road, lane=lanes, points=16) is None
+
+
+def test_without_the_library_the_numpy_path_runs_and_says_so(monkeypatch, capsys) -> None:
+    from mjdrive.vehicle import camera_native, native_build
+
+    monkeypatch.setenv("MJDRIVE_NO_NATIVE", "1")
+    monkeypatch.setattr(camera_native, "_tried", False)
+    monkeypatch.setattr(camera_native, "_lib", None)
+    monkeypatch.setattr(native_build, "_announced", set())
+    road = _road(banked=True)
+    lane = LaneGeometry(centre_offset_m=-3.6, width_m=3.6)
+    camera = LaneCamera(road=road, lane=lane, config=CameraConfig(), rng=np.random.default_rng(1))
+    truth = SimpleNamespace(
+        station_m=300.0, speed_mps=25.0, lateral_offset_m=0.1, heading_error_rad=0.0
+    )
+    preview = camera.observe(time_s=0.0, truth=truth)
+    assert camera._compiled is None and preview.curvature_1pm.shape == (16,)
+    err = capsys.readouterr().err
+    assert err.count("the lane camera's preview runs its Python path (MJDRIVE_NO_NATIVE=1)") == 1
