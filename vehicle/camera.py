@@ -87,9 +87,10 @@ class LaneCamera:
         self._noise = [0.0, 0.0, 0.0]
         self._last_time: float | None = None
         self._ramp = np.arange(0, config.preview_points, dtype=float)  # np.linspace's ramp
-        # the preview in C where it applies (no OpenDRIVE lanes), else None (numpy); looked up
-        # at the first observation
-        self._compiled: CompiledPreview | None | bool = False
+        # the preview in C where it applies (no OpenDRIVE lanes), else None: numpy
+        self._compiled: CompiledPreview | None = compiled_preview(
+            road=road, lane=lane, points=config.preview_points
+        )
         # the Gauss-Markov step of the last interval (the camera's period, mostly): (dt, decay,
         # std * sqrt(1 - decay^2))
         self._step_for: tuple[float, float, list[float]] | None = None
@@ -132,10 +133,6 @@ class LaneCamera:
             heading_error = truth.heading_error_rad
             width = lane.width_m
             compiled = self._compiled
-            if compiled is False:
-                compiled = self._compiled = compiled_preview(
-                    road=self._road, lane=lane, points=cfg.preview_points
-                )
             preview = None if compiled is None else compiled(truth.station_m, horizon)
             if preview is None:
                 distances, stations = self._stations(truth.station_m, horizon)

@@ -153,8 +153,10 @@ class CompiledPreview:
 def compiled_preview(*, road, lane, points: int) -> CompiledPreview | None:
     """The compiled preview of `road` and `lane` (`vehicle.camera.LaneGeometry`), or None
     where the numpy path runs: lanes from OpenDRIVE records, plan-view curve objects, or no
-    library (announced once)."""
-    if lane.lanes is not None or road.plan_view._curve_knots:
+    library (announced once). A stand-in road without a plan view (a test's, for the camera's
+    noise or distances alone) has no preview to compile either."""
+    plan_view = getattr(road, "plan_view", None)
+    if lane.lanes is not None or plan_view is None or plan_view._curve_knots:
         return None
     lib = library()
     if lib is None:
