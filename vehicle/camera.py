@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.vehicle.bus import LanePreview
+from mjdrive.vehicle.camera_native import CompiledPreview, compiled_preview
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,32 +84,40 @@ class LaneCamera:
         self._lane = lane
         self._config = config
         self._rng = rng
-        self._noise = np.zeros(3)
+        self._noise = [0.0, 0.0, 0.0]
         self._last_time: float | None = None
         self._ramp = np.arange(0, config.preview_points, dtype=float)  # np.linspace's ramp
+        # the preview in C where it applies (no OpenDRIVE lanes), else None: numpy
+        self._compiled: CompiledPreview | None = compiled_preview(
+            road=road, lane=lane, points=config.preview_points
+        )
         # the Gauss-Markov step of the last interval (the camera's period, mostly): (dt, decay,
         # std * sqrt(1 - decay^2))
-        self._step_for: tuple[float, np.ndarray, np.ndarray] | None = None
-        self._std = np.array(
-            [
-                config.offset_noise_std_m,
-                config.heading_noise_std_rad,
-                config.curvature_noise_std_1pm,
-            ]
-        )
+        self._step_for: tuple[float, float, list[float]] | None = None
+        self._std = [
+            config.offset_noise_std_m,
+            config.heading_noise_std_rad,
+            config.curvature_noise_std_1pm,
+        ]
+        self._std_array = np.array(self._std)
 
-    def _correlated_noise(self, time_s: float) -> np.ndarray:
-        """Advance the Gauss-Markov errors to `time_s` (exact discretisation)."""
+    def _correlated_noise(self, time_s: float) -> list[float]:
+        """Advance the Gauss-Markov errors to `time_s` (exact discretisation), in Python floats
+        (the same products and sums, element by element, as the 3-vector arithmetic)."""
+        z = self._rng.standard_normal(3).tolist()
         if self._last_time is None:
-            self._noise = self._std * self._rng.standard_normal(3)
+            self._noise = [s * v for s, v in zip(self._std, z, strict=True)]
         else:
             dt = time_s - self._last_time
             step = self._step_for
             if step is None or step[0] != dt:
                 decay = np.exp(-dt / self._config.noise_correlation_s)
-                step = self._step_for = (dt, decay, self._std * np.sqrt(1.0 - decay**2))
-            drive = step[2] * self._rng.standard_normal(3)
-            self._noise = step[1] * self._noise + drive
+                drive_std = (self._std_array * np.sqrt(1.0 - decay**2)).tolist()
+                step = self._step_for = (dt, float(decay), drive_std)
+            _, decay, drive_std = step
+            self._noise = [
+                decay * n + s * v for n, s, v in zip(self._noise, drive_std, z, strict=True)
+            ]
         self._last_time = time_s
         return self._noise
 
@@ -119,31 +128,26 @@ class LaneCamera:
         lane = self._lane
         speed_mps = truth.speed_mps
         horizon = max(cfg.min_preview_m, speed_mps * cfg.preview_time_s)
-        distances = self._distances(horizon)
-        stations = truth.station_m + distances
-        # distances run from 0 to the horizon: every station on the road leaves the clip a no-op
-        if not (truth.station_m + 0.0 > 0.0 and truth.station_m + horizon < self._road.length_m):
-            stations = np.clip(stations, 0.0, self._road.length_m)
-        kappa = self._road.plan_view.curvature(stations)
         if lane.lanes is None:
             offset = truth.lateral_offset_m - lane.centre_offset_m
             heading_error = truth.heading_error_rad
-            kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
             width = lane.width_m
-            tau = lane.centre_offset_m
+            compiled = self._compiled
+            preview = None if compiled is None else compiled(truth.station_m, horizon)
+            if preview is None:
+                distances, stations = self._stations(truth.station_m, horizon)
+                kappa = self._road.plan_view.curvature(stations)
+                kappa_lane = kappa / np.maximum(1.0 - kappa * lane.centre_offset_m, 1e-3)
+                kappa_lane = self._on_surface(stations, kappa_lane, lane.centre_offset_m)
+            else:
+                distances, kappa_lane = preview  # the same numbers (vehicle.camera_native)
         else:
+            distances, stations = self._stations(truth.station_m, horizon)
+            kappa = self._road.plan_view.curvature(stations)
             offset, heading_error, kappa_lane, tau = self._lane_centre(truth, stations, kappa)
+            kappa_lane = self._on_surface(stations, kappa_lane, tau)
             width = lane.width_at(truth.station_m)
-        # the camera sees the lane markings in the road surface: their geodesic curvature,
-        # kappa cos(phi) - tau phi_s^2 (a plan curvature kappa on a bank phi curves in that plane
-        # by kappa cos(phi): 0.5 % less at 6 deg, half at 60 deg; the lane at tau from the
-        # reference line that the superelevation turns about gains -tau phi_s^2 where the bank
-        # changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))
-        superelevation = self._road.superelevation
-        if not superelevation.is_zero:
-            phi_s = superelevation.evaluate(stations, 1)
-            kappa_lane = kappa_lane * np.cos(superelevation.evaluate(stations)) - tau * phi_s**2
-        n_offset, n_heading, n_curvature = self._correlated_noise(time_s).tolist()
+        n_offset, n_heading, n_curvature = self._correlated_noise(time_s)
         return LanePreview(
             time_s=time_s,
             lateral_offset_m=offset + n_offset,
@@ -153,6 +157,27 @@ class LaneCamera:
             lane_width_m=width,
         )
 
+    def _stations(self, station_m: float, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+        """The preview distances and their stations on the road (clipped to its ends)."""
+        distances = self._distances(horizon)
+        stations = station_m + distances
+        # distances run from 0 to the horizon: every station on the road leaves the clip a no-op
+        if not (station_m + 0.0 > 0.0 and station_m + horizon < self._road.length_m):
+            stations = np.clip(stations, 0.0, self._road.length_m)
+        return distances, stations
+
+    def _on_surface(self, stations: np.ndarray, kappa_lane: np.ndarray, tau) -> np.ndarray:
+        """The camera sees the lane markings in the road surface: their geodesic curvature,
+        kappa cos(phi) - tau phi_s^2 (a plan curvature kappa on a bank phi curves in that plane
+        by kappa cos(phi): 0.5 % less at 6 deg, half at 60 deg; the lane at tau from the
+        reference line that the superelevation turns about gains -tau phi_s^2 where the bank
+        changes, phi_s = d phi / ds, docs/lane-keeping.md §7.2 (d))."""
+        superelevation = self._road.superelevation
+        if superelevation.is_zero:
+            return kappa_lane
+        phi, phi_s = superelevation.values_and_slopes(stations)
+        return kappa_lane * np.cos(phi) - tau * (phi_s * phi_s)  # phi_s**2's bits
+
     def _distances(self, horizon: float) -> np.ndarray:
         """`np.linspace(0.0, horizon, preview_points)` by linspace's own steps (ramp times
         step, plus start, the last point set to the end) without its per-call overhead."""
@@ -160,8 +185,7 @@ class LaneCamera:
         step = horizon / (n - 1) if n > 1 else 0.0
         if not (step > 0.0 and math.isfinite(step)):
             return np.linspace(0.0, horizon, n)
-        y = self._ramp * step
-        y += 0.0
+        y = self._ramp * step  # linspace's `+ start` (0.0) left out: no -0.0 with step > 0
         y[-1] = horizon
         return y
 
