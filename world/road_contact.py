@@ -36,6 +36,7 @@ from mjdrive.world.road import Road
 MAX_ITERATIONS = 20
 STEP_TOLERANCE_M = 1e-10
 MAX_STEP_M = 5.0  # a Newton step is clipped to this (a far start stays on its branch)
+CREASE_SIDE_M = 1e-9  # a crease's sides are read this far off it
 STEP_REACH_M = 1.0  # lane-height steps this close (laterally) to a foot point are checked
 
 
@@ -73,6 +74,9 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     active = np.ones(n, dtype=bool)
     iterations = np.zeros(n, dtype=int)
     last = np.zeros(n)  # each sphere's previous step
+    last_ds, last_dt = np.zeros(n), np.zeros(n)  # and its components
+    creases = road_creases(road)
+    on_crease: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # sphere -> (position, normal)
     for _ in range(MAX_ITERATIONS):
         f = road.frame(s[active], t[active])
         d = c[active] - f.position
@@ -95,7 +99,18 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
         done = (step < STEP_TOLERANCE_M) | (
             (iterations[idx] > 1) & (step < 0.5 * before) & (rest < STEP_TOLERANCE_M)
         )
+        swing = _swings(ds, last_ds[idx]) | _swings(dt, last_dt[idx])
+        swing &= ~done & (iterations[idx] > 1)
+        for j in np.flatnonzero(swing):  # rare: a wheel over a ridge (module docstring)
+            w = int(idx[j])
+            hit = _crease_foot(road, creases, c[w], (s[w] - ds[j], s[w]), (t[w] - dt[j], t[w]))
+            if hit is not None:
+                s[w], t[w], extra, position_w, normal_w = hit
+                iterations[w] += extra
+                on_crease[w] = (position_w, normal_w)
+                done[j] = True
         last[idx] = step
+        last_ds[idx], last_dt[idx] = ds, dt
         active[idx[done]] = False
         if not active.any():
             break
@@ -103,6 +118,8 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     normal = np.cross(f.d_ds, f.d_dt)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     position = np.array(f.position, dtype=float)
+    for w, (position_w, normal_w) in on_crease.items():
+        position[w], normal[w] = position_w, normal_w
     steps = None if road.lateral is None else getattr(road.lateral, "lane_heights", None)
     if steps is not None:
         for w in range(n):
@@ -115,6 +132,73 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
         iterations=iterations,
         converged=~active,
     )
+
+
+def road_creases(road: Road) -> tuple[np.ndarray, np.ndarray]:
+    """Where the surface may have a crease: the stations (sorted) of the elevation,
+    superelevation and lateral records (a piecewise-linear bank has a jump in dphi/ds there,
+    so dP/ds jumps by t dphi/ds along the normal), and the lateral stations of
+    `Road.lateral_creases_t_m` (the crossfall crown, a shape's record t's)."""
+    stations = [road.elevation.s_m, road.superelevation.s_m]
+    if road.lateral is not None:
+        stations.append(road.lateral.s_m)
+    s_b = np.unique(np.concatenate([np.asarray(x, dtype=float) for x in stations]))
+    return s_b, np.asarray(road.lateral_creases_t_m(), dtype=float)
+
+
+def _swings(step: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """Steps that reverse the one before without shrinking to half: Gauss-Newton swinging
+    across a crease (it contracts ~1e4 times an iteration on a smooth surface)."""
+    return (step * before < 0.0) & (np.abs(step) >= 0.5 * np.abs(before))
+
+
+def _breakpoint_between(points: np.ndarray, a: float, b: float) -> float | None:
+    """The first of the sorted `points` in [min(a, b), max(a, b)], or None."""
+    lo, hi = min(a, b), max(a, b)
+    i = int(np.searchsorted(points, lo, side="left"))
+    return float(points[i]) if i < len(points) and points[i] <= hi else None
+
+
+def _crease_foot(road: Road, creases, c, s_pair, t_pair):
+    """The foot point on a crease that the iteration swung across: s (or t) fixed at the
+    record station (lateral crease) between the last two iterates, the other coordinate solved
+    by 1-D Gauss-Newton along the crease line, and kept if it is a ridge's closest point: the
+    distance grows both ways off the crease, to the step tolerance, with the one-sided
+    derivatives read `CREASE_SIDE_M` either side (the kink's optimality condition).
+
+    Returns (s, t, iterations, Q, normal), or None. The normal is (c - Q) / |c - Q|: a sphere
+    on a ridge touches the crease line; the plane through Q normal to c - Q is tangent to the
+    sphere and supports the ridge, so MuJoCo's sphere-plane depth is the exact one (a side's
+    normal would deepen it by |c - Q| (1 - cos a), a the angle off c - Q)."""
+    for axis, pair in ((0, s_pair), (1, t_pair)):
+        x_b = _breakpoint_between(creases[axis], *pair)
+        if x_b is None:
+            continue
+        st = np.array([s_pair[1], t_pair[1]])
+        st[axis] = x_b
+        free = 1 - axis
+        its = 0
+        while its < MAX_ITERATIONS:
+            its += 1
+            f = road.frame(st[0], st[1])
+            pu = f.d_dt if free == 1 else f.d_ds
+            du = float(np.dot(c - f.position, pu) / np.dot(pu, pu))
+            st[free] += min(max(du, -MAX_STEP_M), MAX_STEP_M)
+            if abs(du) < STEP_TOLERANCE_M:
+                break
+        else:
+            continue
+        q = np.array(road.frame(st[0], st[1]).position, dtype=float)
+        side = np.zeros(2)
+        side[axis] = CREASE_SIDE_M
+        below, above = road.frame(st[0] - side[0], st[1] - side[1]), road.frame(*(st + side))
+        lean = []  # the 1-D step each side would take off the crease (<= 0 below, >= 0 above)
+        for f in (below, above):
+            pu = f.d_ds if axis == 0 else f.d_dt
+            lean.append(float(np.dot(c - q, pu) / np.dot(pu, pu)))
+        if lean[0] >= -STEP_TOLERANCE_M and lean[1] <= STEP_TOLERANCE_M:
+            return float(st[0]), float(st[1]), its, q, (c - q) / np.linalg.norm(c - q)
+    return None
 
 
 def _nearest_step(road: Road, steps, c, s, t, position, normal) -> None:
