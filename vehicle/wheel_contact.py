@@ -83,6 +83,10 @@ def road_args(pk: PackedRoad) -> ContactArgs:
         ncr=len(pk.cross_right),
         nsp=pk.shape_count,
         lateral=int(pk.lateral),
+        cs=pk.creases_s.ctypes.data if len(pk.creases_s) else None,
+        ct=pk.creases_t.ctypes.data if len(pk.creases_t) else None,
+        ncs=len(pk.creases_s),
+        nct=len(pk.creases_t),
     )
     if pk.lane_heights:
         for name, table in zip(

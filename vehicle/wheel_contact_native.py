@@ -50,6 +50,10 @@ typedef struct {
     double *cache;          /* per wheel the last frame (s, t, P, dP/ds, dP/dt), or NULL */
     double *trig;           /* the last grade slope and bank with their atan, sin, cos, or NULL */
     const double *ktrig;    /* per knot (cos, sin) of its heading, or NULL */
+    /* where the surface may have a crease (world.road_contact.road_creases), sorted: record
+       stations (s) and lateral creases (t), or NULL */
+    const double *cs, *ct;
+    int ncs, nct;
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -353,6 +357,71 @@ static void nearest_step(const ContactArgs *a, const double *c, double s, double
 
 static double clip_step(double x) { return x < -5.0 ? -5.0 : (x > 5.0 ? 5.0 : x); }
 
+static double vdot(const double *x, const double *y) {
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+}
+
+/* world.road_contact._swings: a step reversing the one before without shrinking to half */
+static int swings(double step, double before) {
+    return step * before < 0.0 && fabs(step) >= 0.5 * fabs(before);
+}
+
+/* world.road_contact._breakpoint_between: the first of the n sorted points in [a, b] (either
+   order) into *x; 0 if none. */
+static int breakpoint_between(const double *pts, int n, double a, double b, double *x) {
+    double lo = a < b ? a : b, hi = a < b ? b : a;
+    int l = 0, h = n;  /* first index with pts >= lo */
+    while (l < h) {
+        int m = (l + h) / 2;
+        if (pts[m] < lo) l = m + 1; else h = m;
+    }
+    if (l < n && pts[l] <= hi) { *x = pts[l]; return 1; }
+    return 0;
+}
+
+/* world.road_contact._crease_foot: the foot point on a crease the iteration swung across
+   (from (sp[0], tp[0]) to (sp[1], tp[1])); returns the iterations it took and sets s, t, the
+   crease point P and the normal (c - P) / |c - P|, or returns 0. */
+static int crease_foot(const ContactArgs *a, const double *c, const double *sp,
+                       const double *tp, double *s, double *t, double *P, double *n) {
+    for (int axis = 0; axis < 2; ++axis) {
+        const double *pts = axis == 0 ? a->cs : a->ct, *pair = axis == 0 ? sp : tp;
+        double xb, Q[3], Ps[3], Pt[3], d[3];
+        if (!pts || !breakpoint_between(pts, axis == 0 ? a->ncs : a->nct, pair[0], pair[1], &xb))
+            continue;
+        double st[2] = {sp[1], tp[1]};
+        st[axis] = xb;
+        int free = 1 - axis, its = 0, ok = 0;
+        while (its < 20) {
+            ++its;
+            road_frame(a, st[0], st[1], Q, Ps, Pt);
+            const double *pu = free == 1 ? Pt : Ps;
+            for (int i = 0; i < 3; ++i) d[i] = c[i] - Q[i];
+            double du = vdot(d, pu) / vdot(pu, pu);
+            st[free] += clip_step(du);
+            if (fabs(du) < 1e-10) { ok = 1; break; }
+        }
+        if (!ok) continue;
+        road_frame(a, st[0], st[1], Q, Ps, Pt);
+        for (int i = 0; i < 3; ++i) d[i] = c[i] - Q[i];
+        double lean[2];  /* the 1-D step each side would take off the crease */
+        for (int k = 0; k < 2; ++k) {
+            double u[2] = {st[0], st[1]}, X[3];
+            u[axis] += k == 0 ? -1e-9 : 1e-9;
+            road_frame(a, u[0], u[1], X, Ps, Pt);
+            const double *pu = axis == 0 ? Ps : Pt;
+            lean[k] = vdot(d, pu) / vdot(pu, pu);
+        }
+        if (lean[0] >= -1e-10 && lean[1] <= 1e-10) {
+            double norm = sqrt(vdot(d, d));
+            *s = st[0]; *t = st[1];
+            for (int i = 0; i < 3; ++i) { P[i] = Q[i]; n[i] = d[i] / norm; }
+            return its;
+        }
+    }
+    return 0;
+}
+
 /* road_frame through a one-point cache (s, t, P, Ps, Pt: 11 doubles, or NULL): a wheel's
    solve starts where its last one ended, so its first frame is the last one's final frame
    (the road is immutable: the same (s, t) gives the same frame to the last bit). */
@@ -377,8 +446,8 @@ static void frame_cached(const ContactArgs *a, double *cache, double s, double t
    never fell below the tolerance. */
 static int foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
                 double *n, double *cache) {
-    double Ps[3], Pt[3], last = 0.0;
-    int it = 0, ok = 0;
+    double Ps[3], Pt[3], last = 0.0, last_ds = 0.0, last_dt = 0.0;
+    int it = 0, ok = 0, on_crease = 0;
     while (it < 20) {
         frame_cached(a, cache, *s, *t, P, Ps, Pt);
         double d[3] = {c[0] - P[0], c[1] - P[1], c[2] - P[2]};
@@ -401,14 +470,23 @@ static int foot(const ContactArgs *a, const double *c, double *s, double *t, dou
             ok = 1;
             break;
         }
+        if (it > 1 && (swings(ds, last_ds) || swings(dt, last_dt))) {  /* over a ridge */
+            double sp[2] = {*s - ds, *s}, tp[2] = {*t - dt, *t};
+            int extra = crease_foot(a, c, sp, tp, s, t, P, n);
+            if (extra) { it += extra; ok = on_crease = 1; break; }
+        }
         last = step;
+        last_ds = ds;
+        last_dt = dt;
     }
-    frame_cached(a, cache, *s, *t, P, Ps, Pt);
-    n[0] = Ps[1] * Pt[2] - Ps[2] * Pt[1];
-    n[1] = Ps[2] * Pt[0] - Ps[0] * Pt[2];
-    n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
-    double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    for (int i = 0; i < 3; ++i) n[i] /= norm;
+    if (!on_crease) {
+        frame_cached(a, cache, *s, *t, P, Ps, Pt);
+        n[0] = Ps[1] * Pt[2] - Ps[2] * Pt[1];
+        n[1] = Ps[2] * Pt[0] - Ps[0] * Pt[2];
+        n[2] = Ps[0] * Pt[1] - Ps[1] * Pt[0];
+        double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        for (int i = 0; i < 3; ++i) n[i] /= norm;
+    }
     if (a->nlh) nearest_step(a, c, *s, *t, P, n);
     return ok ? it : -it;
 }
@@ -451,6 +529,7 @@ class ContactArgs(ctypes.Structure):
         + [(name, _P) for name in ("lhp", "lhm", "lho", "lhs", "lhl", "lhw", "lhh", "lhb")]
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
         + [("cache", _P), ("trig", _P), ("ktrig", _P)]
+        + [("cs", _P), ("ct", _P), ("ncs", ctypes.c_int), ("nct", ctypes.c_int)]
     )
 
 

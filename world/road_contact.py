@@ -253,6 +253,9 @@ class PackedRoad:
     # (n, 2) rows (cos, sin) of each knot's heading: a line or arc knot's frame then needs
     # only the sine and cosine of its turn w (vehicle.wheel_contact_native)
     heading_trig: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    # where the surface may have a crease (`road_creases`): record stations, lateral creases
+    creases_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    creases_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 # The Road fields the compiled evaluator reproduces; a road with more or another `frame` is
@@ -387,7 +390,10 @@ def pack_road(road: Road) -> PackedRoad | None:
         rows[i : i + 1] = _curve_knots(pv, i)
     knots = np.ascontiguousarray(np.array(rows, dtype=float))
     trig = [(math.cos(h), math.sin(h)) for h in knots[:, 3].tolist()]
+    creases_s, creases_t = (np.ascontiguousarray(x, dtype=float) for x in road_creases(road))
     packed = PackedRoad(
+        creases_s=creases_s,
+        creases_t=creases_t,
         knots=knots,
         heading_trig=np.ascontiguousarray(np.array(trig, dtype=float).reshape(-1, 2)),
         elevation=_records(road.elevation),
