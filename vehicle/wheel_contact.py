@@ -124,6 +124,7 @@ class WheelContacts:
         self.normal = np.zeros((4, 3))
         self.iterations = np.zeros(4, dtype=np.int32)
         self._failures_py = 0
+        self._counts_py = np.zeros(3)  # Python-path solves, their iterations, crease feet
         self._warned = False
         self._lib = lib
         self.args = None
@@ -171,6 +172,14 @@ class WheelContacts:
         """Foot-point solves so far that did not converge (C and Python paths)."""
         return self._failures_py + (self.args.failures if self.args is not None else 0)
 
+    @property
+    def counts(self) -> tuple[int, int, int]:
+        """(solves, iterations they took, solves that ended on a crease) so far, both paths."""
+        c = self._counts_py.copy()
+        if self.args is not None:
+            c += (self.args.solves, self.args.iterated, self.args.on_crease)
+        return int(c[0]), int(c[1]), int(c[2])
+
     def reset(self, station_m: float) -> None:
         """Start the solves afresh after the car was moved (from a horizontal projection of
         each wheel centre near `station_m`), then place the planes."""
@@ -201,6 +210,7 @@ class WheelContacts:
         self.normal[:] = fp.normal
         self.iterations[:] = np.where(fp.converged, fp.iterations, -fp.iterations)
         self._failures_py += int(np.sum(~fp.converged))
+        self._counts_py += (len(fp.iterations), np.sum(fp.iterations), np.sum(fp.on_crease))
         d.mocap_pos[self.mocap] = fp.position
         d.mocap_quat[self.mocap] = plane_quaternion(fp.normal)
 

@@ -54,6 +54,7 @@ typedef struct {
        stations (s) and lateral creases (t), or NULL */
     const double *cs, *ct;
     int ncs, nct;
+    double solves, iterated, on_crease;  /* counts: solves, their iterations, crease feet */
 } ContactArgs;
 
 int contact_struct_size(void) { return (int)sizeof(ContactArgs); }
@@ -444,7 +445,7 @@ static void frame_cached(const ContactArgs *a, double *cache, double s, double t
 
 /* world.road_contact.foot_points for one centre; returns iterations, negated if the step
    never fell below the tolerance. */
-static int foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+static int foot(ContactArgs *a, const double *c, double *s, double *t, double *P,
                 double *n, double *cache) {
     double Ps[3], Pt[3], last = 0.0, last_ds = 0.0, last_dt = 0.0;
     int it = 0, ok = 0, on_crease = 0;
@@ -473,7 +474,12 @@ static int foot(const ContactArgs *a, const double *c, double *s, double *t, dou
         if (it > 1 && (swings(ds, last_ds) || swings(dt, last_dt))) {  /* over a ridge */
             double sp[2] = {*s - ds, *s}, tp[2] = {*t - dt, *t};
             int extra = crease_foot(a, c, sp, tp, s, t, P, n);
-            if (extra) { it += extra; ok = on_crease = 1; break; }
+            if (extra) {
+                it += extra;
+                ok = on_crease = 1;
+                a->on_crease += 1.0;
+                break;
+            }
         }
         last = step;
         last_ds = ds;
@@ -491,7 +497,7 @@ static int foot(const ContactArgs *a, const double *c, double *s, double *t, dou
     return ok ? it : -it;
 }
 
-int contact_foot(const ContactArgs *a, const double *c, double *s, double *t, double *P,
+int contact_foot(ContactArgs *a, const double *c, double *s, double *t, double *P,
                  double *n) {
     return foot(a, c, s, t, P, n, NULL);
 }
@@ -504,6 +510,8 @@ void contact_place(ContactArgs *a, const double *xpos, double *mocap_pos, double
         int it = foot(a, xpos + 3 * a->body[w], a->s + w, a->t + w, P, n, cache);
         a->iterations[w] = it;
         if (it < 0) a->failures += 1;
+        a->solves += 1.0;
+        a->iterated += it < 0 ? -it : it;
         double *mp = mocap_pos + 3 * a->mocap[w], *mq = mocap_quat + 4 * a->mocap[w];
         mp[0] = P[0]; mp[1] = P[1]; mp[2] = P[2];
         double q[4] = {1.0 + n[2], -n[1], n[0], 0.0};
@@ -530,6 +538,7 @@ class ContactArgs(ctypes.Structure):
         + [("nlh", ctypes.c_int), ("nlhb", ctypes.c_int)]
         + [("cache", _P), ("trig", _P), ("ktrig", _P)]
         + [("cs", _P), ("ct", _P), ("ncs", ctypes.c_int), ("nct", ctypes.c_int)]
+        + [(name, ctypes.c_double) for name in ("solves", "iterated", "on_crease")]
     )
 
 

@@ -42,8 +42,9 @@ STEP_REACH_M = 1.0  # lane-height steps this close (laterally) to a foot point a
 
 @dataclass(frozen=True)
 class FootPoints:
-    """Per sphere: road coordinates (s, t), surface point, unit normal, iterations used and
-    whether the step fell below `STEP_TOLERANCE_M` within `MAX_ITERATIONS`."""
+    """Per sphere: road coordinates (s, t), surface point, unit normal, iterations used,
+    whether the step fell below `STEP_TOLERANCE_M` within `MAX_ITERATIONS` (or the foot was
+    found on a crease) and whether it is on a crease."""
 
     s_m: np.ndarray
     t_m: np.ndarray
@@ -51,6 +52,7 @@ class FootPoints:
     normal: np.ndarray
     iterations: np.ndarray
     converged: np.ndarray
+    on_crease: np.ndarray  # True where the foot point is a ridge's crease point (`_crease_foot`)
 
 
 def _clip(x: np.ndarray) -> np.ndarray:
@@ -131,6 +133,7 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
         normal=normal,
         iterations=iterations,
         converged=~active,
+        on_crease=np.isin(np.arange(n), list(on_crease)),
     )
 
 
