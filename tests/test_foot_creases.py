@@ -109,3 +109,47 @@ def test_a_valley_is_left_to_its_sides():
     c = _ridge_centres(road, BANK_STATION_M, -4.4, 0, 3e-4)
     fp = foot_points(road, c, np.full(len(c), BANK_STATION_M - 0.03), np.full(len(c), -4.4))
     assert fp.converged.all() and not fp.on_crease.any()
+
+
+def test_a_plants_planes_over_a_ridge():
+    """The plant's `WheelContacts` (C, then the Python reference) with the four wheel centres
+    put in the wedge over public-road's bank station at 400 m (t = 4.4 m, a ridge): no failure,
+    no warning, each plane at the crease point with the normal (c - Q) / |c - Q|, C == Python."""
+    import mujoco
+
+    from mjdrive.models.params import load_vehicle
+    from mjdrive.vehicle.plant import InitialState, Plant
+    from mjdrive.vehicle.sensors import SensorConfig
+
+    road = _public_road()
+    plant = Plant(
+        road=road,
+        params=load_vehicle("sedan"),
+        initial=InitialState(station_m=BANK_STATION_M, lateral_offset_m=3.6),
+        sensors=SensorConfig.default(),
+        rng=np.random.default_rng(0),
+    )
+    contacts, data = plant.contacts, plant.data
+    centres = _ridge_centres(road, BANK_STATION_M, 4.4, 0, 3e-4, count=41)[[4, 8, 12, 16]]
+    mujoco.mj_kinematics(plant.model, data)
+    placed = []
+    for native in (True, False):
+        if native and not contacts.native:
+            continue
+        data.xpos[contacts.wheel_bodies] = centres
+        contacts.s_m[:], contacts.t_m[:] = BANK_STATION_M - 0.03, 4.4
+        before = contacts.counts
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            contacts.place(kinematics=False) if native else contacts.place_python()
+        assert contacts.failures == 0 and contacts.counts[2] - before[2] == 4
+        np.testing.assert_array_equal(contacts.s_m, BANK_STATION_M)
+        pos = data.mocap_pos[contacts.mocap].copy()
+        np.testing.assert_allclose(pos, road.frame(contacts.s_m, contacts.t_m).position, atol=1e-9)
+        d = centres - pos
+        np.testing.assert_allclose(
+            contacts.normal, d / np.linalg.norm(d, axis=-1, keepdims=True), atol=1e-12
+        )
+        placed.append(pos)
+    if len(placed) == 2:
+        np.testing.assert_allclose(placed[0], placed[1], atol=1e-9)
