@@ -15,7 +15,10 @@ sum, both from the knot heading's cosine and sine (packed once): one sincos a fr
 wheel's solve starts with the frame its last solve ended on (a one-point cache: the road is
 immutable, so the same (s, t) is the same frame to the last bit); the grade's atan/sin/cos
 and the bank's sin/cos are reused while the slope and bank repeat; the iteration stops when
-the steps still to come are below the tolerance (`world.road_contact.foot_points`).
+the steps still to come are below the tolerance (`world.road_contact.foot_points`); a solve
+swinging across a crease station (packed `road_creases`) ends on the crease as
+`world.road_contact._crease_foot` does (`crease_foot`), and the solves, their iterations and
+the crease feet are counted (`WheelContacts.counts`).
 """
 
 from __future__ import annotations

@@ -15,6 +15,16 @@ heights (`world.lane_height`) make a step in the surface, the wall of a step nea
 the foot point takes its place (`_nearest_step`): one plane per wheel, so a wheel pressed
 against a kerb meets the nearer of the kerb and the ground, not both.
 
+The surface is only piecewise smooth: at a record station of a piecewise-linear bank (dphi/ds
+jumps, so P_s jumps by t dphi/ds along the normal), of the grade, crossfall or shape, and
+along the crossfall crown or a shape's record t, it has a crease. Over a ridge the centres in
+a wedge of width (height x kink angle) have their closest point on the crease and no
+stationary point either side: Gauss-Newton swings across it for `MAX_ITERATIONS` (the rare
+"did not converge" warning of public-road runs: docs/roads.md, "Creases"). A step reversing
+the one before without shrinking to half (`_swings`) across a station of `road_creases`
+hands the solve to `_crease_foot`, which solves along the crease and checks that it is the
+closest point there.
+
 `pack_road` flattens the road (plan-view knots, elevation and superelevation records, the
 quadrature nodes, crossfall, shape and lane-height tables) into float64 arrays for the compiled
 evaluator (`vehicle.wheel_contact_native`), which repeats `Road.frame` and this solver (a
@@ -77,7 +87,7 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
     iterations = np.zeros(n, dtype=int)
     last = np.zeros(n)  # each sphere's previous step
     last_ds, last_dt = np.zeros(n), np.zeros(n)  # and its components
-    creases = road_creases(road)
+    creases = None  # road_creases(road), read at the first swing
     on_crease: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # sphere -> (position, normal)
     for _ in range(MAX_ITERATIONS):
         f = road.frame(s[active], t[active])
@@ -105,6 +115,7 @@ def foot_points(road: Road, centres: np.ndarray, s0: np.ndarray, t0: np.ndarray)
         swing &= ~done & (iterations[idx] > 1)
         for j in np.flatnonzero(swing):  # rare: a wheel over a ridge (module docstring)
             w = int(idx[j])
+            creases = road_creases(road) if creases is None else creases
             hit = _crease_foot(road, creases, c[w], (s[w] - ds[j], s[w]), (t[w] - dt[j], t[w]))
             if hit is not None:
                 s[w], t[w], extra, position_w, normal_w = hit

@@ -83,7 +83,8 @@ def crease_bands(road, stations, laterals, axis: int, half_m: float, count: int 
 
 def crease_cases() -> dict[str, dict]:
     """The bands on `public-road` (bank and grade stations, a control away from them, its lane
-    borders) and on `banked_network.xodr` (crossfall crown, record stations, road ends)."""
+    borders), on `banked_network.xodr` (crossfall crown, record stations, road ends) and on
+    `kerb_road.xodr` (lane-height kinks, which the crease list does not hold)."""
     from mjdrive.world.opendrive import load_opendrive
     from mjdrive.world.road_file import load_road
 
@@ -94,6 +95,7 @@ def crease_cases() -> dict[str, dict]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         net = load_opendrive(ROADS / "banked_network.xodr", route=["1", "2", "3"])
+        kerb = load_opendrive(ROADS / "kerb_road.xodr")
     records = np.unique(
         np.concatenate([net.lateral.crossfall.s_m, net.superelevation.s_m, net.elevation.s_m])
     )
@@ -115,6 +117,11 @@ def crease_cases() -> dict[str, dict]:
         ),
         "banked_network: road ends, +-1 mm along s": crease_bands(
             net, [0.0, net.length_m], [-2.0, 2.0], 0, 1e-3
+        ),
+        # the outer borders of kerb_road's sloped lanes (heights 0 -> 0.3 m over the 3 m
+        # shoulder, 0.10 -> 0.20 m over the sidewalk until s = 50 m): not in the crease list
+        "kerb_road: sloped lanes' outer borders, +-20 mm along t (not handled)": crease_bands(
+            kerb, [20.0], [3.2, -5.5], 1, 2e-2
         ),
     }
 
