@@ -1,7 +1,8 @@
 """Foot points over the surface's creases (docs/roads.md, "Creases"): a wheel centre above a
 ridge (public-road's bank station, where the piecewise-linear bank's rate jumps; the
-crossfall crown of banked_network.xodr) has the crease point as its closest point; both
-solvers converge there, with the normal (c - Q) / |c - Q|, and agree."""
+crossfall crown of banked_network.xodr; a sloped lane's border on kerb_road.xodr) has the
+crease point as its closest point; both solvers converge there, with the normal
+(c - Q) / |c - Q|, and agree."""
 
 from __future__ import annotations
 
@@ -43,18 +44,37 @@ def _ridge_centres(road, s_b: float, t_b: float, axis: int, half_m: float, count
     return f.position[0] + HEIGHT_M * normal + u[:, None] * along
 
 
+def _kerb_road():
+    """data/roads/kerb_road.xodr: its shoulder rises 0 -> 0.3 m over a lane widening from
+    3 m at 0.01 m/m, flat beyond: a lane-height kink at its outer border."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_opendrive(ROADS / "kerb_road.xodr")
+
+
+def _on_crease_line(road, s, t, axis, x_b):
+    """Whether (s, t) is on the crease: s == x_b or t == x_b, or (x_b None) on the kerb
+    road's shoulder border (`RouteLaneHeights.borders_at`, the left lane's outer border)."""
+    if x_b is not None:
+        return (s if axis == 0 else t) == x_b
+    return abs(t - road.lateral.lane_heights.borders_at(float(s))[1][0]) < 1e-12
+
+
 def _cases():
     """(road, centres, s0, t0, crease axis, crease coordinate): starts 3 cm either side."""
     out = []
     for road, s_b, t_b, axis, half in (
         (_public_road(), BANK_STATION_M, 4.4, 0, 3e-4),  # a ridge for the t > 0 wheels
         (_crowned(), 60.0, 0.0, 1, 8e-3),  # the crown, crossfall 2 % both sides
+        (_kerb_road(), 20.0, 3.2, 1, 3e-2),  # the shoulder's outer border (0.094 rad kink)
     ):
         c = _ridge_centres(road, s_b, t_b, axis, half)
         for off in (-0.03, 0.03):
             s0 = np.full(len(c), s_b + (off if axis == 0 else 0.0))
             t0 = np.full(len(c), t_b + (off if axis == 1 else 0.0))
-            out.append((road, c, s0, t0, axis, s_b if axis == 0 else t_b))
+            kerb = road.lateral is not None and road.lateral.lane_heights is not None
+            x_b = None if kerb else (s_b if axis == 0 else t_b)
+            out.append((road, c, s0, t0, axis, x_b))
     return out
 
 
@@ -70,8 +90,8 @@ def test_foot_points_over_a_ridge_converge_on_the_crease():
         fp = foot_points(road, c, s0, t0)
         assert fp.converged.all()
         assert fp.on_crease.sum() >= len(c) // 3  # the wedge of centres over the ridge
-        coord = fp.s_m if axis == 0 else fp.t_m
-        assert np.all(coord[fp.on_crease] == x_b)
+        for i in np.flatnonzero(fp.on_crease):
+            assert _on_crease_line(road, fp.s_m[i], fp.t_m[i], axis, x_b)
         q = road.frame(fp.s_m, fp.t_m).position
         np.testing.assert_allclose(fp.position, q, atol=1e-12)  # on the surface
         d = c - fp.position

@@ -318,37 +318,59 @@ static void step_wall(const ContactArgs *a, const double *c, double sa, double t
     }
 }
 
+#define MAX_BORDERS 64
+
+/* RouteLaneHeights.borders_at: (tau, dtau/dS) of the lane borders at route station S (centre,
+   left lanes outwards, right lanes outwards; at most MAX_BORDERS); returns how many (0: no
+   lane-height piece there). */
+static int lane_borders(const ContactArgs *a, double S, double *tau, double *rate) {
+    double sr, dsr;
+    const double *pc = lane_piece(a, S, &sr, &dsr);
+    if (!pc) return 0;
+    const double *secs = a->lhs + 3 * (int)pc[7];
+    const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
+    double base, dbase, ds = sr - sec[0];
+    profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
+    const double *lanes = a->lhl + 6 * (int)sec[1];
+    double tl = base, tr = base, dl = dbase, dr = dbase;  /* the borders, outwards each side */
+    int n = 0;
+    for (int i = 0; i <= (int)sec[2] && n < MAX_BORDERS; ++i) {
+        double tb = base, db = dbase;
+        if (i > 0) {
+            const double *ln = lanes + 6 * (i - 1);
+            double w, dw;
+            profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
+            if (ln[0] > 0) { tl += w; dl += dw; tb = tl; db = dl; }
+            else { tr -= w; dr -= dw; tb = tr; db = dr; }
+        }
+        tau[n] = pc[2] * tb - pc[3];
+        rate[n] = pc[2] * db * dsr;
+        ++n;
+    }
+    return n;
+}
+
+/* The lane height's jump across tau at route station S (lane_height either side). */
+static double lane_jump(const ContactArgs *a, double S, double tau) {
+    double lo, hi, x1, x2;
+    lane_height(a, S, tau - 1e-9, &lo, &x1, &x2);
+    lane_height(a, S, tau + 1e-9, &hi, &x1, &x2);
+    return fabs(hi - lo);
+}
+
 /* world.road_contact._nearest_step: the walls of the lane-height steps within 1 m of the foot
    point (s, t) (RouteLaneHeights.steps_near: lane borders, then stations), where nearer to the
    centre c, replace the contact (P, n). */
 static void nearest_step(const ContactArgs *a, const double *c, double s, double t, double *P,
                          double *n) {
-    double sr, dsr, eps = 1e-9, x1, x2;
+    double eps = 1e-9, x1, x2, tau[MAX_BORDERS], rate[MAX_BORDERS];
     double best = sqrt((c[0] - P[0]) * (c[0] - P[0]) + (c[1] - P[1]) * (c[1] - P[1])
                        + (c[2] - P[2]) * (c[2] - P[2]));
-    const double *pc = lane_piece(a, s, &sr, &dsr);
-    if (pc) {
-        const double *secs = a->lhs + 3 * (int)pc[7];
-        const double *sec = secs + 3 * last_le(secs, 3, (int)pc[8], sr);
-        double base, dbase, ds = sr - sec[0];
-        profile(a->lho + 5 * (int)pc[9], (int)pc[10], sr, &base, &dbase, NULL);
-        const double *lanes = a->lhl + 6 * (int)sec[1];
-        double tl = base, tr = base;  /* the borders, outwards on each side */
-        for (int i = 0; i <= (int)sec[2]; ++i) {
-            double tb;
-            if (i == 0) tb = base;
-            else {
-                const double *ln = lanes + 6 * (i - 1);
-                double w, dw;
-                profile(a->lhw + 5 * (int)ln[1], (int)ln[2], ds, &w, &dw, NULL);
-                if (ln[0] > 0) { tl += w; tb = tl; } else { tr -= w; tb = tr; }
-            }
-            double taub = pc[2] * tb - pc[3], lo, hi;
-            if (fabs(taub - t) > 1.0) continue;
-            road_lane_height(a, pc, sr, tb - eps, &lo, &x1, &x2);
-            road_lane_height(a, pc, sr, tb + eps, &hi, &x1, &x2);
-            if (fabs(hi - lo) > 1e-6) step_wall(a, c, s, taub - eps, s, taub + eps, &best, P, n);
-        }
+    int nb = lane_borders(a, s, tau, rate);
+    for (int i = 0; i < nb; ++i) {
+        if (fabs(tau[i] - t) > 1.0) continue;
+        if (lane_jump(a, s, tau[i]) > 1e-6)
+            step_wall(a, c, s, tau[i] - eps, s, tau[i] + eps, &best, P, n);
     }
     for (int i = 0; i < a->nlhb; ++i) {
         double sb = a->lhb[i], lo, hi;
@@ -383,44 +405,80 @@ static int breakpoint_between(const double *pts, int n, double a, double b, doub
     return 0;
 }
 
+/* A crease line (world.road_contact._crease_lines): coordinate `axis` (0: s, 1: t) is x, or
+   (border >= 0) the lane border `border` of `count` at the other coordinate. */
+typedef struct { int axis, border, count; double x; } CreaseLine;
+
+/* The line's coordinate and its rate at the other coordinate u; 0 if the border is gone. */
+static int crease_at(const ContactArgs *a, const CreaseLine *L, double u, double *x,
+                     double *rate) {
+    if (L->border < 0) { *x = L->x; *rate = 0.0; return 1; }
+    double tau[MAX_BORDERS], r[MAX_BORDERS];
+    if (lane_borders(a, u, tau, r) != L->count) return 0;
+    *x = tau[L->border];
+    *rate = r[L->border];
+    return 1;
+}
+
+/* world.road_contact._on_crease: the foot point on one crease line from (s1, t1); returns
+   the iterations it took and sets s, t, P and the normal (c - P) / |c - P|, or returns 0. */
+static int on_crease(const ContactArgs *a, const double *c, const CreaseLine *L, double s1,
+                     double t1, double *s, double *t, double *P, double *n) {
+    double st[2] = {s1, t1}, Q[3], Ps[3], Pt[3], d[3], tg[3], rate;
+    int axis = L->axis, free = 1 - axis, its = 0, ok = 0;
+    while (its < 20) {
+        ++its;
+        if (!crease_at(a, L, st[free], &st[axis], &rate)) return 0;
+        road_frame(a, st[0], st[1], Q, Ps, Pt);
+        const double *pu = axis == 0 ? Pt : Ps, *px = axis == 0 ? Ps : Pt;
+        for (int i = 0; i < 3; ++i) { tg[i] = pu[i] + rate * px[i]; d[i] = c[i] - Q[i]; }
+        double du = vdot(d, tg) / vdot(tg, tg);  /* along the crease */
+        st[free] += clip_step(du);
+        if (fabs(du) < 1e-10) { ok = 1; break; }
+    }
+    if (!ok || !crease_at(a, L, st[free], &st[axis], &rate)) return 0;
+    road_frame(a, st[0], st[1], Q, Ps, Pt);
+    for (int i = 0; i < 3; ++i) d[i] = c[i] - Q[i];
+    double lean[2];  /* the 1-D step each side would take off the crease */
+    for (int k = 0; k < 2; ++k) {
+        double u[2] = {st[0], st[1]}, X[3];
+        u[axis] += k == 0 ? -1e-9 : 1e-9;
+        road_frame(a, u[0], u[1], X, Ps, Pt);
+        const double *pu = axis == 0 ? Ps : Pt;
+        lean[k] = vdot(d, pu) / vdot(pu, pu);
+    }
+    if (!(lean[0] >= -1e-10 && lean[1] <= 1e-10)) return 0;
+    double norm = sqrt(vdot(d, d));
+    *s = st[0];
+    *t = st[1];
+    for (int i = 0; i < 3; ++i) { P[i] = Q[i]; n[i] = d[i] / norm; }
+    return its;
+}
+
 /* world.road_contact._crease_foot: the foot point on a crease the iteration swung across
-   (from (sp[0], tp[0]) to (sp[1], tp[1])); returns the iterations it took and sets s, t, the
-   crease point P and the normal (c - P) / |c - P|, or returns 0. */
+   (from (sp[0], tp[0]) to (sp[1], tp[1])): a record station, a lateral crease, a lane-height
+   kink, in that order; returns the iterations it took (0: none). */
 static int crease_foot(const ContactArgs *a, const double *c, const double *sp,
                        const double *tp, double *s, double *t, double *P, double *n) {
-    for (int axis = 0; axis < 2; ++axis) {
-        const double *pts = axis == 0 ? a->cs : a->ct, *pair = axis == 0 ? sp : tp;
-        double xb, Q[3], Ps[3], Pt[3], d[3];
-        if (!pts || !breakpoint_between(pts, axis == 0 ? a->ncs : a->nct, pair[0], pair[1], &xb))
-            continue;
-        double st[2] = {sp[1], tp[1]};
-        st[axis] = xb;
-        int free = 1 - axis, its = 0, ok = 0;
-        while (its < 20) {
-            ++its;
-            road_frame(a, st[0], st[1], Q, Ps, Pt);
-            const double *pu = free == 1 ? Pt : Ps;
-            for (int i = 0; i < 3; ++i) d[i] = c[i] - Q[i];
-            double du = vdot(d, pu) / vdot(pu, pu);
-            st[free] += clip_step(du);
-            if (fabs(du) < 1e-10) { ok = 1; break; }
-        }
-        if (!ok) continue;
-        road_frame(a, st[0], st[1], Q, Ps, Pt);
-        for (int i = 0; i < 3; ++i) d[i] = c[i] - Q[i];
-        double lean[2];  /* the 1-D step each side would take off the crease */
-        for (int k = 0; k < 2; ++k) {
-            double u[2] = {st[0], st[1]}, X[3];
-            u[axis] += k == 0 ? -1e-9 : 1e-9;
-            road_frame(a, u[0], u[1], X, Ps, Pt);
-            const double *pu = axis == 0 ? Ps : Pt;
-            lean[k] = vdot(d, pu) / vdot(pu, pu);
-        }
-        if (lean[0] >= -1e-10 && lean[1] <= 1e-10) {
-            double norm = sqrt(vdot(d, d));
-            *s = st[0]; *t = st[1];
-            for (int i = 0; i < 3; ++i) { P[i] = Q[i]; n[i] = d[i] / norm; }
-            return its;
+    CreaseLine L = {0, -1, 0, 0.0};
+    int it;
+    if (a->cs && breakpoint_between(a->cs, a->ncs, sp[0], sp[1], &L.x)) {
+        L.axis = 0;
+        if ((it = on_crease(a, c, &L, sp[1], tp[1], s, t, P, n))) return it;
+    }
+    if (a->ct && breakpoint_between(a->ct, a->nct, tp[0], tp[1], &L.x)) {
+        L.axis = 1;
+        if ((it = on_crease(a, c, &L, sp[1], tp[1], s, t, P, n))) return it;
+    }
+    if (!a->nlh) return 0;
+    double tau[MAX_BORDERS], rate[MAX_BORDERS];
+    double lo = tp[0] < tp[1] ? tp[0] : tp[1], hi = tp[0] < tp[1] ? tp[1] : tp[0];
+    int count = lane_borders(a, sp[1], tau, rate);
+    for (int k = 0; k < count; ++k) {
+        if (!(lo <= tau[k] && tau[k] <= hi)) continue;
+        if (lane_jump(a, sp[1], tau[k]) <= 1e-6) {  /* a kink (a step is nearest_step's) */
+            CreaseLine B = {1, k, count, 0.0};
+            return on_crease(a, c, &B, sp[1], tp[1], s, t, P, n);
         }
     }
     return 0;

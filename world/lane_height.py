@@ -110,12 +110,23 @@ class RouteLaneHeights:
         road, d = p.step.road, p.step.direction
         s_road = p.road_station(s)
         h, dh_ds, dh_dt = road_lane_height(road, s_road, d * (tau + p.offset_m))
-        dsr = float(d)  # d s_road / dS
-        if p.curve is not None:  # the offset curve's arc runs (1 - k c) times the base's
-            a = p.curve.base_station(min(max(s - p.s0_m, 0.0), p.length_m))
-            k = float(p.curve.base.evaluate(a)[3])
-            dsr = d / (1.0 - k * p.offset_m)
+        dsr = _station_rate(p, s)
         return h, dh_ds * dsr, dh_dt * d
+
+    def borders_at(self, s: float) -> list[tuple[float, float]]:
+        """(tau, dtau/dS) of the lane borders at route station S, in the order centre, left
+        lanes outwards, right lanes outwards (where a lane-height kink or step may be)."""
+        p = self._piece(s)
+        if p is None:
+            return []
+        road, d = p.step.road, p.step.direction
+        s_road = p.road_station(s)
+        borders = _borders_and_rates(road, s_road, road.section_index(s_road))
+        lanes = sorted(i for i in borders if i > 0) + sorted(i for i in borders if i < 0)[::-1]
+        base, dbase = road.lane_offset.value_and_slope(s_road)
+        rows = [(float(base), float(dbase))] + [(borders[i][1], borders[i][3]) for i in lanes]
+        rate = _station_rate(p, s)
+        return [(d * t_b - p.offset_m, d * dt_b * rate) for t_b, dt_b in rows]
 
     def height(self, s, t):
         """(h, dh/dS, dh/dtau) arrays (broadcast)."""
@@ -162,6 +173,16 @@ class RouteLaneHeights:
     def s_m(self) -> list[float]:
         """Route stations where the lane heights may change (`station_steps`)."""
         return list(self.station_steps)
+
+
+def _station_rate(p: RoutePiece, s: float) -> float:
+    """d s_road / dS of route piece p at route station S (an offset curve's arc runs
+    (1 - k c) times its base's)."""
+    if p.curve is None:
+        return float(p.step.direction)
+    a = p.curve.base_station(min(max(s - p.s0_m, 0.0), p.length_m))
+    k = float(p.curve.base.evaluate(a)[3])
+    return p.step.direction / (1.0 - k * p.offset_m)
 
 
 def _route_station(p: RoutePiece, s_road: float) -> float:

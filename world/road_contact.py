@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mjdrive.world import planview
+from mjdrive.world.lane_height import MIN_STEP_M
 from mjdrive.world.road import Road
 
 MAX_ITERATIONS = 20
@@ -173,45 +174,84 @@ def _breakpoint_between(points: np.ndarray, a: float, b: float) -> float | None:
     return float(points[i]) if i < len(points) and points[i] <= hi else None
 
 
+def _crease_lines(road: Road, creases, s_pair, t_pair):
+    """The creases between the last two iterates: (axis, line) with line(u) -> (x, dx/du)
+    the crease's coordinate `axis` (0: s, 1: t) at the other coordinate u, or None. First a
+    record station, then a lateral crease, then a lane-height kink (a border at S)."""
+    x_b = _breakpoint_between(creases[0], *s_pair)
+    if x_b is not None:
+        yield 0, lambda u, x=x_b: (x, 0.0)
+    x_b = _breakpoint_between(creases[1], *t_pair)
+    if x_b is not None:
+        yield 1, lambda u, x=x_b: (x, 0.0)
+    steps = None if road.lateral is None else road.lateral.lane_heights
+    if steps is None:
+        return
+    borders = steps.borders_at(float(s_pair[1]))
+    lo, hi, count = min(t_pair), max(t_pair), len(borders)
+    for k, (tau, _) in enumerate(borders):
+        if not lo <= tau <= hi:
+            continue
+        sides = [steps.height_at(s_pair[1], tau + e)[0] for e in (-CREASE_SIDE_M, CREASE_SIDE_M)]
+        if abs(sides[1] - sides[0]) <= MIN_STEP_M:  # a kink (a step is `_nearest_step`'s)
+
+            def border(u, k=k):  # the same border at another station (None: a new section)
+                now = steps.borders_at(float(u))
+                return now[k] if len(now) == count else None
+
+            yield 1, border
+            return
+
+
 def _crease_foot(road: Road, creases, c, s_pair, t_pair):
-    """The foot point on a crease that the iteration swung across: s (or t) fixed at the
-    record station (lateral crease) between the last two iterates, the other coordinate solved
-    by 1-D Gauss-Newton along the crease line, and kept if it is a ridge's closest point: the
-    distance grows both ways off the crease, to the step tolerance, with the one-sided
-    derivatives read `CREASE_SIDE_M` either side (the kink's optimality condition).
+    """The foot point on a crease that the iteration swung across (`_crease_lines`): on the
+    crease line, the other coordinate solved by 1-D Gauss-Newton along it, and kept if it is
+    a ridge's closest point: the distance grows both ways off the crease, to the step
+    tolerance, with the one-sided derivatives read `CREASE_SIDE_M` either side (the kink's
+    optimality condition).
 
     Returns (s, t, iterations, Q, normal), or None. The normal is (c - Q) / |c - Q|: a sphere
     on a ridge touches the crease line; the plane through Q normal to c - Q is tangent to the
     sphere and supports the ridge, so MuJoCo's sphere-plane depth is the exact one (a side's
     normal would deepen it by |c - Q| (1 - cos a), a the angle off c - Q)."""
-    for axis, pair in ((0, s_pair), (1, t_pair)):
-        x_b = _breakpoint_between(creases[axis], *pair)
-        if x_b is None:
-            continue
-        st = np.array([s_pair[1], t_pair[1]])
-        st[axis] = x_b
-        free = 1 - axis
-        its = 0
-        while its < MAX_ITERATIONS:
-            its += 1
-            f = road.frame(st[0], st[1])
-            pu = f.d_dt if free == 1 else f.d_ds
-            du = float(np.dot(c - f.position, pu) / np.dot(pu, pu))
-            st[free] += min(max(du, -MAX_STEP_M), MAX_STEP_M)
-            if abs(du) < STEP_TOLERANCE_M:
-                break
-        else:
-            continue
-        q = np.array(road.frame(st[0], st[1]).position, dtype=float)
-        side = np.zeros(2)
-        side[axis] = CREASE_SIDE_M
-        below, above = road.frame(st[0] - side[0], st[1] - side[1]), road.frame(*(st + side))
-        lean = []  # the 1-D step each side would take off the crease (<= 0 below, >= 0 above)
-        for f in (below, above):
-            pu = f.d_ds if axis == 0 else f.d_dt
-            lean.append(float(np.dot(c - q, pu) / np.dot(pu, pu)))
-        if lean[0] >= -STEP_TOLERANCE_M and lean[1] <= STEP_TOLERANCE_M:
-            return float(st[0]), float(st[1]), its, q, (c - q) / np.linalg.norm(c - q)
+    for axis, line in _crease_lines(road, creases, s_pair, t_pair):
+        hit = _on_crease(road, c, axis, line, np.array([s_pair[1], t_pair[1]]))
+        if hit is not None:
+            return hit
+    return None
+
+
+def _on_crease(road: Road, c, axis: int, line, st: np.ndarray):
+    """`_crease_foot` on one crease line, from st = (s, t)."""
+    free = 1 - axis
+    its = 0
+    while its < MAX_ITERATIONS:
+        its += 1
+        at = line(st[free])
+        if at is None:
+            return None
+        st[axis], rate = at
+        f = road.frame(st[0], st[1])
+        tangent = (f.d_dt, f.d_ds)[axis] + rate * (f.d_ds, f.d_dt)[axis]  # along the crease
+        du = float(np.dot(c - f.position, tangent) / np.dot(tangent, tangent))
+        st[free] += min(max(du, -MAX_STEP_M), MAX_STEP_M)
+        if abs(du) < STEP_TOLERANCE_M:
+            break
+    else:
+        return None
+    at = line(st[free])
+    if at is None:
+        return None
+    st[axis] = at[0]
+    q = np.array(road.frame(st[0], st[1]).position, dtype=float)
+    side = np.zeros(2)
+    side[axis] = CREASE_SIDE_M
+    lean = []  # the 1-D step each side would take off the crease (<= 0 below, >= 0 above)
+    for f in (road.frame(*(st - side)), road.frame(*(st + side))):
+        pu = (f.d_ds, f.d_dt)[axis]
+        lean.append(float(np.dot(c - q, pu) / np.dot(pu, pu)))
+    if lean[0] >= -STEP_TOLERANCE_M and lean[1] <= STEP_TOLERANCE_M:
+        return float(st[0]), float(st[1]), its, q, (c - q) / np.linalg.norm(c - q)
     return None
 
 
