@@ -6,7 +6,8 @@ point is the crease itself), starts each solve 3 cm to either side, and counts t
 that do not converge in the Python (`world.road_contact.foot_points`) and the compiled
 (`contact_foot`) solver, with the largest C-to-Python distance of the contact points.
 `lk_road_counts` runs `lk-road` and reads the plant's solve counters; `creases=False` withholds
-the crease stations from the compiled solver, which is then the solver before the fix.
+the crease stations from the compiled solver, which is then the solver before the fix on a
+road without lane heights (lk-road's public-road).
 
     python -m mjdrive.scenarios.studies.foot_creases [--lk-road SECONDS]
 """
@@ -84,7 +85,7 @@ def crease_bands(road, stations, laterals, axis: int, half_m: float, count: int 
 def crease_cases() -> dict[str, dict]:
     """The bands on `public-road` (bank and grade stations, a control away from them, its lane
     borders), on `banked_network.xodr` (crossfall crown, record stations, road ends) and on
-    `kerb_road.xodr` (lane-height kinks, which the crease list does not hold)."""
+    `kerb_road.xodr` (lane-height kinks at the borders of its sloped lanes)."""
     from mjdrive.world.opendrive import load_opendrive
     from mjdrive.world.road_file import load_road
 
@@ -119,8 +120,8 @@ def crease_cases() -> dict[str, dict]:
             net, [0.0, net.length_m], [-2.0, 2.0], 0, 1e-3
         ),
         # the outer borders of kerb_road's sloped lanes (heights 0 -> 0.3 m over the 3 m
-        # shoulder, 0.10 -> 0.20 m over the sidewalk until s = 50 m): not in the crease list
-        "kerb_road: sloped lanes' outer borders, +-20 mm along t (not handled)": crease_bands(
+        # shoulder, 0.10 -> 0.20 m over the sidewalk until s = 50 m): kinks at the borders
+        "kerb_road: sloped lanes' outer borders, +-20 mm along t": crease_bands(
             kerb, [20.0], [3.2, -5.5], 1, 2e-2
         ),
     }
