@@ -9,7 +9,9 @@ that do not converge in the Python (`world.road_contact.foot_points`) and the co
 the crease stations from the compiled solver, which is then the solver before the fix on a
 road without lane heights (lk-road's public-road).
 
-    python -m mjdrive.scenarios.studies.foot_creases [--lk-road SECONDS]
+`ridge_landings` estimates how often a campaign's run met a ridge wedge before the fix.
+
+    python -m mjdrive.scenarios.studies.foot_creases [--lk-road SECONDS] [--campaign]
 """
 
 from __future__ import annotations
@@ -149,10 +151,56 @@ def lk_road_counts(duration_s: float, *, creases: bool = True) -> dict[str, floa
     )
 
 
+def ridge_landings(scenario: str, duration_s: float) -> dict[str, float]:
+    """Expected physics steps per run on which a wheel centre lies in a bank station's ridge
+    wedge (the solves that failed before the fix), from one run's truth trace: per crossing
+    of a station whose dphi/ds jump j makes a ridge on the wheel's side (t j < 0), the wedge
+    r |t| |j| over the step's travel v dt (r the tire radius, t the wheel's lateral station
+    at lane offset +- half the track), summed over the four wheels; and the chance a run
+    warns, 1 - exp(-expected). The run uses the solver before the fix, whose failures it
+    reports too."""
+    from mjdrive.models.sedan_mjcf import PHYSICS_STEP_S
+    from mjdrive.scenarios.config import resolve_scenario
+    from mjdrive.scenarios.runner import ScenarioRun
+
+    run = ScenarioRun(resolve_scenario(scenario, [f"duration_s={duration_s:g}"]))
+    contacts = run.plant.contacts
+    if contacts.args is not None:
+        contacts.args.ncs = contacts.args.nct = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        trace = run.run().trace
+    station = trace.column("truth/station_m")
+    speed = trace.column("truth/speed_kph") / 3.6
+    offset = trace.column("truth/lateral_offset_m") + run.lane.centre_offset_m
+    params = run.plant.params
+    radius, half_track = params.tire.radius_m, 0.5 * params.chassis.track_front_m
+    bank = run.plant.road.superelevation
+    expected = 0.0
+    for s_b, jump in zip(bank.s_m[1:], np.diff(bank.coefficients[:, 1]), strict=True):
+        if jump == 0.0 or not station[0] <= s_b <= station[-1]:
+            continue
+        i = int(np.searchsorted(station, s_b))
+        for t in (offset[i] + half_track, offset[i] - half_track):
+            if t * jump < 0.0:  # a ridge on this side: both axles cross it
+                wedge = radius * abs(t) * abs(jump)
+                expected += 2.0 * min(1.0, wedge / (speed[i] * PHYSICS_STEP_S))
+    return dict(
+        expected_failing_steps=round(float(expected), 4),
+        chance_a_run_warns=round(1.0 - float(np.exp(-expected)), 4),
+        failures_this_run=contacts.failures,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lk-road", type=float, default=0.0, metavar="SECONDS")
+    parser.add_argument(
+        "--campaign", action="store_true", help="robust-est-road's run (est-road, 130 s)"
+    )
     a = parser.parse_args(argv)
+    if a.campaign:
+        print(f"est-road 130 s, ridge landings: {ridge_landings('est-road', 130.0)}")
     for name, r in crease_cases().items():
         print(f"{name}: {r}")
     if a.lk_road > 0:
