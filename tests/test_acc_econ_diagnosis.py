@@ -49,3 +49,20 @@ def test_wander_and_a_low_gear_are_counted(acc):
 def test_campaign_rows_read_their_data_from_this_checkout():
     text = 'traffic = {"lead_trace" = "/elsewhere/wt/x/data/traffic/fhwa.csv", "start_s" = 31.0}'
     assert f'"{DATA_DIR / "traffic/fhwa.csv"}"' in localised(text)
+
+
+def test_holding_mild_acceleration_and_pulses_are_timed_apart(acc):
+    # 2 s holding, 1 s at 0.3 m/s^2, 1 s at 1.0 m/s^2 (a pulse), 1 s braking (none of them)
+    accel = np.r_[np.zeros(10), np.full(5, 0.3), np.full(5, 1.0), np.full(5, -0.5)]
+    s = path_stats("x", "1", acc=acc, **_path(accel, np.full(25, 5)))
+    assert s.hold_s == pytest.approx(2.0)
+    assert s.mild_accel_s == pytest.approx(1.0) and s.pulse_accel_s == pytest.approx(1.0)
+    assert np.isnan(s.peak_jerk_mps3) and np.isnan(s.plant_gap_rms_m)  # a path, not a run
+
+
+def test_a_runs_own_metrics_are_carried_beside(acc):
+    metrics = {"gap_err_rms_m": 0.7, "peak_jerk_mps3": 3.5, "acc_fallback_steps": 1.0,
+               "nmpc_solve_ms_p99": 2.5, "fuel_g": 30.0}  # fmt: skip
+    s = path_stats("x", "1", acc=acc, metrics=metrics, **_path(np.zeros(10), np.full(10, 6)))
+    assert (s.plant_gap_rms_m, s.peak_jerk_mps3, s.fallback_steps, s.solve_ms_p99) == (
+        0.7, 3.5, 1.0, 2.5)

@@ -9,7 +9,11 @@ of (docs/acc-pareto.md, "The ceiling"):
 - gear: shifts, seconds in each gear, and the *gear loss*: model fuel in the engaged gear
   minus the model fuel in the cheapest allowed gear along the same path (`min_gear_fuel`);
 - wander tracking: RMS acceleration, and the fuel burnt while accelerating (a > 0.1 m/s^2);
-- coasting: seconds with the fuel cut off (rate below 1e-3 g/s).
+- coasting: seconds with the fuel cut off (rate below 1e-3 g/s);
+- how the acceleration is spread: seconds holding speed (|a| < 0.1 m/s^2), accelerating
+  mildly (0.1-0.6 m/s^2) and in pulses (above 0.6 m/s^2);
+- for runs, the plant's own metrics beside: RMS gap error, peak jerk, fallback steps and the
+  p99 solve time (`scenarios/traffic_metrics.py`).
 
 It reads finished runs' truth, so it is an evaluation, never a controller.
 
@@ -34,6 +38,7 @@ from mjdrive.scenarios.studies.acc_pareto import WINDOW_AXIS
 
 PROBE_WINDOWS = ("31", "271", "481", "691", "1201", "1471", "1711", "1951")  # docs/acc.md
 ACCEL_MPS2 = 0.1  # "accelerating" above this
+PULSE_MPS2 = 0.6  # "a pulse" above this (the ceiling's strategy, docs/acc.md)
 CUT_GPS = 1e-3  # "fuel cut off" below this rate
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 
@@ -56,14 +61,24 @@ class PathStats:
     climb_mps: float  # speed gained in total, sum of Ts max(a, 0) (the net change plus wander)
     cut_s: float  # fuel cut off (model rate below CUT_GPS)
     end_speed_mps: float
+    hold_s: float = math.nan  # |a| < ACCEL_MPS2
+    mild_accel_s: float = math.nan  # ACCEL_MPS2 < a <= PULSE_MPS2
+    pulse_accel_s: float = math.nan  # a > PULSE_MPS2
+    # the run's own metrics (nan for the ceiling's path)
+    plant_gap_rms_m: float = math.nan
+    peak_jerk_mps3: float = math.nan
+    fallback_steps: float = math.nan
+    solve_ms_p99: float = math.nan
 
     @property
     def gear_loss_g(self) -> float:
         return self.model_fuel_g - self.cheapest_gear_fuel_g
 
 
-def path_stats(label, window, *, speed, accel, gears, gap_err, ts, acc, plant_fuel_g=math.nan):
-    """`PathStats` of a path on the 0.2 s grid (speed N + 1, accel and gears N, gap_err N + 1)."""
+def path_stats(label, window, *, speed, accel, gears, gap_err, ts, acc, plant_fuel_g=math.nan,
+               metrics=None):
+    """`PathStats` of a path on the 0.2 s grid (speed N + 1, accel and gears N, gap_err N + 1);
+    `metrics` the run's own (`compute_metrics`), if it is a run."""
     from mjdrive.control.fuel_model_plant import PlantFuelModel
     from mjdrive.scenarios.studies.fuel_bound_dp import gear_fuel, min_gear_fuel
 
@@ -83,7 +98,15 @@ def path_stats(label, window, *, speed, accel, gears, gap_err, ts, acc, plant_fu
         accel_fuel_g=ts * float(np.sum(own[a > ACCEL_MPS2])),
         climb_mps=ts * float(np.sum(np.maximum(a, 0.0))),
         cut_s=ts * float(np.sum(own < CUT_GPS)), end_speed_mps=float(speed[-1]),
+        hold_s=ts * float(np.sum(np.abs(a) < ACCEL_MPS2)),
+        mild_accel_s=ts * float(np.sum((a > ACCEL_MPS2) & (a <= PULSE_MPS2))),
+        pulse_accel_s=ts * float(np.sum(a > PULSE_MPS2)),
+        **{f: float(m.get(k, math.nan)) for m in [metrics or {}] for f, k in _RUN_METRICS},
     )  # fmt: skip
+
+
+_RUN_METRICS = (("plant_gap_rms_m", "gap_err_rms_m"), ("peak_jerk_mps3", "peak_jerk_mps3"),
+                ("fallback_steps", "acc_fallback_steps"), ("solve_ms_p99", "nmpc_solve_ms_p99"))
 
 
 def localised(scenario_toml: str) -> str:
@@ -93,10 +116,11 @@ def localised(scenario_toml: str) -> str:
 
 
 def run_window(scenario_toml: str, overrides: tuple[str, ...] = ()):
-    """(trace, the run's Acc, plant fuel g) of one resolved scenario with `--set` overrides."""
+    """(trace, the run's Acc, its metrics) of one resolved scenario with `--set` overrides."""
     from mjdrive.scenarios.config import override_resolved, parse_override
     from mjdrive.scenarios.metrics import compute_metrics
     from mjdrive.scenarios.runner import ScenarioRun
+    from mjdrive.scenarios.traffic_metrics import traffic_metrics
 
     scenario = tomllib.loads(localised(scenario_toml))
     plain = {}
@@ -112,20 +136,22 @@ def run_window(scenario_toml: str, overrides: tuple[str, ...] = ()):
     scenario = override_resolved(scenario, plain)
     run = ScenarioRun(scenario)
     result = run.run()
-    fuel = compute_metrics(result.trace, result.scenario, completed=result.completed,
-                           wall_time_s=result.wall_time_s,
-                           simulated_s=result.simulated_s)["fuel_g"]  # fmt: skip
-    return result.trace, run.longitudinal.acc, fuel
+    metrics = compute_metrics(result.trace, result.scenario, completed=result.completed,
+                              wall_time_s=result.wall_time_s,
+                              simulated_s=result.simulated_s)  # fmt: skip
+    metrics |= traffic_metrics(result.trace, result.scenario)
+    return result.trace, run.longitudinal.acc, metrics
 
 
-def trace_stats(label: str, window: str, trace, acc, plant_fuel_g: float) -> PathStats:
+def trace_stats(label: str, window: str, trace, acc, metrics: dict) -> PathStats:
     from mjdrive.scenarios.studies.acc_pareto_ceiling import _resampled
 
     ts = acc.config.nmpc.sample_time_s
     _, speed, gap, _, gear = _resampled(trace, ts)
     err = gap - acc.config.gap.desired_gap_m(speed)
     return path_stats(label, window, speed=speed, accel=np.diff(speed) / ts, gears=gear[:-1],
-                      gap_err=err, ts=ts, acc=acc, plant_fuel_g=plant_fuel_g)  # fmt: skip
+                      gap_err=err, ts=ts, acc=acc, plant_fuel_g=metrics["fuel_g"],
+                      metrics=metrics)  # fmt: skip
 
 
 def ceiling_stats(window: str, trace, acc) -> PathStats:
@@ -167,8 +193,8 @@ def diagnose(folders, labels: dict[str, str], windows, *, variants=None, ceiling
         for i, (name, (lab, sets)) in enumerate(jobs.items()):
             if (lab, w) not in toml:
                 raise ValueError(f"acc_econ_diagnosis: no '{lab}' run for window {w}")
-            trace, acc, fuel = run_window(toml[lab, w], sets)
-            out.append(trace_stats(name, w, trace, acc, fuel))
+            trace, acc, metrics = run_window(toml[lab, w], sets)
+            out.append(trace_stats(name, w, trace, acc, metrics))
             print(_line(out[-1]), flush=True)
             if i == 0 and ceiling:
                 out.append(ceiling_stats(w, trace, acc))
@@ -182,7 +208,9 @@ def _line(s: PathStats) -> str:
             f"gear-loss {s.gear_loss_g:5.2f} gap {s.gap_rms_m:4.2f} shifts {s.shifts:2d} "
             f"cheapest {s.seconds_in_cheapest:4.1f}s a_rms {s.accel_rms_mps2:4.2f} "
             f"accel-fuel {s.accel_fuel_g:6.2f} climb {s.climb_mps:5.2f} cut {s.cut_s:4.1f}s "
-            f"v_end {s.end_speed_mps:5.2f} "
+            f"v_end {s.end_speed_mps:5.2f} hold/mild/pulse {s.hold_s:4.1f}/{s.mild_accel_s:4.1f}/"
+            f"{s.pulse_accel_s:4.1f}s gap_plant {s.plant_gap_rms_m:4.2f} "
+            f"jerk {s.peak_jerk_mps3:5.2f} fb {s.fallback_steps:g} p99 {s.solve_ms_p99:5.2f}ms "
             f"[{gears}]")  # fmt: skip
 
 
@@ -190,7 +218,8 @@ def summary(stats: list[PathStats]) -> str:
     """Per label, the sums over the windows (a markdown table)."""
     head = ("| path | plant fuel (g) | model fuel (g) | gear loss (g) | shifts | s in cheapest "
             "gear | accel RMS (m/s^2) | fuel while accelerating (g) | speed gained (m/s) | "
-            "fuel cut (s) |\n|---|---|---|---|---|---|---|---|---|---|")  # fmt: skip
+            "fuel cut (s) | s holding / mild / pulse | pooled gap (m) | peak jerk (m/s^3) | "
+            "fallbacks |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")  # fmt: skip
     lines = [head]
     for label in dict.fromkeys(s.label for s in stats):
         group = [s for s in stats if s.label == label]
@@ -202,6 +231,11 @@ def summary(stats: list[PathStats]) -> str:
             f" {a_rms:.3f} | {sum(s.accel_fuel_g for s in group):.2f} |"
             f" {sum(s.climb_mps for s in group):.1f} |"
             f" {sum(s.cut_s for s in group):.1f} |"
+            f" {sum(s.hold_s for s in group):.1f} / {sum(s.mild_accel_s for s in group):.1f} /"
+            f" {sum(s.pulse_accel_s for s in group):.1f} |"
+            f" {math.sqrt(float(np.mean([s.plant_gap_rms_m**2 for s in group]))):.3f} |"
+            f" {max(s.peak_jerk_mps3 for s in group):.2f} |"
+            f" {sum(s.fallback_steps for s in group):g} |"
         )  # fmt: skip
     return "\n".join(lines)
 
