@@ -66,3 +66,12 @@ def test_a_runs_own_metrics_are_carried_beside(acc):
     s = path_stats("x", "1", acc=acc, metrics=metrics, **_path(np.zeros(10), np.full(10, 6)))
     assert (s.plant_gap_rms_m, s.peak_jerk_mps3, s.fallback_steps, s.solve_ms_p99) == (
         0.7, 3.5, 1.0, 2.5)
+
+
+def test_the_maps_price_of_speed_is_flat_in_the_acceleration(acc):
+    # docs/acc.md: a pulse buys a m/s at about the price of a spread acceleration (18 m/s)
+    from mjdrive.scenarios.studies.acc_econ_diagnosis import speed_price
+
+    price, gear = speed_price(acc, 18.0, [0.3, 0.6, 1.0])
+    assert np.all(price > 0.0) and np.all(gear >= 1)
+    assert np.max(price) / np.min(price) < 1.1

@@ -20,6 +20,7 @@ It reads finished runs' truth, so it is an evaluation, never a controller.
     python -m mjdrive.scenarios.studies.acc_econ_diagnosis RUNS_DIR [RUNS_DIR ...] \
         --label lq=lq:g0.05,v0.1 --label econ=econ:T1,i1,c10,w0.02 --windows 31,271 \
         [--variant 'new=econ:T1,i1,c10,w0.02|acc.config.economic.x=1'] [--no-ceiling]
+    python -m mjdrive.scenarios.studies.acc_econ_diagnosis --speed-price   # the map's g per m/s
 """
 
 from __future__ import annotations
@@ -107,6 +108,36 @@ def path_stats(label, window, *, speed, accel, gears, gap_err, ts, acc, plant_fu
 
 _RUN_METRICS = (("plant_gap_rms_m", "gap_err_rms_m"), ("peak_jerk_mps3", "peak_jerk_mps3"),
                 ("fallback_steps", "acc_fallback_steps"), ("solve_ms_p99", "nmpc_solve_ms_p99"))
+
+
+def speed_price(acc, speed_mps: float, accel_mps2) -> tuple[np.ndarray, np.ndarray]:
+    """(g per m/s gained, gear) accelerating at each `accel_mps2` from `speed_mps`: the
+    cheapest gear's fuel rate at a minus its rate cruising, over a (the ceiling's pricing,
+    `min_gear_fuel`). Flat in a: a pulse and a spread acceleration buy speed at one price."""
+    from mjdrive.control.fuel_model_plant import PlantFuelModel
+    from mjdrive.scenarios.studies.fuel_bound_dp import min_gear_fuel
+
+    model = PlantFuelModel.from_params(acc.params, acc.nmpc.engine_map)
+    a = np.asarray(accel_mps2, float)
+    rate, gear = min_gear_fuel(model, acc.nmpc.engine_map, acc.config.gear,
+                               np.full(a.size + 1, speed_mps), np.r_[0.0, a])  # fmt: skip
+    return (rate[1:] - rate[0]) / a, gear[1:]
+
+
+def _print_speed_price() -> None:
+    from mjdrive.control.acc import Acc
+    from mjdrive.control.acc_config import AccConfig
+    from mjdrive.models.engine_map import load_engine_map
+    from mjdrive.models.params import load_vehicle
+
+    params = load_vehicle("sedan")
+    acc = Acc(params, AccConfig(), "lq", engine_map=load_engine_map(params.powertrain))
+    accel = (0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.0, 1.2)
+    print("g per m/s gained (cheapest gear) at a = " + " ".join(f"{a:g}" for a in accel))
+    for v in (13.0, 18.0, 22.0):
+        price, gear = speed_price(acc, v, accel)
+        cells = (f"{x:.2f} ({g})" for x, g in zip(price, gear, strict=True))
+        print(f"{v:4.0f} m/s: " + " ".join(cells))
 
 
 def localised(scenario_toml: str) -> str:
@@ -242,15 +273,22 @@ def summary(stats: list[PathStats]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="acc_econ_diagnosis", description=__doc__.split("\n")[0])
-    p.add_argument("folders", nargs="+", type=Path, help="campaign output folders (runs.parquet)")
-    p.add_argument("--label", action="append", required=True, metavar="NAME=LABEL",
+    p.add_argument("folders", nargs="*", type=Path, help="campaign output folders (runs.parquet)")
+    p.add_argument("--label", action="append", default=[], metavar="NAME=LABEL",
                    help="a campaign label to run, the first the LQ reference")
     p.add_argument("--variant", action="append", default=[], metavar="NAME=LABEL|SET|SET",
                    help="a campaign label's scenario with --set overrides")
     p.add_argument("--windows", default=",".join(PROBE_WINDOWS))
     p.add_argument("--no-ceiling", action="store_true")
     p.add_argument("--save", type=Path, help="write every path's stats as JSON")
+    p.add_argument("--speed-price", action="store_true",
+                   help="print the map's price of a m/s gained against the acceleration, exit")
     args = p.parse_args(argv)
+    if args.speed_price:
+        _print_speed_price()
+        return 0
+    if not args.folders or not args.label:
+        p.error("give the campaign folders and at least one --label (the LQ reference first)")
     labels = dict(x.split("=", 1) for x in args.label)
     variants = {}
     for v in args.variant:
