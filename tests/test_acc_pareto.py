@@ -306,3 +306,29 @@ def test_a_later_campaign_replaces_its_families_only():
     assert [p.label for p in analyse(merged).fronts["econ"].points] == ["econ:new"]
     with pytest.raises(ValueError, match="no table"):
         merge_tables([])
+
+
+def test_settings_with_a_label_suffix_are_split_into_a_family_of_their_own():
+    """--split s2: `econ:a,s2` is read on its own front (`econ+s2`), `econ:a` stays."""
+    from mjdrive.scenarios.studies.acc_pareto import split_suffix
+
+    table = _table({DEFAULT: [(0.5, 10.0)], "econ:a": [(0.5, 9.8)], "econ:a,s2": [(0.5, 9.6)],
+                    "econ:s2x": [(0.6, 9.7)]})  # fmt: skip
+    study = analyse(split_suffix(table, "s2"))
+    assert [p.label for p in study.fronts["econ+s2"].points] == ["econ+s2:a,s2"]
+    assert sorted(p.label for p in study.fronts["econ"].points) == ["econ:a", "econ:s2x"]
+    assert study.comparisons["econ+s2"].saving_pct > study.comparisons["econ"].saving_pct
+    with pytest.raises(ValueError, match="suffix"):
+        split_suffix(table, "a,b")
+
+
+def test_every_family_is_read_at_a_given_gap_error():
+    """--at: the saving at one pooled gap error, the windows worse and the worst one."""
+    from mjdrive.scenarios.studies.acc_pareto_rows import savings_at
+
+    table = _table({DEFAULT: [(0.5, 10.0), (0.5, 10.0)], "lq:low": [(0.3, 11.0), (0.3, 11.0)],
+                    "econ:a": [(0.4, 9.0), (0.4, 10.2)]})  # fmt: skip
+    text = savings_at(table, 0.4)
+    row = next(line for line in text.splitlines() if line.startswith("| econ |"))
+    # LQ at 0.4 m: 10.5 g per window; econ: 9.0 and 10.2 g: +14.29 % and +2.86 %, pooled +8.57 %
+    assert "+8.57 %" in row and "| 0 (0) |" in row and "0.400" in row and "(200)" in row

@@ -148,6 +148,19 @@ def merge_tables(tables):
     return pa.concat_tables(kept, promote_options="permissive")
 
 
+def split_suffix(table, suffix: str):
+    """The runs table with every label ending in ",`suffix`" moved to a family of its own,
+    "FAMILY+SUFFIX:..." (a setting added to a family, e.g. `,s2`, read on its own front)."""
+    import pyarrow as pa
+
+    if not suffix or "," in suffix or ":" in suffix:
+        raise ValueError(f"acc_pareto: a label suffix is a word without ',' or ':', got {suffix!r}")
+    labels = [lab.replace(":", f"+{suffix}:", 1) if lab.endswith(f",{suffix}") else lab
+              for lab in table.column(CONTROLLER_AXIS).to_pylist()]  # fmt: skip
+    i = table.column_names.index(CONTROLLER_AXIS)
+    return table.set_column(i, CONTROLLER_AXIS, pa.array(labels, type=pa.string()))
+
+
 def campaign_points(table, window_keys: tuple[str, ...] = (WINDOW_AXIS,)) -> Campaign:
     """Points of a runs table (pyarrow) of the acc-pareto campaign; a window where any setting
     did not complete (or has a non-finite fuel or gap error) is dropped for every setting."""

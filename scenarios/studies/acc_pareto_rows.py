@@ -8,7 +8,7 @@ platoon trace's). Writes docs/figures/acc-pareto.png (and acc-pareto-VENUE.png).
 
     python -m mjdrive.scenarios.studies.acc_pareto_rows runs/sweeps/acc-pareto  # a finished one
     python -m mjdrive.scenarios.studies.acc_pareto_rows --run hwfet [--quick] [--out DIR]
-    python -m mjdrive.scenarios.studies.acc_pareto_rows NEW [NEW2] --merge-into OLD
+    python -m mjdrive.scenarios.studies.acc_pareto_rows NEW [NEW2] --merge-into OLD [--split s2]
         # NEW's parts are one campaign; its families replace OLD's, the rest is OLD's
 """
 
@@ -20,6 +20,8 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from mjdrive.scenarios.studies.acc_pareto import (
     BOUND_SHARE,
     FAMILIES,
@@ -27,6 +29,7 @@ from mjdrive.scenarios.studies.acc_pareto import (
     WINDOW_AXIS,
     Comparison,
     ParetoStudy,
+    split_suffix,
     window_ids,
 )
 from mjdrive.scenarios.studies.acc_pareto import analyse as analyse_table
@@ -149,10 +152,7 @@ def study_rows(
     `window_keys` (default: the start time, and the front car where the table has it)."""
     from mjdrive.scenarios.studies.acc_pareto_bound import pooled_bound_pct, window_bounds
 
-    if window_keys is None:
-        window_keys = (
-            (FRONT_AXIS, WINDOW_AXIS) if FRONT_AXIS in table.column_names else (WINDOW_AXIS,)
-        )
+    window_keys = window_keys or _window_keys(table)
     study = analyse_table(table, window_keys=window_keys)
     bound_pct = None
     rows = _front_rows(case, study)
@@ -210,6 +210,34 @@ def venue_rows(
     return [*_health_rows(case, result), *rows]
 
 
+def _window_keys(table) -> tuple[str, ...]:
+    return (FRONT_AXIS, WINDOW_AXIS) if FRONT_AXIS in table.column_names else (WINDOW_AXIS,)
+
+
+def savings_at(table, gap_m: float) -> str:
+    """Every family against the reference at one pooled gap error `gap_m` (clipped into
+    both fronts' range, as at g*): a markdown table, for fronts that end before g*."""
+    from mjdrive.scenarios.studies.acc_pareto import compare
+
+    study = analyse_table(table, window_keys=_window_keys(table))
+    ref, windows = study.fronts[REFERENCE], study.campaign.windows
+    lines = [f"| family | saving at {gap_m:.3f} m | read at (m) | windows worse (> 1 %) | worst |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for name, front in study.fronts.items():
+        if name == REFERENCE:
+            continue
+        c = compare(ref, front, gap_m, windows)
+        if not math.isfinite(c.saving_pct):
+            lines.append(f"| {name} | no overlap | - | - | - |")
+            continue
+        w = c.window_saving_pct
+        worst = c.windows[int(np.argmin(w))] if c.windows else "-"
+        lines.append(f"| {name} | {c.saving_pct:+.2f} % | {c.gap_m:.3f} | "
+                     f"{int(np.sum(w < 0))} ({int(np.sum(w < WORST_WINDOW_PCT))}) | "
+                     f"{c.worst_window_pct:+.2f} % ({worst}) |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def _command(venue: Venue, quick: bool) -> str:
     flag = " --quick" if quick else ""
     if venue.name == "platoon":
@@ -245,7 +273,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--merge-into", type=Path, action="append", default=[], metavar="OLD",
                         help="an earlier campaign on the same windows: its rows of the families "
                         "the folder does not have are analysed with it (repeatable)")
+    parser.add_argument("--at", type=float, action="append", default=[], metavar="GAP_M",
+                        help="also every family at this pooled RMS gap error (repeatable)")
+    parser.add_argument("--split", action="append", default=[], metavar="SUFFIX",
+                        help="labels ending in ',SUFFIX' as a family of their own, "
+                        "FAMILY+SUFFIX (repeatable)")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.at and (args.run or not args.folder):
+        parser.error("--at reads a finished campaign's folders (not with --run)")
     if args.run:
         try:
             venue_spec(VENUES[args.run], quick=args.quick, controllers=tuple(args.controller),
@@ -258,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.folder:
         try:
             table, case = load_campaign(args.folder, args.merge_into)
+            for suffix in args.split:
+                table = split_suffix(table, suffix)
         except ValueError as exc:
             parser.error(str(exc))
         rows = study_rows(case, table, bound=not args.no_bound,
@@ -265,6 +302,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         parser.error("give a campaign folder or --run VENUE")
     print(format_results(rows))
+    for gap_m in args.at:
+        print(savings_at(table, gap_m))
     return 0
 
 
