@@ -70,6 +70,11 @@ FAMILIES: dict[str, Family] = {
                THESIS_FUEL_SAVING_PCT),
         Family("econ-v2v-w", "economic NMPC, V2V, wander as noise", "tab:pink",
                TARGET_FUEL_SAVING_PCT),
+        # the same with two SQP iterations, labels `...,s2` read apart (`split_suffix`)
+        Family("econ-w+s2", "economic NMPC, ch. 4, wander, two SQP iterations", "tab:olive",
+               THESIS_FUEL_SAVING_PCT),
+        Family("econ-v2v-w+s2", "economic NMPC, V2V, wander, two SQP iterations", "tab:cyan",
+               TARGET_FUEL_SAVING_PCT),
     )
 }
 
