@@ -70,6 +70,11 @@ FAMILIES: dict[str, Family] = {
                THESIS_FUEL_SAVING_PCT),
         Family("econ-v2v-w", "economic NMPC, V2V, wander as noise", "tab:pink",
                TARGET_FUEL_SAVING_PCT),
+        # the same with two SQP iterations, labels `...,s2` read apart (`split_suffix`)
+        Family("econ-w+s2", "economic NMPC, ch. 4, wander, two SQP iterations", "tab:olive",
+               THESIS_FUEL_SAVING_PCT),
+        Family("econ-v2v-w+s2", "economic NMPC, V2V, wander, two SQP iterations", "tab:cyan",
+               TARGET_FUEL_SAVING_PCT),
     )
 }
 
@@ -146,6 +151,19 @@ def merge_tables(tables):
         replaced = pc.is_in(families, pa.array(sorted(later), type=pa.string()))
         kept.append(table.filter(pc.invert(replaced)))
     return pa.concat_tables(kept, promote_options="permissive")
+
+
+def split_suffix(table, suffix: str):
+    """The runs table with every label ending in ",`suffix`" moved to a family of its own,
+    "FAMILY+SUFFIX:..." (a setting added to a family, e.g. `,s2`, read on its own front)."""
+    import pyarrow as pa
+
+    if not suffix or "," in suffix or ":" in suffix:
+        raise ValueError(f"acc_pareto: a label suffix is a word without ',' or ':', got {suffix!r}")
+    labels = [lab.replace(":", f"+{suffix}:", 1) if lab.endswith(f",{suffix}") else lab
+              for lab in table.column(CONTROLLER_AXIS).to_pylist()]  # fmt: skip
+    i = table.column_names.index(CONTROLLER_AXIS)
+    return table.set_column(i, CONTROLLER_AXIS, pa.array(labels, type=pa.string()))
 
 
 def campaign_points(table, window_keys: tuple[str, ...] = (WINDOW_AXIS,)) -> Campaign:
