@@ -29,6 +29,10 @@ MODES = (
     ("acc-nmpc-gear", "nmpc_gear_step"),
     ("acc-economic", "economic_gear_step"),
 )
+# the economic NMPC as its `,s2` front settings run it (docs/acc-pareto.md, "two SQP
+# iterations"): two QPs per gear candidate and the front car's wander as noise, at the default
+# weights; `economic_s2_gear_step_*` and `economic_s2_solve_ms_*`
+S2_OVERRIDES = ("acc.config={economic={sqp_iterations=2, lead_wander_mps=1.0}}",)
 
 
 def _cpu_s(output) -> float:
@@ -55,9 +59,12 @@ def _record_outputs(run: ScenarioRun) -> list:
 def bench_acc(*, window_s: float = WINDOW_S) -> dict[str, float]:
     """NMPC solve time p50 / p99 / max (ms) over the acc-traffic window; fallbacks counted."""
     base = resolve_scenario("acc-traffic", [f"duration_s={window_s}"])
+    s2 = resolve_scenario("acc-traffic", [f"duration_s={window_s}", *S2_OVERRIDES])
     out: dict[str, float] = {"acc_bench_simulated_s": window_s}
-    for value, prefix in MODES:
-        run = ScenarioRun(variant(base, "stack.longitudinal", value, prefix))
+    modes = [(base, value, prefix) for value, prefix in MODES]
+    modes.append((s2, "acc-economic", "economic_s2_gear_step"))
+    for scenario, value, prefix in modes:
+        run = ScenarioRun(variant(scenario, "stack.longitudinal", value, prefix))
         outputs = _record_outputs(run)
         run.run()
         solved = [o for o in outputs if o.solve_time_s > 0]
@@ -70,12 +77,13 @@ def bench_acc(*, window_s: float = WINDOW_S) -> dict[str, float]:
         out[f"{prefix}_solve_cpu_ms_p50"] = float(np.percentile(cpu_ms, 50))
         out[f"{prefix}_solve_cpu_ms_p99"] = float(np.percentile(cpu_ms, 99))
         out[f"{prefix}_fallbacks"] = float(sum(o.fallback for o in outputs))
-        if value == "acc-economic":  # one QP: the applied candidate's own solve
+        if value == "acc-economic":  # the applied candidate's own QPs
             single = np.array([o.plan.solve_time_s for o in solved if o.following == "nmpc"])
             single_cpu = np.array([o.plan.solve_cpu_s for o in solved if o.following == "nmpc"])
-            out["economic_solve_ms_p50"] = float(np.percentile(single * 1e3, 50))
-            out["economic_solve_ms_p99"] = float(np.percentile(single * 1e3, 99))
-            out["economic_solve_cpu_ms_p99"] = float(np.percentile(single_cpu * 1e3, 99))
+            key = prefix.removesuffix("_gear_step")
+            out[f"{key}_solve_ms_p50"] = float(np.percentile(single * 1e3, 50))
+            out[f"{key}_solve_ms_p99"] = float(np.percentile(single * 1e3, 99))
+            out[f"{key}_solve_cpu_ms_p99"] = float(np.percentile(single_cpu * 1e3, 99))
     return out
 
 
