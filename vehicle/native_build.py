@@ -134,10 +134,12 @@ def _build(source: str, stem: str, flags: tuple[str, ...], name: str) -> Path | 
     return lib_path
 
 
-def load_library(
+def library_path(
     *, source: str, stem: str, include_dirs: tuple[str, ...] = ()
-) -> ctypes.CDLL | None:
-    """Compile `source` (C99) into the cache if needed and load it; None if unavailable.
+) -> Path | None:
+    """Compile `source` (C99) into the cache if needed; the shared library's path, or None
+    if unavailable (the reason recorded: `failure_reason`). For loaders other than ctypes
+    (CasADi's `external`); `load_library` loads it with ctypes.
     `include_dirs` are added with -I (their paths are part of the cache key)."""
     if native_disabled():
         record_failure(stem, "MJDRIVE_NO_NATIVE=1")
@@ -147,6 +149,17 @@ def load_library(
     name = f"{stem}_{digest}.so"
     cached = [d / name for d in _caches() if (d / name).exists() and _own(d)]
     lib_path = cached[0] if cached else _build(source, stem, flags, name)
+    if lib_path is not None:
+        _failures.pop(stem, None)
+    return lib_path
+
+
+def load_library(
+    *, source: str, stem: str, include_dirs: tuple[str, ...] = ()
+) -> ctypes.CDLL | None:
+    """Compile `source` (C99) into the cache if needed and load it; None if unavailable.
+    `include_dirs` are added with -I (their paths are part of the cache key)."""
+    lib_path = library_path(source=source, stem=stem, include_dirs=include_dirs)
     if lib_path is None:
         return None
     try:
