@@ -17,7 +17,7 @@ import ctypes
 
 import numpy as np
 
-from mjdrive.vehicle.native_build import announce_fallback, failure_reason, load_library
+from mjdrive.vehicle.native_build import KernelLibrary, failure_reason
 
 STEM = "rhsc_kernels"
 SOURCE = r"""
@@ -68,26 +68,24 @@ void rhsc_post(const double *post, int rows, int nx, int n, const double *v,
 """
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-_lib: ctypes.CDLL | None = None
-_tried = False
+
+
+def _configure(lib: ctypes.CDLL) -> None:
+    lib.rhsc_vectors.argtypes = [_P, _P, _I, _I, _P, _D, _D, _D, _D, _I, _P, _P, _P]
+    lib.rhsc_vectors.restype = None
+    lib.rhsc_post.argtypes = [_P, _I, _I, _I, _P, _P, _D, _P]
+    lib.rhsc_post.restype = None
+
+
+KERNELS = KernelLibrary(
+    source=SOURCE, stem=STEM, component="the RHSC's vector work", configure=_configure
+)
 
 
 def library() -> ctypes.CDLL | None:
     """The compiled RHSC kernels (built once per process and source), or None; the first None
     is announced on stderr with its reason."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        lib = load_library(source=SOURCE, stem=STEM)
-        if lib is not None:
-            lib.rhsc_vectors.argtypes = [_P, _P, _I, _I, _P, _D, _D, _D, _D, _I, _P, _P, _P]
-            lib.rhsc_vectors.restype = None
-            lib.rhsc_post.argtypes = [_P, _I, _I, _I, _P, _P, _D, _P]
-            lib.rhsc_post.restype = None
-        _lib = lib
-        if lib is None:
-            announce_fallback("the RHSC's vector work", STEM)
-    return _lib
+    return KERNELS.get()
 
 
 def fallback_reason() -> str | None:

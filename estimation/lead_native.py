@@ -18,7 +18,7 @@ import ctypes
 
 import numpy as np
 
-from mjdrive.vehicle.native_build import announce_fallback, failure_reason, load_library
+from mjdrive.vehicle.native_build import KernelLibrary, failure_reason
 
 STEM = "lead_kernel"
 
@@ -282,29 +282,27 @@ CF_FIELDS = (
 MAX_PENDING = 64  # the C side's table of pending-command times
 
 _P = ctypes.c_void_p
-_lib: ctypes.CDLL | None = None
-_tried = False
+
+
+def _configure(lib: ctypes.CDLL) -> None:
+    lib.lead_propagate.argtypes = [_P, _P, _P, _P] + [ctypes.c_int] * 5
+    lib.lead_propagate.restype = None
+    lib.lead_commands.argtypes = [_P, _P, ctypes.c_int, ctypes.c_int, _P]
+    lib.lead_commands.restype = None
+    for name in ("lead_cf_predict", "lead_predict_all"):
+        getattr(lib, name).argtypes = [_P] * 6
+        getattr(lib, name).restype = None
+
+
+KERNELS = KernelLibrary(
+    source=SOURCE, stem=STEM, component="the lead predictor", configure=_configure
+)
 
 
 def library() -> ctypes.CDLL | None:
     """The compiled lead kernels (built once per process and source), or None; the first
     None is announced on stderr with its reason."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        lib = load_library(source=SOURCE, stem=STEM)
-        if lib is not None:
-            lib.lead_propagate.argtypes = [_P, _P, _P, _P] + [ctypes.c_int] * 5
-            lib.lead_propagate.restype = None
-            lib.lead_commands.argtypes = [_P, _P, ctypes.c_int, ctypes.c_int, _P]
-            lib.lead_commands.restype = None
-            for name in ("lead_cf_predict", "lead_predict_all"):
-                getattr(lib, name).argtypes = [_P] * 6
-                getattr(lib, name).restype = None
-        _lib = lib
-        if lib is None:
-            announce_fallback("the lead predictor", STEM)
-    return _lib
+    return KERNELS.get()
 
 
 def compute_path() -> str:

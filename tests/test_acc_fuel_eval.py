@@ -12,9 +12,9 @@ from mjdrive.models.params import load_vehicle
 
 def _points(m: int) -> np.ndarray:
     rng = np.random.default_rng(5)
-    return np.vstack([rng.uniform(0.5, 40.0, m), rng.uniform(-3.0, 2.5, m),
-                      rng.uniform(2.0, 45.0, m), rng.uniform(0.85, 0.97, m),
-                      rng.uniform(1500.0, 1900.0, m), rng.integers(0, 2, m).astype(float)])  # fmt: skip
+    columns = (rng.uniform(0.5, 40.0, m), rng.uniform(-3.0, 2.5, m), rng.uniform(2.0, 45.0, m),
+               rng.uniform(0.85, 0.97, m), rng.uniform(1500.0, 1900.0, m))
+    return np.vstack([*columns, rng.integers(0, 2, m).astype(float)])
 
 
 def test_compiled_fuel_model_equals_the_sx_function():

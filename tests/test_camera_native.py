@@ -106,8 +106,8 @@ def test_without_the_library_the_numpy_path_runs_and_says_so(monkeypatch, capsys
     from mjdrive.vehicle import camera_native, native_build
 
     monkeypatch.setenv("MJDRIVE_NO_NATIVE", "1")
-    monkeypatch.setattr(camera_native, "_tried", False)
-    monkeypatch.setattr(camera_native, "_lib", None)
+    monkeypatch.setattr(camera_native.KERNELS, "_tried", False)
+    monkeypatch.setattr(camera_native.KERNELS, "_lib", None)
     monkeypatch.setattr(native_build, "_announced", set())
     road = _road(banked=True)
     lane = LaneGeometry(centre_offset_m=-3.6, width_m=3.6)

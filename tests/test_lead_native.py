@@ -145,8 +145,8 @@ def test_the_reference_paths_run_without_the_library(monkeypatch) -> None:
     rng = np.random.default_rng(5)
     est = _random_estimate(rng, n_pending=3, tau_h=float("nan"))
     expected = predict_car_following_reference(est, params=CarFollowingParams(), config=CFG)
-    monkeypatch.setattr(lead_native, "_lib", None)
-    monkeypatch.setattr(lead_native, "_tried", True)
+    monkeypatch.setattr(lead_native.KERNELS, "_lib", None)
+    monkeypatch.setattr(lead_native.KERNELS, "_tried", True)
     monkeypatch.setattr(lead_native, "_kernel", None)
     assert lead_native.compute_path() == "python"
     ukf = LeadUkf()

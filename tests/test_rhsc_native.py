@@ -83,11 +83,16 @@ def test_kernels_refuse_maps_of_another_size():
 def test_metrics_record_which_rhsc_vector_path_ran(tmp_path, monkeypatch, capsys) -> None:
     import json
 
+    from mjdrive.estimation import lead_native
     from mjdrive.scenarios.cli import main
+    from mjdrive.vehicle import camera_native, native_build, sensor_native
 
     monkeypatch.setenv("MJDRIVE_NO_NATIVE", "1")
-    monkeypatch.setattr(rhsc_native, "_tried", False)  # look again, as a new process would
-    monkeypatch.setattr(rhsc_native, "_lib", None)
+    monkeypatch.setattr(native_build, "_announced", set())  # said once per process: say again
+    for module in (rhsc_native, sensor_native, camera_native, lead_native):
+        # look again, as a new process would; restored after, so later tests see the libraries
+        monkeypatch.setattr(module.KERNELS, "_tried", False)
+        monkeypatch.setattr(module.KERNELS, "_lib", None)
     argv = ["run", "banked-curve", "--duration", "0.5", "--no-rerun", "--out", str(tmp_path)]
     assert main(argv) == 0
     assert json.loads((tmp_path / "metrics.json").read_text())["rhsc_kernels_compiled"] == 0.0

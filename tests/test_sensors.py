@@ -244,8 +244,8 @@ def test_compiled_bus_arithmetic_gives_the_numpy_samples(monkeypatch):
         }
     )
     compiled = _run(config, 700, seed=4, ramp=0.013)
-    monkeypatch.setattr(sensor_native, "_lib", None)
-    monkeypatch.setattr(sensor_native, "_tried", True)
+    monkeypatch.setattr(sensor_native.KERNELS, "_lib", None)
+    monkeypatch.setattr(sensor_native.KERNELS, "_tried", True)
     reference = _run(config, 700, seed=4, ramp=0.013)
     assert SensorSuite(config=config, rng=np.random.default_rng(0))._corrupt is None
     for a, b in zip(compiled, reference, strict=True):

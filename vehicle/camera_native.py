@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from mjdrive.vehicle.native_build import announce_fallback, load_library
+from mjdrive.vehicle.native_build import KernelLibrary
 
 STEM = "camera_preview"
 
@@ -89,25 +89,24 @@ class PreviewArgs(ctypes.Structure):
     )
 
 
-_lib: ctypes.CDLL | None = None
-_tried = False
+
+
+def _configure(lib: ctypes.CDLL) -> None:
+    lib.camera_preview.argtypes = [ctypes.POINTER(PreviewArgs), *[ctypes.c_double] * 3]
+    lib.camera_preview.restype = None
+    lib.preview_struct_size.restype = ctypes.c_int
+    if lib.preview_struct_size() != ctypes.sizeof(PreviewArgs):
+        raise RuntimeError("camera preview kernel: ctypes mirror does not match the C")
+
+
+KERNELS = KernelLibrary(
+    source=SOURCE, stem=STEM, component="the lane camera's preview", configure=_configure
+)
 
 
 def library() -> ctypes.CDLL | None:
     """The preview library (`camera_preview`), or None (announced once)."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        _lib = load_library(source=SOURCE, stem=STEM)
-        if _lib is None:
-            announce_fallback("the lane camera's preview", STEM)
-        else:
-            _lib.camera_preview.argtypes = [ctypes.POINTER(PreviewArgs), *[ctypes.c_double] * 3]
-            _lib.camera_preview.restype = None
-            _lib.preview_struct_size.restype = ctypes.c_int
-            if _lib.preview_struct_size() != ctypes.sizeof(PreviewArgs):
-                raise RuntimeError("camera preview kernel: ctypes mirror does not match the C")
-    return _lib
+    return KERNELS.get()
 
 
 class CompiledPreview:

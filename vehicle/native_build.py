@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -169,3 +170,30 @@ def load_library(
         return None
     _failures.pop(stem, None)
     return lib
+
+
+class KernelLibrary:
+    """A component's compiled kernels, built and loaded on first use (once per process): the
+    library, or None when unavailable, announced once on stderr with its reason. `configure`
+    sets the functions' ctypes signatures on the loaded library (and may check a struct's size,
+    raising if the ctypes mirror does not match the C)."""
+
+    def __init__(
+        self, *, source: str, stem: str, component: str,
+        configure: Callable[[ctypes.CDLL], None],
+    ) -> None:  # fmt: skip
+        self.source, self.stem, self.component = source, stem, component
+        self._configure = configure
+        self._lib: ctypes.CDLL | None = None
+        self._tried = False
+
+    def get(self) -> ctypes.CDLL | None:
+        if not self._tried:
+            self._tried = True
+            lib = load_library(source=self.source, stem=self.stem)
+            if lib is None:
+                announce_fallback(self.component, self.stem)
+            else:
+                self._configure(lib)
+            self._lib = lib
+        return self._lib

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import ctypes
 
-from mjdrive.vehicle.native_build import announce_fallback, load_library
+from mjdrive.vehicle.native_build import KernelLibrary
 
 STEM = "bus_kernel"
 
@@ -94,8 +94,6 @@ class BusArgs(ctypes.Structure):
     )
 
 
-_lib: ctypes.CDLL | None = None
-_tried = False
 
 
 def corrupt_function():
@@ -105,22 +103,21 @@ def corrupt_function():
     return None if lib is None else lib.bus_sample
 
 
+def _configure(lib: ctypes.CDLL) -> None:
+    for name in ("bus_sample", "bus_advance"):
+        getattr(lib, name).argtypes = [ctypes.POINTER(BusArgs)]
+        getattr(lib, name).restype = None
+    lib.bus_struct_size.restype = ctypes.c_int
+    if lib.bus_struct_size() != ctypes.sizeof(BusArgs):
+        raise RuntimeError("sensor bus kernel: ctypes mirror does not match the C layout")
+
+
+KERNELS = KernelLibrary(source=SOURCE, stem=STEM, component="the sensor bus", configure=_configure)
+
+
 def library() -> ctypes.CDLL | None:
     """The bus kernel library (`bus_sample`, `bus_advance`), or None (announced once)."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        _lib = load_library(source=SOURCE, stem=STEM)
-        if _lib is None:
-            announce_fallback("the sensor bus", STEM)
-        else:
-            for name in ("bus_sample", "bus_advance"):
-                getattr(_lib, name).argtypes = [ctypes.POINTER(BusArgs)]
-                getattr(_lib, name).restype = None
-            _lib.bus_struct_size.restype = ctypes.c_int
-            if _lib.bus_struct_size() != ctypes.sizeof(BusArgs):
-                raise RuntimeError("sensor bus kernel: ctypes mirror does not match the C layout")
-    return _lib
+    return KERNELS.get()
 
 
 __all__ = ["SOURCE", "STEM", "BusArgs", "corrupt_function", "library"]
