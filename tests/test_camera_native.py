@@ -9,10 +9,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from native_support import require_compiled
+from road_builders import two_lane_road
 
 from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
 from mjdrive.vehicle.camera_native import STEM, compiled_preview, library
-from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.planview import Segment
 from mjdrive.world.profiles import CubicProfile, piecewise_linear
 from mjdrive.world.road import Road
 
@@ -34,15 +35,7 @@ def _road(*, banked: bool) -> Road:
         if banked
         else CubicProfile.zero()
     )
-    return Road(
-        name="t",
-        plan_view=PlanView(segments),
-        lane_count=2,
-        lane_width_m=3.6,
-        right_edge_t_m=-3.6,
-        elevation=CubicProfile.zero(),
-        superelevation=bank,
-    )
+    return two_lane_road(segments, elevation=CubicProfile.zero(), superelevation=bank)
 
 
 def _cameras(road: Road, centre_m: float, seed: int) -> tuple[LaneCamera, LaneCamera]:

@@ -6,23 +6,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from road_builders import two_lane_road
 from scipy.special import fresnel
 
-from mjdrive.world.planview import PlanView, Segment
+from mjdrive.world.planview import Segment
 from mjdrive.world.profiles import elevation_from_grades, piecewise_linear
 from mjdrive.world.road import Road
 from mjdrive.world.road_file import load_road
 
 
 def _road(segments, **kw) -> Road:
-    return Road(
-        name="t",
-        plan_view=PlanView(segments),
-        lane_count=2,
-        lane_width_m=3.6,
-        right_edge_t_m=-3.6,
-        **kw,
-    )
+    return two_lane_road(segments, **kw)
 
 
 def _flat(segments) -> Road:
