@@ -17,7 +17,7 @@ import ctypes
 
 import numpy as np
 
-from mjdrive.vehicle.native_build import KernelLibrary, failure_reason
+from mjdrive.vehicle.native_build import KernelLibrary
 
 STEM = "rhsc_kernels"
 SOURCE = r"""
@@ -86,10 +86,6 @@ def library() -> ctypes.CDLL | None:
     """The compiled RHSC kernels (built once per process and source), or None; the first None
     is announced on stderr with its reason."""
     return KERNELS.get()
-
-
-def fallback_reason() -> str | None:
-    return failure_reason(STEM)
 
 
 class RhscKernels:

@@ -50,7 +50,7 @@ class RhscSolution:
     ok: bool
     iterations: int
     solve_time_s: float  # wall clock: condensing, update and solve
-    cpu_time_s: float  # the same span in this thread's CPU time (immune to preemption)
+    cpu_time_s: float  # this thread's CPU time to the end of the QP solve (the late check's)
 
 
 def error_weights(*, eta1_m: float, eta2_per_s: float, course_error: bool) -> np.ndarray:
