@@ -190,6 +190,11 @@ class EconomicNmpc:
         x0 = np.array([state.speed_mps, state.accel_mps2, state.gap_m, state.rel_speed_mps])
         return self._free_x @ x0 + self._free_f @ lead  # (4, N)
 
+    @property
+    def fuel_model_path(self) -> str:
+        """Which fuel-model code runs: "compiled" or "python" (`control.acc_fuel_eval`)."""
+        return self._fuel.compute_path
+
     def _accel_cap(self, speed: float, gear: int) -> float:
         """Full-load acceleration at the current speed in this gear (held over the horizon)."""
         d = self.fuel_model.driveline

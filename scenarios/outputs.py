@@ -10,7 +10,10 @@ left that this run does not write are removed. An interrupted or failed run stil
 valid recording and a partial `metrics.json` (with `run_completed` = 0). `metrics.json` also
 says why the run ended (`end_reason`, `scenarios.run_end`) and which plant code ran
 (`plant_path`, `vehicle.plant.Plant.compute_path`) and, with a lead predictor, which lead
-kernels (`lead_kernels_compiled`, 1.0 or 0.0: `estimation.lead_native.compute_path`).
+kernels (`lead_kernels_compiled`, 1.0 or 0.0: `estimation.lead_native.compute_path`); the
+other compiled parts likewise, 1.0 compiled and 0.0 the announced fallback, each only where it
+applies: `estimator_compiled`, `rhsc_kernels_compiled`, `sensor_bus_compiled`,
+`camera_preview_compiled`, `acc_fuel_model_compiled`.
 """
 
 from __future__ import annotations
@@ -116,6 +119,12 @@ def write_outputs(
         metrics["lead_kernels_compiled"] = float(result.lead_path == "compiled")
     if result.lateral_path:  # 1.0: the RHSC's compiled vector kernels ran, 0.0: numpy
         metrics["rhsc_kernels_compiled"] = float(result.lateral_path == "compiled")
+    if result.sensor_path:  # 1.0: the sensor bus arithmetic ran in C, 0.0: numpy
+        metrics["sensor_bus_compiled"] = float(result.sensor_path == "compiled")
+    if result.camera_path:  # 1.0: the camera's compiled preview ran, 0.0: numpy (no library)
+        metrics["camera_preview_compiled"] = float(result.camera_path == "compiled")
+    if result.longitudinal_path:  # 1.0: the economic ACC's compiled fuel model, 0.0: CasADi SX
+        metrics["acc_fuel_model_compiled"] = float(result.longitudinal_path == "compiled")
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]

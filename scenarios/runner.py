@@ -83,6 +83,9 @@ class RunResult:
     plant_path: str = ""  # Plant.compute_path: which plant code ran
     lead_path: str = ""  # the lead predictor's compute_path ("" without one)
     lateral_path: str = ""  # the RHSC's vector kernels: "compiled" or "python" ("" without)
+    sensor_path: str = ""  # the sensor bus arithmetic: "compiled" or "python"
+    camera_path: str = ""  # the lane camera's preview ("" where only numpy applies)
+    longitudinal_path: str = ""  # the economic ACC's fuel model ("" for other controllers)
 
 
 class ScenarioRun:
@@ -230,6 +233,9 @@ class ScenarioRun:
         result.plant_path = self.plant.compute_path
         result.lead_path = str(getattr(self.lead_estimator, "compute_path", ""))
         result.lateral_path = str(getattr(self.lateral, "compute_path", ""))
+        result.sensor_path = "compiled" if self.plant.sensor_suite.compiled else "python"
+        result.camera_path = self.camera.compute_path
+        result.longitudinal_path = str(getattr(self.longitudinal, "compute_path", ""))
         self.last_result = result
         started = time.perf_counter()
         try:

@@ -303,6 +303,12 @@ class AccLongitudinal:
         """The `control.acc.Acc` this wrapper drives (its config and nominal fuel model)."""
         return self._acc
 
+    @property
+    def compute_path(self) -> str:
+        """The economic NMPC's fuel model ("compiled" or "python"); "" for the other modes."""
+        economic = self._acc.economic
+        return "" if economic is None else economic.fuel_model_path
+
     def _prediction(self, inputs: LongitudinalInputs):
         """The configured front-vehicle prediction; None lets the ACC extrapolate the radar's
         acceleration (no estimate yet, or no broadcast from the front vehicle)."""

@@ -109,6 +109,7 @@ def test_without_the_library_the_numpy_path_runs_and_says_so(monkeypatch, capsys
         station_m=300.0, speed_mps=25.0, lateral_offset_m=0.1, heading_error_rad=0.0
     )
     assert camera._compiled is None
+    assert camera.compute_path == "python"  # what the run records (camera_preview_compiled 0)
     assert camera.observe(time_s=0.0, truth=truth).curvature_1pm.shape == (16,)
     err = capsys.readouterr().err
     assert err.count("the lane camera's preview runs its Python path (MJDRIVE_NO_NATIVE=1)") == 1

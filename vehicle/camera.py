@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjdrive.vehicle.bus import LanePreview
-from mjdrive.vehicle.camera_native import CompiledPreview, compiled_preview
+from mjdrive.vehicle.camera_native import CompiledPreview, compiled_preview, preview_applies
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +100,14 @@ class LaneCamera:
             config.curvature_noise_std_1pm,
         ]
         self._std_array = np.array(self._std)
+
+    @property
+    def compute_path(self) -> str:
+        """The preview's code: "compiled" (`vehicle.camera_native`), "python" (no library,
+        announced), or "" where only the numpy path applies (OpenDRIVE lanes, curve objects)."""
+        if self._compiled is not None:
+            return "compiled"
+        return "python" if preview_applies(road=self._road, lane=self._lane) else ""
 
     def _correlated_noise(self, time_s: float) -> list[float]:
         """Advance the Gauss-Markov errors to `time_s` (exact discretisation), in Python floats

@@ -149,13 +149,19 @@ class CompiledPreview:
         return distances, curvature
 
 
+def preview_applies(*, road, lane) -> bool:
+    """True where the compiled preview can stand for the numpy path: a plan view without
+    curve objects and a lane without OpenDRIVE lane records."""
+    plan_view = getattr(road, "plan_view", None)
+    return lane.lanes is None and plan_view is not None and not plan_view._curve_knots
+
+
 def compiled_preview(*, road, lane, points: int) -> CompiledPreview | None:
     """The compiled preview of `road` and `lane` (`vehicle.camera.LaneGeometry`), or None
     where the numpy path runs: lanes from OpenDRIVE records, plan-view curve objects, or no
     library (announced once). A stand-in road without a plan view (a test's, for the camera's
     noise or distances alone) has no preview to compile either."""
-    plan_view = getattr(road, "plan_view", None)
-    if lane.lanes is not None or plan_view is None or plan_view._curve_knots:
+    if not preview_applies(road=road, lane=lane):
         return None
     lib = library()
     if lib is None:
@@ -163,4 +169,7 @@ def compiled_preview(*, road, lane, points: int) -> CompiledPreview | None:
     return CompiledPreview(lib, road=road, centre_offset_m=lane.centre_offset_m, points=points)
 
 
-__all__ = ["SOURCE", "STEM", "CompiledPreview", "PreviewArgs", "compiled_preview", "library"]
+__all__ = [
+    "SOURCE", "STEM", "CompiledPreview", "PreviewArgs", "compiled_preview", "library",
+    "preview_applies",
+]  # fmt: skip
