@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mjdrive.world.opendrive_network import LinkRef, OdrRoad, OpenDriveNetwork
+from mjdrive.world.opendrive_model import LinkRef, OdrRoad, OpenDriveNetwork
 
 
 def _link(ref: LinkRef | None) -> str:

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mjdrive.world.opendrive_network import OpenDriveNetwork, load_network
+from mjdrive.world.opendrive_model import OpenDriveNetwork
+from mjdrive.world.opendrive_network import load_network
 from mjdrive.world.opendrive_route import route_from_ids, shortest_route
 from mjdrive.world.road import Road
 from mjdrive.world.road_errors import RoadFileError

@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass
 
-from mjdrive.world.opendrive_network import OdrRoad, OpenDriveNetwork
+from mjdrive.world.opendrive_model import OdrRoad, OpenDriveNetwork
 from mjdrive.world.road_errors import RoadFileError
 
 _ENDING_WIDTH_M = 0.05  # a lane narrower than this at its end has ended

@@ -25,7 +25,7 @@ import numpy as np
 from mjdrive.world.crossfall import Crossfall
 from mjdrive.world.lane_height import RouteLaneHeights, has_heights
 from mjdrive.world.lateral_shape import RouteLateral, ShapePiece
-from mjdrive.world.opendrive_network import OdrRoad
+from mjdrive.world.opendrive_model import OdrRoad
 from mjdrive.world.opendrive_route import RouteStep
 from mjdrive.world.planview import PlanView, Segment
 from mjdrive.world.planview_curves import OffsetCurve, ParamCubic
