@@ -12,12 +12,11 @@ from __future__ import annotations
 import logging
 import math
 
-import numpy as np
-
 from mjdrive.estimation import road_models as rm
 from mjdrive.estimation import ukf_native
 from mjdrive.estimation.drive_force import DriveForceModel
 from mjdrive.estimation.dual_ukf_config import DualUkfConfig
+from mjdrive.estimation.dual_ukf_start import FilterStart, lateral_start, longitudinal_start
 from mjdrive.estimation.estimate_builder import build_estimate
 from mjdrive.estimation.gyro_bias import GyroBiasObserver, YawRateBiasObserver
 from mjdrive.estimation.innovation_gate import InnovationGate
@@ -346,83 +345,39 @@ class DualUkf:
     # --- start-up and re-initialisation from the current measurements ---
 
     def _start_long(self, z_long: list[float], t: float) -> None:
-        cfg, g = self.config, self.constants.gravity_mps2
-        vx = float(z_long[0]) if math.isfinite(z_long[0]) else 0.0
-        fx = float(z_long[1]) if math.isfinite(z_long[1]) else 0.0
-        if abs(vx) < cfg.standstill_speed_mps:  # at rest the accelerometer sees only gravity
-            x0 = [vx, 0.0, math.asin(np.clip(fx / g, -0.3, 0.3)), 0.0]
-        else:
-            x0 = [vx, fx, 0.0, 0.0]
-        p0, q, r = list(cfg.p0_long_std), list(cfg.q_long_std), list(cfg.r_long_std)
-        names = rm.LONG_MEASUREMENTS[:2]
-        if cfg.estimate_ax_bias:
-            x0.append(0.0)
-            p0.append(cfg.p0_ax_bias_std)
-            q.append(cfg.q_ax_bias_std)
-            r.append(cfg.r_force_model_std)
-            names = rm.LONG_MEASUREMENTS
-        P0 = np.diag(np.square(p0))
+        start = longitudinal_start(
+            z_long, config=self.config, gravity_mps2=self.constants.gravity_mps2
+        )
         if self._long is None:
-            self._long = self._new_filter(
-                "long",
-                fx=self._long_fx,
-                hx=self._long_hx,
-                x0=x0,
-                P0=P0,
-                Q=np.diag(np.square(q)),
-                R=np.diag(np.square(r)),
-                alpha=cfg.alpha,
-                beta=cfg.beta,
-                kappa=cfg.kappa,
-                measurement_names=names,
-                nis_window=self._window,
-                nis_threshold_per_dof=cfg.divergence_nis_per_dof,
-            )
+            self._long = self._new_filter("long", start, fx=self._long_fx, hx=self._long_hx)
         else:
-            self._long.reset(x0=x0, P0=P0)
-        self._new_gate("long", len(names))
+            self._long.reset(x0=start.x0, P0=start.P0)
+        self._new_gate("long", len(start.measurement_names))
         self._long_start_s = t
 
     def _start_lat(self, z_lat: list[float], t: float) -> None:
-        cfg, c = self.config, self.constants
         vx = float(self._long.x[0]) if self._long is not None else 0.0
-        fy = float(z_lat[0]) if math.isfinite(z_lat[0]) else 0.0
-        r = float(z_lat[1]) if math.isfinite(z_lat[1]) else 0.0
-        # steady state: the roll follows the measured lateral specific force (eq. 2.23 static),
-        # bank + roll from f_y - r vx = g sin(bank + roll)
-        total = math.asin(float(np.clip((fy - r * vx) / c.gravity_mps2, -0.3, 0.3)))
-        if cfg.lumped_bank_roll:
-            x0, n = [0.0, r, total, 0.0], 4
-            fx, hx, q = self._lumped_fx, self._lumped_hx, cfg.q_lumped_std
-        else:
-            k_eff = c.roll_stiffness_nmprad - c.sprung_mass_kg * c.gravity_mps2 * c.roll_arm_m
-            roll = c.sprung_mass_kg * c.roll_arm_m * fy / k_eff
-            x0, n = [0.0, r, total - roll, 0.0, roll, 0.0], 6
-            fx, hx, q = self._lat_fx, self._lat_hx, cfg.q_lat_std
-        P0 = np.diag(np.square(cfg.p0_lat_std[:n]))
+        start = lateral_start(z_lat, config=self.config, constants=self.constants, vx_mps=vx)
         if self._lat is None:
-            self._lat = self._new_filter(
-                "lumped" if cfg.lumped_bank_roll else "lat",
-                fx=fx,
-                hx=hx,
-                x0=x0,
-                P0=P0,
-                Q=np.diag(np.square(q)),
-                R=np.diag(np.square(cfg.r_lat_std)),
-                alpha=cfg.alpha,
-                beta=cfg.beta,
-                kappa=cfg.kappa,
-                measurement_names=rm.LAT_MEASUREMENTS,
-                nis_window=self._window,
-                nis_threshold_per_dof=cfg.divergence_nis_per_dof,
-            )
+            if self.config.lumped_bank_roll:
+                model, fx, hx = "lumped", self._lumped_fx, self._lumped_hx
+            else:
+                model, fx, hx = "lat", self._lat_fx, self._lat_hx
+            self._lat = self._new_filter(model, start, fx=fx, hx=hx)
         else:
-            self._lat.reset(x0=x0, P0=P0)
-        self._new_gate("lat", len(rm.LAT_MEASUREMENTS))
+            self._lat.reset(x0=start.x0, P0=start.P0)
+        self._new_gate("lat", len(start.measurement_names))
         self._lat_start_s = t
 
-    def _new_filter(self, model: str, **kwargs) -> VectorisedUkf:
+    def _new_filter(self, model: str, start: FilterStart, *, fx, hx) -> VectorisedUkf:
         """The compiled filter of `model` (`ukf_native`), or the Python one without it."""
+        cfg = self.config
+        kwargs = dict(
+            fx=fx, hx=hx, x0=start.x0, P0=start.P0, Q=start.Q, R=start.R,
+            alpha=cfg.alpha, beta=cfg.beta, kappa=cfg.kappa,
+            measurement_names=start.measurement_names, nis_window=self._window,
+            nis_threshold_per_dof=cfg.divergence_nis_per_dof,
+        )  # fmt: skip
         lib = ukf_native.load_kernel() if self.compute_path == "compiled" else None
         if lib is None:
             return VectorisedUkf(**kwargs)
