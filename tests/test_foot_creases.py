@@ -16,8 +16,9 @@ from mjdrive.scenarios.studies.foot_creases import compiled_foot
 from mjdrive.vehicle.plant_native import load_plant_library_or_none
 from mjdrive.vehicle.wheel_contact import road_args
 from mjdrive.world.opendrive import load_opendrive
-from mjdrive.world.road_contact import foot_points, pack_road, road_creases
+from mjdrive.world.road_contact import foot_points, road_creases
 from mjdrive.world.road_file import load_road
+from mjdrive.world.road_pack import pack_road
 
 ROADS = Path(__file__).resolve().parents[1] / "data" / "roads"
 BANK_STATION_M = 400.0  # public-road: the bank starts its ramp to -1.72 deg here

@@ -245,8 +245,8 @@ def test_visual_road_mesh_is_visual_only():
 def test_plain_roads_are_packed_for_the_compiled_placement() -> None:
     """A TOML road, or an OpenDRIVE road of lines, arcs and spirals without crossfall, runs
     the compiled placement; only surfaces the C evaluator cannot reproduce fall back."""
-    from mjdrive.world.road_contact import pack_road
     from mjdrive.world.road_file import load_road
+    from mjdrive.world.road_pack import pack_road
 
     for name in ("banked-curve", "public-road"):
         assert pack_road(load_road(name)) is not None, name

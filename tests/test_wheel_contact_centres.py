@@ -20,8 +20,8 @@ from mjdrive.vehicle.plant_native import load_plant_library_or_none
 from mjdrive.vehicle.sensors import SensorConfig
 from mjdrive.vehicle.wheel_contact import road_args
 from mjdrive.vehicle.wheel_contact_centres import path_bodies
-from mjdrive.world.road_contact import pack_road
 from mjdrive.world.road_file import load_road
+from mjdrive.world.road_pack import pack_road
 
 PARAMS = load_vehicle("sedan")
 

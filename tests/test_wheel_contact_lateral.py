@@ -16,7 +16,7 @@ from mjdrive.vehicle.plant_native import load_plant_library_or_none
 from mjdrive.vehicle.wheel_contact import road_args
 from mjdrive.world.opendrive import load_opendrive
 from mjdrive.world.opendrive_network import OpenDriveIgnoredWarning
-from mjdrive.world.road_contact import pack_road
+from mjdrive.world.road_pack import pack_road
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "roads"
 SHAPE = (

@@ -26,7 +26,8 @@ from dm_control import mjcf
 from mjdrive.models.sedan_mjcf import CORNER_PREFIX
 from mjdrive.vehicle.bus import WHEEL_ORDER
 from mjdrive.vehicle.wheel_contact_native import ContactArgs
-from mjdrive.world.road_contact import PackedRoad, foot_points, pack_road, plane_quaternion
+from mjdrive.world.road_contact import foot_points, plane_quaternion
+from mjdrive.world.road_pack import PackedRoad, pack_road
 
 PLANE_GROUP = 3  # with the tire collision spheres
 _PREFIXES = [CORNER_PREFIX[w] for w in WHEEL_ORDER]

@@ -3,7 +3,7 @@ foot-point solver, compiled into the plant's kernel library.
 
 `contact_place` reads each wheel body's centre (`mjData.xpos` after `mj_kinematics`, or the
 centres `vehicle.wheel_contact_centres` computes), solves the foot point on the analytic road
-from the packed road (`world.road_contact.pack_road`: plan-view knots, cubic elevation and
+from the packed road (`world.road_pack.pack_road`: plan-view knots, cubic elevation and
 superelevation records, the crossfall records and the lateral shape's pieces, groups and
 rows) and writes the plane's mocap pose. `plant_steps` (`vehicle.plant_native`) places the
 planes before every `mj_step1`, so they follow the wheels without leaving C. The arithmetic

@@ -25,7 +25,8 @@ import numpy as np
 
 from mjdrive.vehicle.plant_native import load_plant_library_or_none
 from mjdrive.vehicle.wheel_contact import road_args
-from mjdrive.world.road_contact import foot_points, pack_road
+from mjdrive.world.road_contact import foot_points
+from mjdrive.world.road_pack import pack_road
 
 HEIGHTS_M = (0.25, 0.3, 0.35)
 START_OFFSET_M = 0.03  # one 2 ms physics step at 54 km/h
