@@ -23,7 +23,7 @@ from typing import Any
 from mjdrive.scenarios.component_specs import is_import_path, registered_component
 from mjdrive.scenarios.config import ScenarioError
 from mjdrive.scenarios.protocols import PROTOCOLS, SIGNATURES, SLOTS, ComponentContext
-from mjdrive.scenarios.stack import LateralOutput, LongitudinalOutput
+from mjdrive.scenarios.stack_io import LateralOutput, LongitudinalOutput
 
 # What a `step` must accept, as a probe binding of its signature.
 _CALL = {

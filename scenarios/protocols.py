@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 from mjdrive.estimation.road_state import RoadStateEstimate
 from mjdrive.models.params import VehicleParams
 from mjdrive.scenarios.driver import DrivingPlan
-from mjdrive.scenarios.stack import (
+from mjdrive.scenarios.stack_io import (
     LateralInputs,
     LateralOutput,
     LongitudinalInputs,

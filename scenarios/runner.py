@@ -39,15 +39,17 @@ from mjdrive.scenarios.scenario_setup import (
 )
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.stack import (
+    build_estimator,
+    build_lateral,
+    build_lead_estimator,
+    build_longitudinal,
+)
+from mjdrive.scenarios.stack_io import (
     Estimates,
     LateralInputs,
     LateralOutput,
     LongitudinalInputs,
     LongitudinalOutput,
-    build_estimator,
-    build_lateral,
-    build_lead_estimator,
-    build_longitudinal,
 )
 from mjdrive.scenarios.trace import Trace
 from mjdrive.scenarios.traffic_runtime import build_traffic

@@ -136,14 +136,14 @@ def test_lead_prediction_is_extended_with_a_decay_and_stops_at_standstill():
 
 def test_economic_weights_are_acc_config_keys():
     from mjdrive.scenarios.config import ScenarioError
-    from mjdrive.scenarios.stack import ACC_MODES, _acc_config
+    from mjdrive.scenarios.stack_acc import ACC_MODES, acc_config
 
     assert ACC_MODES["acc-economic"] == "economic"
-    config = _acc_config({"economic": {"weight_jerk": 0.05, "horizon": 40}}, set_speed_mps=20)
+    config = acc_config({"economic": {"weight_jerk": 0.05, "horizon": 40}}, set_speed_mps=20)
     assert config.economic.weight_jerk == 0.05 and config.economic.horizon == 40
     assert config.economic.weight_fuel == EconomicConfig().weight_fuel
     with pytest.raises(ScenarioError, match="acc.config.economic.weigth"):
-        _acc_config({"economic": {"weigth": 1.0}}, set_speed_mps=20)
+        acc_config({"economic": {"weigth": 1.0}}, set_speed_mps=20)
     with pytest.raises(ValueError, match="qp_solver"):
         EconomicConfig(qp_solver="ipopt")
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import mjdrive
-from mjdrive.scenarios.stack import LateralInputs, LateralOutput
+from mjdrive.scenarios.stack_io import LateralInputs, LateralOutput
 from mjdrive.testing import assert_metrics, below, between
 
 

@@ -17,7 +17,8 @@ from mjdrive.scenarios.config import ScenarioError, resolve_scenario
 from mjdrive.scenarios.runner import ScenarioRun
 
 KEEPER = """
-from mjdrive.scenarios.stack import LateralOutput, PathFollowerLateral
+from mjdrive.scenarios.stack import PathFollowerLateral
+from mjdrive.scenarios.stack_io import LateralOutput
 
 class Keeper:
     '''The built-in path follower, as a user component (so its commands must match).'''

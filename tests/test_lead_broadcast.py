@@ -11,7 +11,7 @@ import pytest
 
 from mjdrive.scenarios.config import ScenarioError, resolve_scenario
 from mjdrive.scenarios.runner import ScenarioRun
-from mjdrive.scenarios.stack import BroadcastPrediction
+from mjdrive.scenarios.stack_acc import BroadcastPrediction
 from mjdrive.scenarios.traffic_runtime import TrafficRuntime
 from mjdrive.scenarios.traffic_spec import build_plan
 from mjdrive.vehicle.camera import LaneGeometry

@@ -11,7 +11,7 @@ import pytest
 
 from mjdrive.scenarios.comparison import run_comparison, variant
 from mjdrive.scenarios.config import ScenarioError, resolve_scenario
-from mjdrive.scenarios.stack import _acc_config
+from mjdrive.scenarios.stack_acc import acc_config
 
 
 def _run(name, tmp_path, *overrides):
@@ -93,10 +93,10 @@ def test_compare_validation(tmp_path):
 
 
 def test_acc_config_overrides_and_set_speed():
-    config = _acc_config(
+    config = acc_config(
         {"nmpc": {"weight_fuel": 2.0}, "gap": {"time_gap_s": 1.2}}, set_speed_mps=20
     )
     assert config.set_speed_mps == 20 and config.nmpc.weight_fuel == 2.0
     assert config.gap.time_gap_s == 1.2 and config.gap.standstill_gap_m == 5.0
     with pytest.raises(ScenarioError, match="acc.config.nmpc.weigth"):
-        _acc_config({"nmpc": {"weigth": 1.0}}, set_speed_mps=20)
+        acc_config({"nmpc": {"weigth": 1.0}}, set_speed_mps=20)

@@ -134,7 +134,7 @@ def user_runs():
 @pytest.mark.slow
 def test_user_components_get_only_bus_types_and_no_truth(user_runs) -> None:
     from mjdrive.estimation.road_state import RoadStateEstimate
-    from mjdrive.scenarios.stack import LateralInputs
+    from mjdrive.scenarios.stack_io import LateralInputs
     from mjdrive.vehicle.bus import LanePreview, SensorSample
 
     (clean, seen), (dirty, dirty_seen) = user_runs
