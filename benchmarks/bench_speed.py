@@ -41,7 +41,8 @@ import time
 from pathlib import Path
 
 from mjdrive.scenarios.config import resolve_scenario
-from mjdrive.scenarios.runner import LOOP_PHASES, ScenarioRun
+from mjdrive.scenarios.run_state import LOOP_PHASES
+from mjdrive.scenarios.runner import ScenarioRun
 
 LANE_RUN_S = 120.0
 SETUP_CODE = """

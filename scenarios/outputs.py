@@ -36,7 +36,8 @@ from mjdrive.scenarios.run_folder import (
     remove_stale,
     write_json,
 )
-from mjdrive.scenarios.runner import RunResult, ScenarioRun
+from mjdrive.scenarios.run_state import RunResult
+from mjdrive.scenarios.runner import ScenarioRun
 from mjdrive.scenarios.trace import Trace
 
 

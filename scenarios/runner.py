@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ from mjdrive.scenarios.protocols import ComponentContext
 from mjdrive.scenarios.rates import check_rate_periods
 from mjdrive.scenarios.recorded_channels import record_row
 from mjdrive.scenarios.run_end import RunEnd
+from mjdrive.scenarios.run_state import LOOP_PHASES, LoopState, RunResult, finite_mean
 from mjdrive.scenarios.scenario_setup import (
     build_params,
     ego_lane,
@@ -45,49 +46,18 @@ from mjdrive.scenarios.stack import (
     build_longitudinal,
 )
 from mjdrive.scenarios.stack_io import (
-    Estimates,
     LateralInputs,
-    LateralOutput,
     LongitudinalInputs,
-    LongitudinalOutput,
 )
 from mjdrive.scenarios.trace import Trace
 from mjdrive.scenarios.traffic_runtime import build_traffic
 from mjdrive.vehicle.bus import (
-    DriverCommand,
-    LanePreview,
-    LeadBroadcast,
     MotionCommand,
-    RadarSample,
-    SensorSample,
-    as_floats,
     finite_or_zero,
 )
-from mjdrive.vehicle.camera import CameraConfig, LaneCamera, LaneGeometry
+from mjdrive.vehicle.camera import CameraConfig, LaneCamera
 
 ProgressCallback = Callable[[float, float], None]
-
-
-@dataclass
-class RunResult:
-    scenario: dict[str, Any]
-    trace: Trace
-    completed: bool = False
-    wall_time_s: float = 0.0
-    simulated_s: float = 0.0
-    error: str = ""
-    estimator_path: str = ""  # the estimator's compute_path (DualUkf: "compiled" or "python")
-    road: Any = None
-    lane: LaneGeometry | None = None
-    timings: dict[str, list[float]] = field(default_factory=dict)  # per call, s
-    phase_s: dict[str, float] = field(default_factory=dict)  # wall time per loop phase, summed
-    end_reason: str = "duration"  # scenarios.run_end.REASONS
-    plant_path: str = ""  # Plant.compute_path: which plant code ran
-    lead_path: str = ""  # the lead predictor's compute_path ("" without one)
-    lateral_path: str = ""  # the RHSC's vector kernels: "compiled" or "python" ("" without)
-    sensor_path: str = ""  # the sensor bus arithmetic: "compiled" or "python"
-    camera_path: str = ""  # the lane camera's preview ("" where only numpy applies)
-    longitudinal_path: str = ""  # the economic ACC's fuel model ("" for other controllers)
 
 
 class ScenarioRun:
@@ -290,7 +260,7 @@ class ScenarioRun:
         due = sch.due_at(tick)
         if due["sensor"]:
             state.sample = self.faults.sample(plant.sense())
-            state.station_hint_m += _finite_mean(state.sample.wheel_speed_mps) * sch.period_s(
+            state.station_hint_m += finite_mean(state.sample.wheel_speed_mps) * sch.period_s(
                 "sensor"
             )
         if due["camera"] or due["radar"]:
@@ -392,41 +362,3 @@ class ScenarioRun:
     def _pose_due(self, tick: int) -> bool:
         period = self.schedule.period_steps["record"] * self.scenario["recording"]["decimate_3d"]
         return (tick * self.schedule.tick_steps) % period == 0
-
-
-LOOP_PHASES = ("plant", "sensors", "actuation", "traffic", "record")
-"""`RunResult.phase_s` keys beside the stack's own `timings`: the plant's steps; sensors, camera,
-radar and their fault screens; the low-level actuation; the traffic; the trace rows. Whatever
-the loop spends outside these and the stack is the runner's own overhead (`mjdrive bench speed`)."""
-
-
-def _finite_mean(values) -> float:
-    """Mean of the finite entries (0 with none): the wheel-speed station hint, per tick."""
-    floats = as_floats(values)
-    total = 0
-    for v in floats:  # in order, as sum() of the numpy values did (no compensated sum)
-        total += v
-    if math.isfinite(total):  # every entry finite (a NaN or an infinity would show)
-        return total / len(floats) if floats else 0.0
-    finite = [v for v in floats if math.isfinite(v)]
-    total = 0
-    for v in finite:
-        total += v
-    return total / len(finite) if finite else 0.0
-
-
-@dataclass
-class LoopState:
-    """What the loop carries from tick to tick: the latest output of every component."""
-
-    station_hint_m: float
-    sample: SensorSample | None = None
-    preview: LanePreview | None = None
-    radar: RadarSample | None = None  # after the stack's track confirmation
-    published_radar: RadarSample | None = None  # as the radar published it (recorded)
-    broadcast: LeadBroadcast | None = None
-    estimates: Estimates = field(default_factory=Estimates)
-    steer: float = 0.0
-    lateral: LateralOutput = field(default_factory=lambda: LateralOutput(0.0, {}))
-    longitudinal: LongitudinalOutput = field(default_factory=lambda: LongitudinalOutput(0.0))
-    command: DriverCommand = field(default_factory=DriverCommand)

@@ -18,7 +18,7 @@ from mjdrive.estimation.estimate_builder import STD_KEYS, build_estimate
 from mjdrive.estimation.sample_average import SampleAverager
 from mjdrive.estimation.sensor_screen import SensorScreen
 from mjdrive.scenarios.recorded_channels import _nanmean
-from mjdrive.scenarios.runner import _finite_mean
+from mjdrive.scenarios.run_state import finite_mean
 from mjdrive.scenarios.schedule import MultiRateSchedule
 from mjdrive.scenarios.trace import Trace
 from mjdrive.vehicle.bus import WHEEL_ORDER, SensorSample
@@ -109,7 +109,7 @@ def test_plain_float_helpers_match_numpy() -> None:
         total = 0.0
         for v in finite:  # in order
             total += v
-        assert _finite_mean(x) == (total / len(finite) if finite else 0.0)
+        assert finite_mean(x) == (total / len(finite) if finite else 0.0)
         if not np.all(np.isnan(x)):
             assert _nanmean(x) == float(np.nanmean(x)) or (
                 math.isnan(_nanmean(x)) and math.isnan(float(np.nanmean(x)))
