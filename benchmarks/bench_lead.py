@@ -15,7 +15,8 @@ import numpy as np
 
 from mjdrive.estimation.car_following import CarFollowingParams
 from mjdrive.estimation.lead_prediction import PredictionConfig, predict_all
-from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 

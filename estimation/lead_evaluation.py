@@ -16,7 +16,8 @@ import numpy as np
 
 from mjdrive.estimation.car_following import CarFollowingParams
 from mjdrive.estimation.lead_prediction import PredictionConfig, predict_all
-from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.vehicle.bus import RadarSample
 
 HORIZONS_S = (0.5, 1.0, 1.5, 2.0)

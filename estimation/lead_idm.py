@@ -24,7 +24,7 @@ from mjdrive.estimation.lead_prediction import (
     PredictionConfig,
     predict_constant_acceleration,
 )
-from mjdrive.estimation.lead_ukf import LeadEstimate
+from mjdrive.estimation.lead_ukf_config import LeadEstimate
 from mjdrive.estimation.ukf import VectorisedUkf
 
 PARAM_NAMES = ("accel_max_mps2", "comfortable_decel_mps2", "time_headway_s", "min_gap_m")

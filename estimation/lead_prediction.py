@@ -26,7 +26,7 @@ import numpy as np
 
 from mjdrive.estimation import lead_native
 from mjdrive.estimation.car_following import CarFollowingParams, desired_acceleration_scalar
-from mjdrive.estimation.lead_ukf import LeadEstimate
+from mjdrive.estimation.lead_ukf_config import LeadEstimate
 
 
 @dataclass(frozen=True, slots=True)

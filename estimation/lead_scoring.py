@@ -28,7 +28,8 @@ from mjdrive.estimation.lead_prediction import (
     predict_constant_acceleration,
     predict_constant_speed,
 )
-from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.vehicle.bus import LeadBroadcast, RadarSample
 
 HORIZONS_S = (0.5, 1.0, 1.5, 2.0, 3.0)

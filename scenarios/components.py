@@ -150,7 +150,7 @@ def _output_problem(slot: str, out: object) -> str | None:
         return None if out is None or isinstance(out, RoadStateEstimate) else (
             "a RoadStateEstimate or None (mjdrive.road_estimate builds one)"
         )  # fmt: skip
-    from mjdrive.estimation.lead_ukf import LeadEstimate
+    from mjdrive.estimation.lead_ukf_config import LeadEstimate
 
     if not (isinstance(out, tuple) and len(out) == 2 and isinstance(out[1], dict)):
         return "a tuple (LeadEstimate | None, dict of predictions)"

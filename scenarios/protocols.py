@@ -34,7 +34,7 @@ from mjdrive.vehicle.bus import RadarSample, SensorSample
 
 if TYPE_CHECKING:
     from mjdrive.estimation.lead_prediction import LeadPrediction
-    from mjdrive.estimation.lead_ukf import LeadEstimate
+    from mjdrive.estimation.lead_ukf_config import LeadEstimate
 
 # (the front-vehicle estimate, {prediction method: prediction}); the ACC reads the prediction
 # named by `acc.prediction` (`car_following`, `constant_acceleration`, `constant_speed`).

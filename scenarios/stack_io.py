@@ -14,7 +14,7 @@ from mjdrive.vehicle.bus import LanePreview, LeadBroadcast, RadarSample, SensorS
 
 if TYPE_CHECKING:
     from mjdrive.estimation.lead_prediction import LeadPrediction
-    from mjdrive.estimation.lead_ukf import LeadEstimate
+    from mjdrive.estimation.lead_ukf_config import LeadEstimate
 
 
 @dataclass(frozen=True, slots=True)

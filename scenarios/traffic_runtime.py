@@ -35,7 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mjdrive.estimation.lead_ukf import STATE_NAMES
+from mjdrive.estimation.lead_ukf_config import STATE_NAMES
 from mjdrive.scenarios.traffic_spec import TrafficPlan, build_plan
 from mjdrive.vehicle.bus import LeadBroadcast, RadarSample, RadarTrack
 from mjdrive.vehicle.radar import EgoPose, ForwardRadar, TargetPose

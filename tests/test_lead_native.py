@@ -21,7 +21,8 @@ from mjdrive.estimation.lead_prediction import (
     predict_constant_acceleration,
     predict_constant_speed,
 )
-from mjdrive.estimation.lead_ukf import LeadEstimate, LeadUkf, LeadUkfConfig, adaptive_config
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadEstimate, LeadUkfConfig, adaptive_config
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from mjdrive.estimation.lead_prediction import (
     predict_constant_acceleration,
     predict_constant_speed,
 )
-from mjdrive.estimation.lead_ukf import LeadEstimate
+from mjdrive.estimation.lead_ukf_config import LeadEstimate
 from mjdrive.scenarios.studies.lead_offline import evaluate_prediction
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
 from mjdrive.world.traffic import SpeedTrace, Traffic, TrafficVehicle

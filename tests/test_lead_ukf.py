@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.scenarios.studies.lead_offline import simulate_platoon
 from mjdrive.vehicle.bus import RadarSample, RadarTrack
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc, ThesisDriverLaw

@@ -13,7 +13,8 @@ import pytest
 
 from mjdrive.estimation.lead_idm import PARAM_NAMES, OnlineIdmFit
 from mjdrive.estimation.lead_scoring import HORIZONS_S, METHODS, PairScore, Stats, pool
-from mjdrive.estimation.lead_ukf import LeadUkf, LeadUkfConfig
+from mjdrive.estimation.lead_ukf import LeadUkf
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.scenarios.config import ScenarioError, resolve_scenario
 from mjdrive.scenarios.studies.lead_offline import simulate_string
 from mjdrive.scenarios.traffic_spec import build_plan

@@ -17,7 +17,7 @@ import numpy as np
 from mjdrive.estimation.car_following import CarFollowingParams
 from mjdrive.estimation.lead_evaluation import PredictionReport, score_predictions
 from mjdrive.estimation.lead_prediction import PredictionConfig
-from mjdrive.estimation.lead_ukf import LeadUkfConfig
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 from mjdrive.vehicle.bus import RadarSample
 from mjdrive.vehicle.radar import EgoPose, ForwardRadar, RadarConfig, TargetPose
 from mjdrive.world.car_following_laws import FollowingLaw

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdrive.estimation.lead_scoring import SHORT, PairScore
-from mjdrive.estimation.lead_ukf import adaptive_config
+from mjdrive.estimation.lead_ukf_config import adaptive_config
 from mjdrive.scenarios.studies.recorded_offline import (
     ACC_NOTE,
     REPO,

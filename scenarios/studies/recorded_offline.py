@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdrive.estimation.lead_scoring import HORIZONS_S, SHORT, PairScore, pool, score_pair
-from mjdrive.estimation.lead_ukf import LeadUkfConfig, adaptive_config
+from mjdrive.estimation.lead_ukf_config import LeadUkfConfig, adaptive_config
 from mjdrive.scenarios.studies.lead_offline import simulate_string
 from mjdrive.vehicle.bus import LeadBroadcast
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc
