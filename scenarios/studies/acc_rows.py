@@ -28,6 +28,18 @@ FUEL_FIT_TARGET_PCT = 3.0
 PREDICTIONS = {"car_following": "ch. 4 prediction", "broadcast": "V2V plan"}
 
 
+def _lead_text(lead_s: float) -> str:
+    """A braking lead for a row; NaN when no LQ onset had a match (says so)."""
+    return f"{lead_s:.2f} s" if math.isfinite(lead_s) else "no matched braking onset"
+
+
+def _before_after(lead_s: float) -> str:
+    """`lead_s` seconds before (> 0) or after (< 0) the reference, in words."""
+    if not math.isfinite(lead_s):
+        return "(no lift-off matched)"
+    return f"{lead_s:.1f} s before" if lead_s >= 0 else f"{-lead_s:.1f} s after"
+
+
 def acc_rows(case: str, m: dict[str, float]) -> list:
     """Fuel saving, braking lead and gear-selection rows of one comparison's metrics."""
     from mjdrive.scenarios.studies.reproduce import ResultRow
@@ -50,7 +62,7 @@ def acc_rows(case: str, m: dict[str, float]) -> list:
             case=case,
             quantity="braking onset lead, NMPC vs LQ",
             thesis=f"{THESIS_BRAKING_LEAD_S} s",
-            ours=f"{lead:.2f} s",
+            ours=_lead_text(lead),
             target=f">= {THESIS_BRAKING_LEAD_S} s",
             met=bool(lead >= THESIS_BRAKING_LEAD_S),
         ),
@@ -95,7 +107,7 @@ def economic_rows(case: str, m: dict[str, float]) -> list:
             case=case,
             quantity="braking onset lead, economic NMPC vs LQ",
             thesis=f"{THESIS_BRAKING_LEAD_S} s",
-            ours=f"{m.get('braking_lead_economic_s', math.nan):.2f} s",
+            ours=_lead_text(m.get("braking_lead_economic_s", math.nan)),
             target=f">= {THESIS_BRAKING_LEAD_S} s",
             met=bool(m.get("braking_lead_economic_s", math.nan) >= THESIS_BRAKING_LEAD_S),
         ),
@@ -140,8 +152,9 @@ def lq_window_rows(name: str, case: str) -> list:
             "(NMPC fuel model, both sides)",
             thesis="-",
             ours=f"{bound.saving_pct:.2f} % ({bound.reference_fuel_g:.2f} vs "
-            f"{bound.optimum_fuel_g:.2f} g model fuel; lifts off {bound.lift_off_lead_s:.1f} s "
-            f"before the LQ; the LQ run's plant fuel {plant_fuel_g:.2f} g; {bound.solver_status})",
+            f"{bound.optimum_fuel_g:.2f} g model fuel; lifts off "
+            f"{_before_after(bound.lift_off_lead_s)} the LQ; the LQ run's plant fuel "
+            f"{plant_fuel_g:.2f} g; {bound.solver_status})",
             target="reported",
             met=None,
         ),
