@@ -19,7 +19,7 @@ Schema (all optional except `vehicles`; speeds in km/h, lanes counted from the e
 Recorded multi-vehicle traffic instead of `vehicles`: `recorded = PATH` and the keys of
 `scenarios.traffic_recorded`.
 
-Per vehicle: `driver` = "trace" (the lead trace, or its own `trace`/`column`), "profile"
+Per vehicle: `driver` = "trace" (the lead trace, its `column`, or its own `trace`), "profile"
 (`speed_profile = [[t_s, speed_kph], ...]`), "thesis" (ThesisDriverLaw, `law` and `params`
 = CarFollowingParams overrides), "idm" (IdmLaw, `law`), "acc" (ConstantTimeGapAcc, `law`);
 `id`, `lane`, `length_m`, `speed_kph` (law-driven initial speed; default the lead trace's speed
@@ -251,6 +251,12 @@ def build_plan(
                 trace = _load_trace(
                     spec["trace"], column=str(spec.get("column", "")), time_column="",
                     smoothing=smoothing, key=f"{where}trace",
+                )  # fmt: skip
+            elif "column" in spec and lead is not None:  # another column of the lead trace
+                trace = _load_trace(
+                    table["lead_trace"], column=str(spec["column"]),
+                    time_column=str(table.get("time_column", "")), smoothing=smoothing,
+                    key=f"{where}column",
                 )  # fmt: skip
             if trace is None:
                 raise ScenarioError(
