@@ -101,6 +101,18 @@ def _smoothed(values: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(padded, np.ones(n) / n, mode="valid")
 
 
+JERK_SMOOTHING_S = 0.25  # moving average of the plant's acceleration before differentiating
+
+
+def jerk_mps3(trace: Trace) -> np.ndarray:
+    """The jerk of `peak_jerk_mps3`: the plant's longitudinal acceleration (`truth/ax_mps2`),
+    0.25 s moving average, differentiated (central differences) at the trace's rows."""
+    time = trace.time_s
+    dt = float(np.median(np.diff(time)))
+    n = max(1, round(JERK_SMOOTHING_S / dt))
+    return np.gradient(_smoothed(np.nan_to_num(trace.column("truth/ax_mps2")), n), time)
+
+
 def acc_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
     """Following metrics of an ACC run ({} without an ACC in the stack)."""
     if "control/acc_desired_gap_m" not in trace or len(trace) < 3:
@@ -123,9 +135,7 @@ def acc_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, float]:
     time_gap = _col(trace, "traffic/time_gap_s")[following]
     time_gap = time_gap[np.isfinite(time_gap)]
     out["min_time_gap_s"] = float(np.min(time_gap)) if time_gap.size else math.nan
-    dt = float(np.median(np.diff(time)))
-    ax = _smoothed(np.nan_to_num(trace.column("truth/ax_mps2")), max(1, round(0.25 / dt)))
-    jerk = np.gradient(ax, time)
+    jerk = jerk_mps3(trace)
     out["peak_jerk_mps3"] = float(np.max(np.abs(jerk[window]))) if np.any(window) else math.nan
     speed = trace.column("truth/speed_kph") / 3.6
     out["speed_fluctuation_kph"] = speed_fluctuation_kph(speed[window])
