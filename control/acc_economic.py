@@ -117,6 +117,9 @@ class EconomicNmpc:
         ge = gd - tau * gv
         self._gj, self._ge = gj, ge
         self._funnel_step: tuple[FollowState, tuple] | None = None  # `_step_funnel`
+        # a list to record every step's true costs per SQP iteration into (a diagnosis's
+        # trace, `scenarios.studies.acc_econ_sqp_trace`); None: nothing recorded
+        self.sqp_trace: list[dict] | None = None
         gm = gd - frac * tau * gv
         glo = ge + config.corridor_below_s * gv
         ghi = ge - config.corridor_above_s * gv
@@ -252,6 +255,9 @@ class EconomicNmpc:
             common = self._common_terms(state, lead, funnel)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             status, active = dict.fromkeys(gears, f"error: {exc}"), []
+        # the true cost checked per iteration: for the line search, or for a trace
+        check = cfg.sqp_line_search or self.sqp_trace is not None
+        record: dict = {"gears": gears, "speed_mps": state.speed_mps, "start": {}, "iters": []}
         for it in range(cfg.sqp_iterations):
             if not active:
                 break
@@ -261,6 +267,7 @@ class EconomicNmpc:
                 status.update(dict.fromkeys(active, f"error: {exc}"))
                 ok.update(dict.fromkeys(active, False))
                 break
+            steps = {}  # each gear's QP solution, taken (or not) by `_accept_steps`
             for g in active:
                 t0, c0 = time.perf_counter(), time.thread_time()
                 try:
@@ -270,12 +277,20 @@ class EconomicNmpc:
                     r = self._qp.solve(**qp, warm=warm[g], slot=g)
                     status[g], ok[g], iters[g] = r.status, r.ok, iters[g] + r.iterations
                     if r.ok:
-                        u_ref[g], warm[g], res[g] = r.x[:n].copy(), r, r
+                        warm[g], res[g] = r, r
+                        steps[g] = (r.x[:n].copy(), qp["lbx"][:n], qp["ubx"][:n])
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
                     status[g], ok[g] = f"error: {exc}", False
                 own[g][0] += time.perf_counter() - t0
                 own[g][1] += time.thread_time() - c0
-            active = [g for g in active if ok[g]]
+            stalled: set = set()
+            if check and steps:
+                stalled = self._accept_steps(state, lead, funnel, kappa, u_ref, steps, record)
+            else:
+                u_ref.update({g: x for g, (x, _, _) in steps.items()})
+            active = [g for g in active if ok[g] and g not in stalled]
+        if self.sqp_trace is not None:
+            self.sqp_trace.append(record)
         cpu = _share(time.thread_time() - start_cpu, {g: o[1] for g, o in own.items()})
         inputs = {}
         for g in gears:
@@ -292,8 +307,8 @@ class EconomicNmpc:
         for g in gears:
             shifted = None
             if ok[g] and res[g] is not None:  # the next step's guess: inputs shifted by one step
-                z = res[g].x.copy()
-                z[:n] = np.append(z[1:n], z[n - 1])
+                z = res[g].x.copy()  # the inputs applied (the QP's, or a shorter step)
+                z[:n] = np.append(inputs[g][1:], inputs[g][-1])
                 shifted = WarmStart(z=z, lam_x=res[g].lam_x.copy(), lam_g=res[g].lam_a.copy())
             plans[g] = self._plan(
                 inputs[g], lead, costs[g], status[g], ok[g], wall[g], iters[g],
@@ -479,6 +494,53 @@ class EconomicNmpc:
                 cost += cfg.weight_fuel * kappa[g] * self._speed_credit(v_lead_end - v[-1])
             costs[g] = float(cost)
         return costs
+
+    def _accept_steps(self, state, lead, funnel, kappa, u_ref, steps, record) -> set:
+        """Take this iteration's QP solutions `steps` (gear -> (x, lbx, ubx)) into `u_ref`:
+        in full without `sqp_line_search` (as before), else only where the true cost
+        (`_plan_costs`) does not rise, the step halved up to `sqp_backtracks` times; a gear
+        whose step is refused keeps its plan and is returned (its iteration stops: the same
+        linearisation would give the same step). A plan outside the QP's input box (a cold
+        start above a gear's full-load cap) takes the full step. Appends the iteration's
+        true costs to `record` (start, full step, step taken, its length)."""
+        cfg, gears = self.config, list(steps)
+        if not record["start"]:  # the first iteration: the cost of the plans it starts from
+            start = {g: u_ref[g] for g in gears}
+            record["start"] = self._costs_of(state, lead, funnel, kappa, start)
+        j_ref = {g: record["iters"][-1]["taken"][g] if record["iters"] else record["start"][g]
+                 for g in gears}  # fmt: skip
+        full = self._costs_of(state, lead, funnel, kappa, {g: x for g, (x, _, _) in steps.items()})
+        taken, alpha = dict(full), dict.fromkeys(gears, 1.0)
+        if cfg.sqp_line_search:
+            inside = {g: bool(np.all(u_ref[g] >= lb - 1e-9) and np.all(u_ref[g] <= ub + 1e-9))
+                      for g, (_, lb, ub) in steps.items()}  # fmt: skip
+            left = [g for g in gears if inside[g] and not full[g] <= j_ref[g]]
+            step = 1.0
+            for _ in range(cfg.sqp_backtracks):
+                if not left:
+                    break
+                step *= 0.5
+                trial = {g: u_ref[g] + step * (steps[g][0] - u_ref[g]) for g in left}
+                cost = self._costs_of(state, lead, funnel, kappa, trial)
+                for g in [g for g in left if cost[g] <= j_ref[g]]:
+                    taken[g], alpha[g] = cost[g], step
+                    u_ref[g] = trial[g]
+                    left.remove(g)
+            for g in left:  # refused: the plan stays where it was
+                taken[g], alpha[g] = j_ref[g], 0.0
+            for g in gears:
+                if alpha[g] == 1.0:
+                    u_ref[g] = steps[g][0]
+            record["iters"].append({"full": full, "taken": taken, "alpha": alpha})
+            return set(left)
+        u_ref.update({g: x for g, (x, _, _) in steps.items()})
+        record["iters"].append({"full": full, "taken": taken, "alpha": alpha})
+        return set()
+
+    def _costs_of(self, state, lead, funnel, kappa, inputs: dict) -> dict:
+        """The true cost (`_plan_costs`) of each gear's inputs, one fuel evaluation."""
+        states = {g: self._states(state, u, lead) for g, u in inputs.items()}
+        return self._plan_costs(state, states, lead, kappa, dict.fromkeys(inputs, True), funnel)
 
     def rollout(
         self, *, state: FollowState, inputs: np.ndarray, lead_accel_mps2: np.ndarray

@@ -67,6 +67,14 @@ class EconomicConfig:
     qp_max_iter: int = 500  # qpOASES working-set changes / OSQP iterations
     # A solve whose thread CPU time exceeds this is late and falls back (as NmpcConfig).
     max_solve_time_s: float = 0.05
+    # Globalised iteration (docs/acc.md "Does a QP step lower the true cost?"): each QP step
+    # is taken only if the plan's true cost (`EconomicNmpc._plan_costs`: the fuel model
+    # itself, not its convexified expansion) does not rise; else it is halved up to
+    # `sqp_backtracks` times, and if none of those lowers it the gear's plan stays where it
+    # was and its iteration stops (a monotone line search on the true cost, Nocedal & Wright
+    # ch. 18). False: every QP step taken in full, as before.
+    sqp_line_search: bool = False
+    sqp_backtracks: int = 2
 
     def __post_init__(self) -> None:
         for name in ("sample_time_s", "actuator_lag_s", "max_solve_time_s", "qp_eps",
@@ -87,6 +95,9 @@ class EconomicConfig:
                              f"{self.gear_pulse_steps}")  # fmt: skip
         if self.horizon < 2:
             raise ValueError(f"EconomicConfig.horizon must be >= 2, got {self.horizon}")
+        if self.sqp_backtracks < 0:
+            raise ValueError(f"EconomicConfig.sqp_backtracks must be >= 0, got "
+                             f"{self.sqp_backtracks}")  # fmt: skip
         if self.sqp_iterations < 1 or self.qp_max_iter < 1:
             raise ValueError("EconomicConfig.sqp_iterations and qp_max_iter must be >= 1")
         if self.qp_solver not in ("qpoases", "osqp"):

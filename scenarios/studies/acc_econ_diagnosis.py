@@ -146,8 +146,9 @@ def localised(scenario_toml: str) -> str:
                   scenario_toml)  # fmt: skip
 
 
-def run_window(scenario_toml: str, overrides: tuple[str, ...] = ()):
-    """(trace, the run's Acc, its metrics) of one resolved scenario with `--set` overrides."""
+def run_window(scenario_toml: str, overrides: tuple[str, ...] = (), setup=None):
+    """(trace, the run's Acc, its metrics) of one resolved scenario with `--set` overrides;
+    `setup(run)` is called on the built run before it runs (a trace's recorder)."""
     from mjdrive.scenarios.config import override_resolved, parse_override
     from mjdrive.scenarios.metrics import compute_metrics
     from mjdrive.scenarios.runner import ScenarioRun
@@ -166,6 +167,8 @@ def run_window(scenario_toml: str, overrides: tuple[str, ...] = ()):
             plain[key] = value
     scenario = override_resolved(scenario, plain)
     run = ScenarioRun(scenario)
+    if setup is not None:
+        setup(run)
     result = run.run()
     metrics = compute_metrics(result.trace, result.scenario, completed=result.completed,
                               wall_time_s=result.wall_time_s,
