@@ -51,6 +51,9 @@ from mjdrive.models.engine_map import EngineMap
 
 # A gear candidate: an int (held over the horizon) or (first, then) (`EconomicNmpc.schedule`)
 GearKey = Hashable
+# `sqp_line_search`: a true cost that rises by no more than this (g, the QP's precision on a
+# cost of tens of grams) has not risen
+COST_TOL_G = 1e-6
 
 
 def extend_lead_accel(
@@ -514,7 +517,7 @@ class EconomicNmpc:
         if cfg.sqp_line_search:
             inside = {g: bool(np.all(u_ref[g] >= lb - 1e-9) and np.all(u_ref[g] <= ub + 1e-9))
                       for g, (_, lb, ub) in steps.items()}  # fmt: skip
-            left = [g for g in gears if inside[g] and not full[g] <= j_ref[g]]
+            left = [g for g in gears if inside[g] and not full[g] <= j_ref[g] + COST_TOL_G]
             step = 1.0
             for _ in range(cfg.sqp_backtracks):
                 if not left:
@@ -522,7 +525,7 @@ class EconomicNmpc:
                 step *= 0.5
                 trial = {g: u_ref[g] + step * (steps[g][0] - u_ref[g]) for g in left}
                 cost = self._costs_of(state, lead, funnel, kappa, trial)
-                for g in [g for g in left if cost[g] <= j_ref[g]]:
+                for g in [g for g in left if cost[g] <= j_ref[g] + COST_TOL_G]:
                     taken[g], alpha[g] = cost[g], step
                     u_ref[g] = trial[g]
                     left.remove(g)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.control.acc_economic import COST_TOL_G
 from mjdrive.scenarios.studies.acc_econ_diagnosis import (
     PROBE_WINDOWS,
     _rows,
@@ -34,7 +35,7 @@ from mjdrive.scenarios.studies.acc_econ_diagnosis import (
 )
 from mjdrive.scenarios.studies.acc_pareto import WINDOW_AXIS
 
-RISE_G = 1e-6  # a true cost counts as risen above this (g; the solver's own precision)
+RISE_G = COST_TOL_G  # a true cost counts as risen above this (g), as the line search counts
 
 
 @contextmanager
@@ -124,8 +125,9 @@ def _choice_after(record: dict, k: int):
     return choose(dict(costs), record["keep"], record["threshold"])
 
 
-def trace_windows(folders, variants: dict[str, tuple[str, tuple[str, ...]]], windows):
-    """Per variant name: the run stats per window and the iteration stats over all steps."""
+def trace_windows(folders, variants: dict[str, tuple[str, tuple[str, ...]]], windows, save=None):
+    """Per variant name: the run stats per window and the iteration stats over all steps;
+    with `save` (a path) written as JSON after each variant."""
     rows = _rows([Path(f) for f in folders])
     toml = {(r["controller"], f"{r[WINDOW_AXIS]:g}"): r["scenario_toml"] for r in rows}
     out = {}
@@ -145,11 +147,14 @@ def trace_windows(folders, variants: dict[str, tuple[str, tuple[str, ...]]], win
             runs.append({"window": w, "plant_fuel_g": s.plant_fuel_g,
                          "gap_rms_m": s.plant_gap_rms_m, "shifts": s.shifts})  # fmt: skip
             records += trace
-            one = " ".join(f"{i['raised']}/{i['candidates']}"
+            one = " ".join(f"{i['raised']}/{i['candidates']} ({i['shortened']}s {i['refused']}r)"
                            for i in iteration_stats(trace)["iterations"])  # fmt: skip
             print(f"{name:>8} {w:>5} fuel {s.plant_fuel_g:6.2f} g gap {s.plant_gap_rms_m:4.2f} m "
                   f"shifts {s.shifts:2d} raised/iteration {one}", flush=True)  # fmt: skip
         out[name] = {"runs": runs, "stats": iteration_stats(records)}
+        print(summary({name: out[name]}), flush=True)
+        if save is not None:
+            save.write_text(json.dumps(out, indent=1, default=str))
     return out
 
 
@@ -198,10 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         name, rest = v.split("=", 1)
         label, *sets = rest.split("|")
         variants[name] = (label, tuple(sets))
-    result = trace_windows(args.folders, variants, args.windows.split(","))
+    result = trace_windows(args.folders, variants, args.windows.split(","), args.save)
     print(summary(result))
-    if args.save:
-        args.save.write_text(json.dumps(result, indent=1, default=str))
     return 0
 
 
