@@ -69,8 +69,8 @@ def test_a_step_that_lowers_the_true_cost_is_taken_in_full(vehicle):
     econ.sqp_trace = []
     searched = _solve(econ)
     (record,) = econ.sqp_trace
-    assert all(it["full"][5] <= before for it, before in
-               zip(record["iters"], [record["start"][5], record["iters"][0]["taken"][5]]))  # fmt: skip
+    befores = [record["start"][5], record["iters"][0]["taken"][5]]
+    assert all(it["full"][5] <= b for it, b in zip(record["iters"], befores, strict=True))
     np.testing.assert_array_equal(plain.inputs_mps2, searched.inputs_mps2)
 
 
