@@ -35,6 +35,7 @@ chain (`control.acc_follower`) and the gear selection (`control.gear_selection`)
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Hashable
 
@@ -300,6 +301,65 @@ class EconomicNmpc:
                 states=states[g], warm_start=shifted, solve_cpu_s=cpu[g],
             )  # fmt: skip
         return plans
+
+    def refine(self, *, gear: GearKey, plan: NmpcPlan) -> tuple[NmpcPlan, str | None]:
+        """The applied candidate's further real-time iterations (`sqp_iterations_applied`):
+        after the gear selection has compared the candidates' plans of this step
+        (`solve_candidates`), the chosen gear's plan gets the iterations up to
+        `sqp_iterations_applied`, each as in `solve_candidates`'s loop (linearised about the
+        last QP's inputs, kappa and this step's funnel and common terms, hot-started in the
+        gear's own solver memory from its last QP), so the result is the plan that many
+        iterations for every candidate give for this gear. Returns (plan, None) if refined
+        or if there is nothing to refine (off, or the candidate failed); (the candidate's
+        plan with the reason appended to its status, reason) if a refinement QP fails, is
+        non-finite or the candidate's and the refinement's CPU time together exceed
+        `max_solve_time_s`: the candidate's plan is a valid solve and stays applied."""
+        cfg, n = self.config, self.config.horizon
+        extra = cfg.sqp_iterations_applied - cfg.sqp_iterations
+        if extra <= 0 or not plan.success or plan.warm_start is None:
+            return plan, None
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        x0 = (plan.speed_mps[0], plan.accel_mps2[0], plan.gap_m[0], plan.rel_speed_mps[0])
+        state, lead = FollowState(*(float(x) for x in x0)), plan.lead_accel_mps2
+        ws = plan.warm_start  # the last QP's solution shifted by one step: undo the shift
+        r = QpResult(np.concatenate([plan.inputs_mps2, ws.z[n:]]), ws.lam_g, ws.lam_x,
+                     "warm", 0, True)  # fmt: skip
+        u, iters, reason = plan.inputs_mps2.copy(), plan.iterations, None
+        try:
+            if self._funnel_step is None or self._funnel_step[0] != state:
+                raise ValueError("the plan is not of the step solved last")
+            funnel = self._funnel_step[1]
+            common = self._common_terms(state, lead, funnel)
+            for _ in range(extra):
+                lin = self._linearise(common, [(gear, u)])[gear]
+                qp = self._qp_terms(state, common, lin, u, gear, lin[2])
+                r = self._qp.solve(**qp, warm=r, slot=gear)
+                iters += r.iterations
+                if not r.ok:
+                    raise RuntimeError(f"QP status {r.status}")
+                u = r.x[:n].copy()
+            if not np.all(np.isfinite(u)):
+                raise ValueError("non-finite inputs")
+            states = self._states(state, u, lead)
+            cost = self._plan_costs(state, {gear: states}, lead, {gear: lin[2]}, {gear: True},
+                                    funnel)[gear]  # fmt: skip
+        except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+            reason = f"error: {exc}"
+        wall = plan.solve_time_s + time.perf_counter() - start
+        cpu = plan.solve_cpu_s + time.thread_time() - start_cpu
+        if reason is None and cpu > cfg.max_solve_time_s:
+            reason = f"late ({cpu * 1e3:.1f} ms CPU)"
+        if reason is not None:
+            status = f"{plan.status}; refinement fell back to the candidate's plan: {reason}"
+            fallback = dataclasses.replace(plan, status=status, solve_time_s=wall,
+                                           solve_cpu_s=cpu, iterations=iters)  # fmt: skip
+            return fallback, reason
+        z = r.x.copy()  # the next step's guess, as `solve_candidates` makes it
+        z[:n] = np.append(z[1:n], z[n - 1])
+        shifted = WarmStart(z=z, lam_x=r.lam_x.copy(), lam_g=r.lam_a.copy())
+        refined = self._plan(u, lead, cost, r.status, True, wall, iters, states=states,
+                             warm_start=shifted, solve_cpu_s=cpu)  # fmt: skip
+        return refined, None
 
     def _common_terms(self, state: FollowState, lead: np.ndarray, funnel) -> dict[str, np.ndarray]:
         """What every gear's QP shares: the free response, the gradient of the comfort, inner

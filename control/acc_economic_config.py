@@ -67,6 +67,12 @@ class EconomicConfig:
     qp_max_iter: int = 500  # qpOASES working-set changes / OSQP iterations
     # A solve whose thread CPU time exceeds this is late and falls back (as NmpcConfig).
     max_solve_time_s: float = 0.05
+    # Real-time iterations of the applied gear candidate only (0: off, every candidate gets
+    # sqp_iterations and that plan is applied). Above sqp_iterations: every candidate gets
+    # sqp_iterations, the gear selection compares those plans, then the chosen one gets the
+    # rest up to this count, warm-started from its last QP (`EconomicNmpc.refine`); a late or
+    # failed refinement falls back to the candidate's plan, announced in its status.
+    sqp_iterations_applied: int = 0
 
     def __post_init__(self) -> None:
         for name in ("sample_time_s", "actuator_lag_s", "max_solve_time_s", "qp_eps",
@@ -92,4 +98,11 @@ class EconomicConfig:
         if self.qp_solver not in ("qpoases", "osqp"):
             raise ValueError(
                 f"EconomicConfig.qp_solver must be 'qpoases' or 'osqp', got {self.qp_solver!r}"
+            )
+        if self.sqp_iterations_applied != 0 and not (
+            self.sqp_iterations_applied > self.sqp_iterations
+        ):
+            raise ValueError(
+                f"EconomicConfig.sqp_iterations_applied must be 0 (off) or more than "
+                f"sqp_iterations ({self.sqp_iterations}), got {self.sqp_iterations_applied}"
             )

@@ -63,7 +63,16 @@ class NmpcFollower:
     def solve_gear(
         self, *, state: FollowState, lead_accel_mps2: np.ndarray, set_speed_mps: float, gear: int
     ) -> NmpcPlan:
-        """One warm-started solve for a gear held over the horizon."""
+        """One warm-started solve for a gear held over the horizon, the plan to apply: refined
+        (`refine`) as the applied candidate, since it is the only one."""
+        plan = self._solve_held(
+            state=state, lead_accel_mps2=lead_accel_mps2, set_speed_mps=set_speed_mps, gear=gear
+        )
+        return self.refine(gear=gear, plan=plan)
+
+    def _solve_held(
+        self, *, state: FollowState, lead_accel_mps2: np.ndarray, set_speed_mps: float, gear: int
+    ) -> NmpcPlan:
         plan = self.nmpc.solve(
             state=state,
             lead_accel_mps2=lead_accel_mps2,
@@ -73,6 +82,21 @@ class NmpcFollower:
         )
         self._keep_warm(gear, plan)
         return plan
+
+    def refine(self, *, gear: int | tuple[int, int], plan: NmpcPlan) -> NmpcPlan:
+        """The plan to apply for the chosen gear: the NMPC's further iterations of the applied
+        candidate if it has them (`EconomicNmpc.refine`, `sqp_iterations_applied`), which then
+        warm-start that gear's next step; else the plan as it is. A refinement that falls back
+        to the candidate's plan is logged at WARNING (its status says why)."""
+        refine = getattr(self.nmpc, "refine", None)
+        if refine is None:
+            return plan
+        refined, reason = refine(gear=gear, plan=plan)
+        if reason is not None:
+            LOG.warning("ACC NMPC refinement of gear %s fell back to its candidate's plan: %s",
+                        gear, reason)  # fmt: skip
+        self._keep_warm(gear, refined)
+        return refined
 
     def solve_gears(
         self,
@@ -88,7 +112,7 @@ class NmpcFollower:
         batch = getattr(self.nmpc, "solve_candidates", None)
         if batch is None:
             return {
-                g: self.solve_gear(
+                g: self._solve_held(
                     state=state,
                     lead_accel_mps2=lead_accel_mps2,
                     set_speed_mps=set_speed_mps,

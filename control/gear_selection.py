@@ -6,7 +6,9 @@ dJ = J*_cand - J*_keep; the cheapest candidate wins only if dJ < -J_thr (hystere
 hunting). Feasibility: a downshift only if the engine speed after the shift is below 4000 rpm,
 an upshift only if it stays above 800 rpm (the thesis does not say which speed is checked; the
 post-shift speed w = v i_g(g +- 1) i_f / r_w is the one that matters). Only feasible and
-successfully solved candidates compete.
+successfully solved candidates compete. The chosen candidate's plan is what is applied, after
+the follower's `refine` (the economic NMPC's further iterations for the applied gear only,
+`sqp_iterations_applied`; the plan as solved otherwise).
 """
 
 from __future__ import annotations
@@ -118,6 +120,8 @@ def select_gear(
         if np.isfinite(d) and d < best_delta:
             best, best_delta = cand, d
     first = best[0] if isinstance(best, tuple) else best  # a schedule requests its first gear
+    # the plans are compared as solved; only the applied one may get further iterations
+    plans = {**plans, best: follower.refine(gear=best, plan=plans[best])}
     return GearChoice(
         gear=first,
         plan=plans[best],
