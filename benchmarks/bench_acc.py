@@ -33,6 +33,10 @@ MODES = (
 # iterations"): two QPs per gear candidate and the front car's wander as noise, at the default
 # weights; `economic_s2_gear_step_*` and `economic_s2_solve_ms_*`
 S2_OVERRIDES = ("acc.config={economic={sqp_iterations=2, lead_wander_mps=1.0}}",)
+# the same with the second iteration for the applied gear candidate only (`,s2a` settings,
+# `sqp_iterations_applied = 2`: one QP per candidate, one more for the chosen gear);
+# `economic_s2a_gear_step_*` and `economic_s2a_solve_ms_*` (reported, no target of their own)
+S2A_OVERRIDES = ("acc.config={economic={sqp_iterations_applied=2, lead_wander_mps=1.0}}",)
 
 
 def _cpu_s(output) -> float:
@@ -60,9 +64,11 @@ def bench_acc(*, window_s: float = WINDOW_S) -> dict[str, float]:
     """NMPC solve time p50 / p99 / max (ms) over the acc-traffic window; fallbacks counted."""
     base = resolve_scenario("acc-traffic", [f"duration_s={window_s}"])
     s2 = resolve_scenario("acc-traffic", [f"duration_s={window_s}", *S2_OVERRIDES])
+    s2a = resolve_scenario("acc-traffic", [f"duration_s={window_s}", *S2A_OVERRIDES])
     out: dict[str, float] = {"acc_bench_simulated_s": window_s}
     modes = [(base, value, prefix) for value, prefix in MODES]
     modes.append((s2, "acc-economic", "economic_s2_gear_step"))
+    modes.append((s2a, "acc-economic", "economic_s2a_gear_step"))
     for scenario, value, prefix in modes:
         run = ScenarioRun(variant(scenario, "stack.longitudinal", value, prefix))
         outputs = _record_outputs(run)
@@ -77,7 +83,7 @@ def bench_acc(*, window_s: float = WINDOW_S) -> dict[str, float]:
         out[f"{prefix}_solve_cpu_ms_p50"] = float(np.percentile(cpu_ms, 50))
         out[f"{prefix}_solve_cpu_ms_p99"] = float(np.percentile(cpu_ms, 99))
         out[f"{prefix}_fallbacks"] = float(sum(o.fallback for o in outputs))
-        if value == "acc-economic":  # the applied candidate's own QPs
+        if value == "acc-economic":  # the applied candidate's own QPs (and its refinement)
             single = np.array([o.plan.solve_time_s for o in solved if o.following == "nmpc"])
             single_cpu = np.array([o.plan.solve_cpu_s for o in solved if o.following == "nmpc"])
             key = prefix.removesuffix("_gear_step")
