@@ -25,7 +25,7 @@ def test_acc_bench_reports_the_contract_keys():
         assert math.isfinite(out[key]) and out[key] > 0.0
     assert out["nmpc_solves"] >= 15 and out["nmpc_fallbacks"] == 0.0
     assert out["nmpc_gear_step_solves"] >= 15
-    for prefix in ("economic", "economic_s2"):  # one and two SQP iterations per candidate
+    for prefix in ("economic", "economic_s2", "economic_s2a"):  # 1, 2 SQP iterations; 2 applied
         assert out[f"{prefix}_gear_step_solves"] >= 15
         assert 0.0 < out[f"{prefix}_solve_ms_p99"] <= out[f"{prefix}_gear_step_solve_ms_max"]
 
