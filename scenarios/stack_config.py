@@ -11,7 +11,7 @@ from mjdrive.scenarios.scenario_error import ScenarioError
 
 def config_from(cls, overrides: dict[str, Any], where: str):
     """`cls(**overrides)`, the errors naming `where`'s key."""
-    known = {f.name for f in fields(cls)}
+    known = {f.name for f in fields(cls) if not f.name.startswith("_")}
     for key in overrides:
         if key not in known:
             raise ScenarioError(

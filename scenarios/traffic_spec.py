@@ -40,6 +40,7 @@ import numpy as np
 
 from mjdrive.models.car_following import CarFollowingParams
 from mjdrive.scenarios.config import ScenarioError
+from mjdrive.scenarios.stack_config import config_from
 from mjdrive.scenarios.traffic_recorded import RECORDED_KEYS, recorded_vehicles
 from mjdrive.vehicle.radar import RadarConfig
 from mjdrive.world.car_following_laws import ConstantTimeGapAcc, IdmLaw, ThesisDriverLaw
@@ -145,16 +146,7 @@ def _with_overrides(cls, overrides: Any, where: str):
     if not isinstance(overrides, dict):
         raise _err(where, "a table of key = value", overrides)
     overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
-    known = {f.name for f in dataclasses.fields(cls) if not f.name.startswith("_")}
-    for key in overrides:
-        if key not in known:
-            raise ScenarioError(
-                f"scenario: unknown 'traffic.{where}.{key}'; known: {', '.join(sorted(known))}"
-            )
-    try:
-        return cls(**overrides)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"scenario: 'traffic.{where}': {exc}") from exc
+    return config_from(cls, overrides, f"traffic.{where}")
 
 
 def radar_config(overrides: Any, *, mount_offset_m: float) -> RadarConfig:
