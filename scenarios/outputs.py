@@ -106,26 +106,31 @@ def _draw_report(
     render_report(path, data=data, title=title, metrics=metrics)
 
 
+# metrics.json key <- the RunResult field naming which code ran ("compiled" or "python"): the
+# dual-UKF step, the lead kernels, the RHSC's vector kernels, the sensor bus arithmetic, the
+# camera's preview, the economic ACC's fuel model
+COMPILED_PARTS = (
+    ("estimator_compiled", "estimator_path"),
+    ("lead_kernels_compiled", "lead_path"),
+    ("rhsc_kernels_compiled", "lateral_path"),
+    ("sensor_bus_compiled", "sensor_path"),
+    ("camera_preview_compiled", "camera_path"),
+    ("acc_fuel_model_compiled", "longitudinal_path"),
+)
+
+
 def write_outputs(
     folder: Path, result: RunResult, *, record: bool = True, reporter: ReportProcess | None = None
 ) -> RunOutputs:
     """Write a run's files (atomically each); `reporter`, if given, draws `report.png`."""
     scenario = result.scenario
     metrics = run_metrics(result)
-    if result.estimator_path:  # 1.0: the compiled dual-UKF step ran, 0.0: the Python step
-        metrics["estimator_compiled"] = float(result.estimator_path == "compiled")
     metrics["end_reason"] = result.end_reason
     metrics["plant_path"] = result.plant_path
-    if result.lead_path:  # 1.0: the compiled lead kernels ran, 0.0: the Python paths
-        metrics["lead_kernels_compiled"] = float(result.lead_path == "compiled")
-    if result.lateral_path:  # 1.0: the RHSC's compiled vector kernels ran, 0.0: numpy
-        metrics["rhsc_kernels_compiled"] = float(result.lateral_path == "compiled")
-    if result.sensor_path:  # 1.0: the sensor bus arithmetic ran in C, 0.0: numpy
-        metrics["sensor_bus_compiled"] = float(result.sensor_path == "compiled")
-    if result.camera_path:  # 1.0: the camera's compiled preview ran, 0.0: numpy (no library)
-        metrics["camera_preview_compiled"] = float(result.camera_path == "compiled")
-    if result.longitudinal_path:  # 1.0: the economic ACC's compiled fuel model, 0.0: CasADi SX
-        metrics["acc_fuel_model_compiled"] = float(result.longitudinal_path == "compiled")
+    for key, attribute in COMPILED_PARTS:  # 1.0: compiled, 0.0: the announced fallback
+        path = getattr(result, attribute)
+        if path:  # "": the part does not apply to this run
+            metrics[key] = float(path == "compiled")
     atomic_write(folder / "run.toml", lambda p: p.write_text(to_toml(scenario)))
     write_json(folder / "metrics.json", metrics)
     written = ["run.toml", "metrics.json"]
