@@ -9,6 +9,9 @@
 - CSL, curve speed limit: v_max(s) = sqrt(a_y,max / |kappa(s)|) over the lane preview, and the
   constant deceleration that reaches v_max(s) at distance s.
 - RL_j: jerk limit (rate limiter); sat: acceleration bounds.
+- Standstill (stop-and-go; not in the thesis): while the ego and the front vehicle are both
+  slower than `AccConfig.standstill_speed_mps`, the command is at most 0, so the low level's
+  brake hold stays on until the front vehicle drives off (`active == "standstill"`).
 
 Ego speed is the mean of the bus's wheel speeds, current acceleration the longitudinal specific
 force. The controller runs at Ts = 0.2 s: calls closer together return the held output. The
@@ -89,7 +92,7 @@ class AccOutput:
     acceleration_mps2: float
     gear: int | None  # requested gear; None lets the shift schedule choose
     desired_gap_m: float  # nan without a front vehicle
-    active: str  # "fcc", "foc" or "csl": which branch of the minimum won
+    active: str  # "fcc", "foc" or "csl": which branch of the minimum won; or "standstill"
     following: str  # "nmpc", "shifted", "conservative", "lq" or "none"
     fallback: bool
     status: str
@@ -227,16 +230,23 @@ class Acc:
         a_foc, following, status, solve_time = np.inf, "none", "no front vehicle", 0.0
         plan, choice, gear_request, d_des = None, None, None, float("nan")
         front = radar.front
+        lead_speed = float("nan")
         if front is not None and np.isfinite(front.range_m) and np.isfinite(front.range_rate_mps):
             d_des = float(cfg.gap.desired_gap_m(speed))
-            state = FollowState(speed, accel, float(front.range_m), float(front.range_rate_mps))
+            state = FollowState(
+                speed,
+                accel,
+                float(front.range_m),
+                float(front.range_rate_mps),
+                command_mps2=self._last.acceleration_mps2 if self._last else float("nan"),
+            )
+            lead_speed = speed + state.rel_speed_mps
             if self.mode == "lq":
                 a_foc = self.lq.accel_mps2(
                     speed_mps=speed, gap_m=state.gap_m, rel_speed_mps=state.rel_speed_mps
                 )
                 following, status = "lq", "ok"
             else:
-                lead_speed = speed + state.rel_speed_mps
                 lead = lead_accel_sequence(
                     prediction=prediction,
                     now_s=now,
@@ -285,6 +295,9 @@ class Acc:
         candidates = {"fcc": a_fcc, "foc": a_foc, "csl": a_csl}
         active = min(candidates, key=lambda k: candidates[k])
         a_cmd = finite_or_zero(candidates[active])
+        still = cfg.standstill_speed_mps
+        if a_cmd > 0.0 and speed < still and lead_speed < still:  # nan (no front car): False
+            a_cmd, active = 0.0, "standstill"
         lim = cfg.limits
         prev = self._last.acceleration_mps2 if self._last is not None else accel
         a_cmd = prev + float(np.clip(a_cmd - prev, lim.jerk_min_mps3 * ts, lim.jerk_max_mps3 * ts))

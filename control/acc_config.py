@@ -122,6 +122,11 @@ class AccConfig:
     free_cruise_gain_1ps: float = 0.4  # a_FCC = k (v_set - v)
     lateral_accel_limit_mps2: float = 2.0  # curve speed limit v_max = sqrt(a_y / |kappa|)
     curve_speed_gain_1ps: float = 0.5
+    # Stop-and-go standstill: while the ego and its front vehicle are both slower than this, no
+    # positive acceleration is commanded, so the low level's brake hold stays on until the front
+    # vehicle drives off (0: off). Without it a small positive demand at standstill releases
+    # the hold and the car creeps and brakes again (docs/acc.md, "Peak jerk at stops").
+    standstill_speed_mps: float = 0.3
     fuel_fit_speed_range_rpm: tuple[float, float] = (1000.0, 4000.0)
     fuel_fit_torque_range_nm: tuple[float, float] = (-150.0, 200.0)  # clipped to closed throttle
     gap: GapPolicy = field(default_factory=GapPolicy)
@@ -139,3 +144,8 @@ class AccConfig:
             lateral_accel_limit_mps2=self.lateral_accel_limit_mps2,
             curve_speed_gain_1ps=self.curve_speed_gain_1ps,
         )
+        if not self.standstill_speed_mps >= 0.0:
+            raise ValueError(
+                f"AccConfig.standstill_speed_mps must be >= 0 (0: off), got "
+                f"{self.standstill_speed_mps}"
+            )

@@ -151,6 +151,7 @@ class EconomicNmpc:
         hess += 2.0 * ts * cfg.weight_gap_inner * ge.T @ ge
         self._gt = gt = np.vstack([ge[-1], gr[-1]])
         hess += 2.0 * gt.T @ self._p_term @ gt
+        hess[0, 0] += 2.0 * cfg.weight_command_jerk / ts  # (u_0 - u_applied)^2 w / ts
         self._hess_fixed = hess + 2.0 * cfg.weight_prox * np.eye(n)  # with the damping
         self._slack_diag = np.concatenate(
             [[2.0 * cfg.safety_slack_weight] * 2, np.full(2 * n, 2.0 * ts * cfg.weight_corridor)]
@@ -247,7 +248,7 @@ class EconomicNmpc:
         if lead.shape != (n,) or not np.all(np.isfinite(lead)):
             raise ValueError(f"lead_accel_mps2 must be {n} finite values, got {lead!r}")
         a0 = float(np.clip(state.accel_mps2, lim.accel_min_mps2, lim.accel_max_mps2))
-        state = FollowState(state.speed_mps, a0, state.gap_m, state.rel_speed_mps)
+        state = dataclasses.replace(state, accel_mps2=a0)
         start, start_cpu = time.perf_counter(), time.thread_time()
         gears = tuple(warm_starts)
         own = {g: [0.0, 0.0] for g in gears}  # each gear's own (wall, CPU) seconds
@@ -309,7 +310,8 @@ class EconomicNmpc:
             if not np.all(np.isfinite(inputs[g])):
                 status[g], ok[g], inputs[g] = f"non-finite: {status[g]}", False, np.full(n, a0)
         states = {g: self._states(state, inputs[g], lead) for g in gears}
-        costs = self._plan_costs(state, states, lead, kappa, ok, funnel)
+        first = {g: float(inputs[g][0]) for g in gears}
+        costs = self._plan_costs(state, states, lead, kappa, ok, funnel, first)
         wall = _share(time.perf_counter() - start, {g: o[0] for g, o in own.items()})
         cpu = _share(time.thread_time() - start_cpu, {g: o[1] for g, o in own.items()})
         plans = {}
@@ -343,14 +345,16 @@ class EconomicNmpc:
             return plan, None
         start, start_cpu = time.perf_counter(), time.thread_time()
         x0 = (plan.speed_mps[0], plan.accel_mps2[0], plan.gap_m[0], plan.rel_speed_mps[0])
-        state, lead = FollowState(*(float(x) for x in x0)), plan.lead_accel_mps2
+        x0 = tuple(float(x) for x in x0)
+        lead = plan.lead_accel_mps2
         ws = plan.warm_start  # the last QP's solution shifted by one step: undo the shift
         r = QpResult(np.concatenate([plan.inputs_mps2, ws.z[n:]]), ws.lam_g, ws.lam_x,
                      "warm", 0, True)  # fmt: skip
         u, iters, reason = plan.inputs_mps2.copy(), plan.iterations, None
         try:
-            if self._funnel_step is None or self._funnel_step[0] != state:
+            if self._funnel_step is None or dataclasses.astuple(self._funnel_step[0])[:4] != x0:
                 raise ValueError("the plan is not of the step solved last")
+            state = self._funnel_step[0]  # with the applied command the step was solved from
             funnel = self._funnel_step[1]
             common = self._common_terms(state, lead, funnel)
             for _ in range(extra):
@@ -365,7 +369,7 @@ class EconomicNmpc:
                 raise ValueError("non-finite inputs")
             states = self._states(state, u, lead)
             cost = self._plan_costs(state, {gear: states}, lead, {gear: lin[2]}, {gear: True},
-                                    funnel)[gear]  # fmt: skip
+                                    funnel, {gear: float(u[0])})[gear]  # fmt: skip
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             reason = f"error: {exc}"
         wall = plan.solve_time_s + time.perf_counter() - start
@@ -397,6 +401,7 @@ class EconomicNmpc:
         q_u = 2.0 * ts * (cfg.weight_accel * ga.T @ fa + cfg.weight_jerk * self._gj.T @ fj)
         q_u += 2.0 * ts * cfg.weight_gap_inner * self._ge.T @ (fe - funnel[2])
         q_u += 2.0 * self._gt.T @ self._p_term @ ft
+        q_u[0] -= 2.0 * cfg.weight_command_jerk / ts * self._applied(state)
         inf = np.full(n, np.inf)
         fm = fd - self.gap.min_gap_m(fv)
         flo = fe + cfg.corridor_below_s * fv
@@ -528,13 +533,20 @@ class EconomicNmpc:
             return self.config.terminal_surplus_credit * lacking_mps
         return lacking_mps
 
+    @staticmethod
+    def _applied(state: FollowState) -> float:
+        """The command the first input's rate is priced from: the last applied, else a_0."""
+        command = state.command_mps2
+        return float(command) if np.isfinite(command) else state.accel_mps2
+
     def _gj_free(self, free_a: np.ndarray, a0: float) -> np.ndarray:
         ts = self.config.sample_time_s
         return (free_a - np.concatenate([[a0], free_a[:-1]])) / ts
 
-    def _plan_costs(self, state, states, lead, kappa, ok, funnel) -> dict[int, float]:
+    def _plan_costs(self, state, states, lead, kappa, ok, funnel, first) -> dict[int, float]:
         """The nonlinear cost J of each successful gear's plan (what the candidates compare;
-        infinite for a failed one); the fuel rates of all plans in one evaluation."""
+        infinite for a failed one); the fuel rates of all plans in one evaluation. `first`:
+        each gear's first input, for the command-rate term."""
         cfg, n, ts = self.config, self.config.horizon, self.config.sample_time_s
         gears = [g for g in states if ok[g]]
         costs = dict.fromkeys(states, float("inf"))
@@ -557,6 +569,7 @@ class EconomicNmpc:
                                + cfg.weight_corridor_linear * (s_lo + s_hi))  # fmt: skip
             cost += float(term @ self._p_term @ term)
             cost += cfg.safety_slack_weight * (s_safe + s_safe**2)
+            cost += cfg.weight_command_jerk / ts * (first[g] - self._applied(state)) ** 2
             if cfg.terminal_fuel_credit:
                 v_lead_end = state.speed_mps + state.rel_speed_mps + ts * float(np.sum(lead))
                 cost += cfg.weight_fuel * kappa[g] * self._speed_credit(v_lead_end - v[-1])
@@ -608,7 +621,9 @@ class EconomicNmpc:
     def _costs_of(self, state, lead, funnel, kappa, inputs: dict) -> dict:
         """The true cost (`_plan_costs`) of each gear's inputs, one fuel evaluation."""
         states = {g: self._states(state, u, lead) for g, u in inputs.items()}
-        return self._plan_costs(state, states, lead, kappa, dict.fromkeys(inputs, True), funnel)
+        first = {g: float(u[0]) for g, u in inputs.items()}
+        return self._plan_costs(state, states, lead, kappa, dict.fromkeys(inputs, True), funnel,
+                                first)  # fmt: skip
 
     def rollout(
         self, *, state: FollowState, inputs: np.ndarray, lead_accel_mps2: np.ndarray

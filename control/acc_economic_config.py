@@ -20,6 +20,11 @@ class EconomicConfig:
     weight_fuel: float = 1.0  # per g
     weight_accel: float = 0.03  # g per (m/s^2)^2 s
     weight_jerk: float = 0.02  # g per (m/s^3)^2 s
+    # The command's own rate from the one applied last, g per (m/s^3)^2 s: weight_jerk prices
+    # the plan's jerk from the measured acceleration, so each step's new plan may still start
+    # far from the last command (the command then dithers step to step; docs/acc.md,
+    # "Command dither"). 0: off, as before
+    weight_command_jerk: float = 0.2
     weight_gap_inner: float = 0.002  # g per m^2 s: weak pull to d_des inside the corridor
     corridor_below_s: float = 0.25  # soft corridor: time gap tau_h - below .. tau_h + above
     corridor_above_s: float = 0.35
@@ -88,7 +93,8 @@ class EconomicConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"EconomicConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in (
-            "weight_fuel", "weight_accel", "weight_jerk", "weight_gap_inner", "corridor_below_s",
+            "weight_fuel", "weight_accel", "weight_jerk", "weight_command_jerk",
+            "weight_gap_inner", "corridor_below_s",
             "corridor_above_s", "weight_corridor", "weight_corridor_linear", "terminal_weight",
             "corridor_return_s", "corridor_reset_m",
             "safety_slack_weight", "lead_accel_decay_s", "gear_cost_threshold_g", "weight_prox",

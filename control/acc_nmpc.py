@@ -41,12 +41,15 @@ CREDIT_SMOOTHING_MPS = 0.2  # smooth max(x, 0) of the terminal fuel credit
 
 @dataclass(frozen=True, slots=True)
 class FollowState:
-    """Current ego speed and acceleration, gap and v_rel = v_front - v_ego (SI)."""
+    """Current ego speed and acceleration, gap and v_rel = v_front - v_ego (SI); and the
+    acceleration command applied last (nan: none yet), which the economic NMPC's command-rate
+    term prices a change against."""
 
     speed_mps: float
     accel_mps2: float
     gap_m: float
     rel_speed_mps: float
+    command_mps2: float = float("nan")
 
 
 @dataclass(frozen=True, slots=True)

@@ -126,6 +126,7 @@ class AccLongitudinal:
             "acc_fallback": 1.0 if out.fallback else 0.0,
             "acc_gear_request": float(out.gear) if out.gear is not None else math.nan,
             "acc_active_foc": 1.0 if out.active == "foc" else 0.0,
+            "acc_standstill": 1.0 if out.active == "standstill" else 0.0,
             "acc_coasting": 1.0 if self.coasting else 0.0,
         }
         vectors = {}
