@@ -42,7 +42,9 @@ def test_the_report_process_draws_the_same_file_as_in_process(short_run, tmp_pat
     assert child == here
 
 
-@pytest.mark.parametrize("ahead", ["same panels", "other panels"])
+@pytest.mark.parametrize(
+    "ahead", ["same panels", pytest.param("other panels", marks=pytest.mark.slow)]
+)
 def test_panels_handed_ahead_give_the_same_file(short_run, tmp_path, ahead) -> None:
     """The child builds and warms the figure on the panels sent ahead; the file is the one
     drawn in-process, and panels that turn out different only cost the warm figure."""
