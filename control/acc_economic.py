@@ -6,6 +6,8 @@ economic instead of per-step quadratic tracking, over 6 s instead of 2 s:
     J = sum_k Ts [ w_f m_f(v_k, a_k; g) + w_a a_k^2 + w_j j_k^2 + w_in (e_k - r_k)^2
                    + w_c (s_lo,k^2 + s_hi,k^2) + w_cl (s_lo,k + s_hi,k) ]
         + w_T [e_N, v_rel,N] P [e_N, v_rel,N]' + w_f kappa (v_f,N - v_N) + W (s_safe + s_safe^2)
+        + (w_u / Ts) (u_0 - u_applied)^2       command rate from the last applied command
+                                               (not in the thesis; `weight_command_jerk`)
     e_k = d_k - d_des(v_k)                                                     (eq. 5.25)
     -tau_lo v_k - w_lo,k - s_lo,k <= e_k <= tau_hi v_k + w_hi,k + s_hi,k
                                                                soft corridor around tau_h,

@@ -3,6 +3,7 @@ economic NMPC's command-rate term (`EconomicConfig.weight_command_jerk`)."""
 
 import numpy as np
 import pytest
+from bus_samples import sensor_sample
 
 from mjdrive.control.acc import Acc
 from mjdrive.control.acc_config import AccConfig, GapPolicy, Limits
@@ -11,7 +12,7 @@ from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
 from mjdrive.control.fuel_model_plant import PlantFuelModel
 from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.models.params import load_vehicle
 from mjdrive.vehicle.bus import RadarSample, RadarTrack, SensorSample
 
 
@@ -22,19 +23,10 @@ def vehicle():
 
 
 def _sample(t: float, v: float) -> SensorSample:
-    return SensorSample(
-        time_s=t,
-        specific_force_mps2=np.array([0.0, 0.0, GRAVITY_MPS2]),
-        yaw_rate_radps=0.0,
-        roll_rate_radps=0.0,
-        wheel_speed_mps=np.full(4, v),
-        steering_wheel_angle_rad=0.0,
-        engine_speed_radps=np.nan,
-        turbine_speed_radps=np.nan,
-        engine_torque_nm=np.nan,
-        brake_pressure_bar=0.0,
-        gear=1,
-    )
+    return sensor_sample(
+        time_s=t, wheel_speed_mps=np.full(4, v), engine_speed_radps=np.nan,
+        turbine_speed_radps=np.nan, engine_torque_nm=np.nan, gear=1,
+    )  # fmt: skip
 
 
 def _stopped_behind(acc: Acc, *, ego_mps: float, lead_mps: float, beyond_m: float):
@@ -104,4 +96,5 @@ def test_command_rate_term_pulls_the_first_input_towards_the_last_command(vehicl
     pulled_up, pulled_down = _first_input(vehicle, 1.0, 0.5), _first_input(vehicle, 1.0, -1.5)
     assert pulled_down < free < pulled_up
     # without a last command the rate is priced from the measured acceleration (0 here)
-    assert _first_input(vehicle, 1.0, float("nan")) == pytest.approx(_first_input(vehicle, 1.0, 0.0))
+    unknown = _first_input(vehicle, 1.0, float("nan"))
+    assert unknown == pytest.approx(_first_input(vehicle, 1.0, 0.0))
