@@ -125,7 +125,7 @@ class AccConfig:
     # Stop-and-go standstill: while the ego and its front vehicle are both slower than this, no
     # positive acceleration is commanded, so the low level's brake hold stays on until the front
     # vehicle drives off (0: off). Without it a small positive demand at standstill releases
-    # the hold and the car creeps and brakes again (docs/acc.md, "Peak jerk at stops").
+    # the hold and the car creeps and brakes again (docs/acc.md, "Standstill and command dither").
     standstill_speed_mps: float = 0.3
     fuel_fit_speed_range_rpm: tuple[float, float] = (1000.0, 4000.0)
     fuel_fit_torque_range_nm: tuple[float, float] = (-150.0, 200.0)  # clipped to closed throttle

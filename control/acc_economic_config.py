@@ -23,7 +23,7 @@ class EconomicConfig:
     # The command's own rate from the one applied last, g per (m/s^3)^2 s: weight_jerk prices
     # the plan's jerk from the measured acceleration, so each step's new plan may still start
     # far from the last command (the command then dithers step to step; docs/acc.md,
-    # "Command dither"). 0: off, as before
+    # "Standstill and command dither"). 0: off, as before
     weight_command_jerk: float = 0.2
     weight_gap_inner: float = 0.002  # g per m^2 s: weak pull to d_des inside the corridor
     corridor_below_s: float = 0.25  # soft corridor: time gap tau_h - below .. tau_h + above
