@@ -10,15 +10,8 @@ from mjdrive.control.acc_config import AccConfig, NmpcConfig
 from mjdrive.control.acc_evaluation import FHWA_CSV, evaluate_acc, load_lead_trace
 from mjdrive.control.acc_scenarios import basic_scenario
 from mjdrive.control.acc_sim import simulate_acc
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
+from mjdrive.models.params import GRAVITY_MPS2
 from mjdrive.vehicle.bus import LanePreview, RadarSample, RadarTrack, SensorSample
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def run(vehicle, number, mode, duration_s, **nmpc):

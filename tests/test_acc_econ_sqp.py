@@ -3,20 +3,11 @@ the horizon and the SQP iteration"): a second real-time iteration moves the damp
 towards the plan the iteration converges to, from the same state and the same start."""
 
 import numpy as np
-import pytest
 
 from mjdrive.control.acc import Acc
 from mjdrive.control.acc_config import AccConfig
 from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import load_vehicle
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def _plan(vehicle, iterations: int, state: FollowState, lead: np.ndarray):

@@ -12,17 +12,9 @@ from mjdrive.control.acc import Acc
 from mjdrive.control.acc_config import AccConfig
 from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import load_vehicle
 
 STATE = FollowState(20.0, 0.0, 34.0, -1.5)  # closing on a front car that slows for 2 s
 LEAD = np.r_[np.full(10, -0.5), np.zeros(20)]
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def _econ(vehicle, **keys):

@@ -11,14 +11,7 @@ from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_scenarios import basic_scenario
 from mjdrive.control.acc_sim import AccScenario, LeadEvent, simulate_acc
 from mjdrive.control.fuel_model_plant import FIT_TARGET_PCT, PlantFuelModel, fit_plant_fuel
-from mjdrive.models.engine_map import RPM_PER_RADPS, load_engine_map
-from mjdrive.models.params import load_vehicle
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
+from mjdrive.models.engine_map import RPM_PER_RADPS
 
 
 def test_fuel_fit_is_within_3_pct_of_the_map_over_the_acc_range(vehicle):

@@ -9,17 +9,9 @@ from mjdrive.control.acc_config import AccConfig
 from mjdrive.control.acc_economic import return_path
 from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import load_vehicle
 
 TIGHT = {"weight_gap_inner": 0.5, "weight_corridor": 5.0, "corridor_below_s": 0.02,
          "corridor_above_s": 0.03}  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def _nmpc(vehicle, **economic):

@@ -2,7 +2,6 @@
 `control.acc_wander` and `EconomicConfig.gear_pulse_steps`."""
 
 import numpy as np
-import pytest
 
 from mjdrive.control.acc import Acc
 from mjdrive.control.acc_config import AccConfig, GearConfig
@@ -10,16 +9,8 @@ from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
 from mjdrive.control.acc_wander import LeadWander
 from mjdrive.control.gear_selection import feasible_gears, pulse_candidates
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import load_vehicle
 
 WANDER = {"lead_wander_mps": 1.0, "lead_wander_accel_mps2": 0.8}
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def _acc(vehicle, **economic) -> Acc:

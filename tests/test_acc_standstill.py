@@ -11,15 +11,7 @@ from mjdrive.control.acc_economic import EconomicNmpc
 from mjdrive.control.acc_economic_config import EconomicConfig
 from mjdrive.control.acc_nmpc import FollowState
 from mjdrive.control.fuel_model_plant import PlantFuelModel
-from mjdrive.models.engine_map import load_engine_map
-from mjdrive.models.params import load_vehicle
 from mjdrive.vehicle.bus import RadarSample, RadarTrack, SensorSample
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    params = load_vehicle("sedan")
-    return params, load_engine_map(params.powertrain)
 
 
 def _sample(t: float, v: float) -> SensorSample:
