@@ -7,6 +7,11 @@ consecutive radar samples; a confirmed track stays confirmed while it is seen at
 `forget_s` (its own dropouts are coasted downstream). An unconfirmed track is withheld (the
 sample's slot becomes None, as a dropout: the ACC coasts the last confirmed front track and the
 lead UKF predicts without an update) and `rejected` says so, for the recording.
+
+A run that starts mid-drive (the ego already following at speed, as every ACC scenario and
+trace window does) has a tracker with a history: with `tracked_at_start` the tracks of the
+first sample are taken as confirmed. Without it, each run would open with the ACC blind to a car
+it has been following for minutes (the first `confirm_samples - 1` samples withheld).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from mjdrive.vehicle.bus import RadarSample, RadarTrack
 class RadarGateConfig:
     confirm_samples: int = 3
     forget_s: float = 1.0
+    tracked_at_start: bool = False  # the first sample's tracks have a history (mid-drive start)
 
     def __post_init__(self) -> None:
         if self.confirm_samples < 1 or not self.forget_s > 0.0:
@@ -35,6 +41,7 @@ class RadarTrackGate:
         self._streak: dict[int, int] = {}  # track id -> consecutive samples seen
         self._seen_s: dict[int, float] = {}  # confirmed track id -> last time seen
         self.rejected: tuple[int, ...] = ()
+        self._first = True
 
     def _confirmed(self, track: RadarTrack | None, time_s: float) -> bool:
         if track is None:
@@ -52,6 +59,9 @@ class RadarTrackGate:
     def step(self, sample: RadarSample) -> RadarSample:
         ids = {t.track_id for t in (sample.front, sample.front_of_front) if t is not None}
         self._streak = {tid: self._streak.get(tid, 0) + 1 for tid in ids}
+        if self._first and self.config.tracked_at_start:
+            self._streak = dict.fromkeys(ids, self.config.confirm_samples)
+        self._first = False
         t = sample.time_s
         self._seen_s = {k: v for k, v in self._seen_s.items() if t - v <= self.config.forget_s}
         keep_front = self._confirmed(sample.front, t)

@@ -48,7 +48,15 @@ DEFAULTS: dict[str, Any] = {
         "speed_kph": 100.0,
     },
     # faults: [{kind, channel, start_s, duration_s, ...}, ...] (vehicle/faults.py, docs/faults.md)
-    "sensors": {"noise_scale": 1.0, "overrides": {}, "camera_noise_scale": 1.0, "faults": []},
+    # radar_tracked_at_start: the run starts mid-drive, so the radar tracks of its first sample
+    # are taken as confirmed (estimation/radar_gate.py); false to study track acquisition
+    "sensors": {
+        "noise_scale": 1.0,
+        "overrides": {},
+        "camera_noise_scale": 1.0,
+        "faults": [],
+        "radar_tracked_at_start": True,
+    },
     "rates": {
         "sensor_hz": 100.0,
         "camera_hz": 20.0,

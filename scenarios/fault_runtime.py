@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from mjdrive.estimation.radar_gate import RadarTrackGate
+from mjdrive.estimation.radar_gate import RadarGateConfig, RadarTrackGate
 from mjdrive.estimation.sensor_screen import ScreenConfig, SensorScreen
 from mjdrive.vehicle.bus import LanePreview, RadarSample, SensorSample
 from mjdrive.vehicle.faults import FaultInjector, parse_faults
@@ -55,9 +55,19 @@ class FaultRuntime:
                     "sensors.faults[%d] (%s) starts at %g s, after the run's end (%g s): it "
                     "never acts", i, fault.label, fault.start_s, scenario["duration_s"],
                 )  # fmt: skip
+        tracked_at_start = scenario["sensors"]["radar_tracked_at_start"]
+        first_radar_s = 1.0 / scenario["rates"]["radar_hz"]
+        for i, fault in enumerate(faults):
+            if tracked_at_start and fault.kind == "radar_ghost" and fault.start_s < first_radar_s:
+                LOG.warning(
+                    "sensors.faults[%d] (%s) is active in the first radar sample, whose tracks "
+                    "sensors.radar_tracked_at_start = true takes as confirmed: a ghost there is "
+                    "believed. Start it at >= %g s or set the key to false",
+                    i, fault.label, first_radar_s,
+                )  # fmt: skip
         self.injector = FaultInjector(faults, rng=rng) if faults else None
         self.screen = SensorScreen(ScreenConfig(rate_hz=scenario["rates"]["sensor_hz"]))
-        self.radar_gate = RadarTrackGate()
+        self.radar_gate = RadarTrackGate(RadarGateConfig(tracked_at_start=tracked_at_start))
         self._screened: dict[str, None] = {}  # flags since the last recorded row
         self._rejected = 0
         self._active: set[str] = set()

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mjdrive.estimation.radar_gate import RadarTrackGate
+from mjdrive.estimation.radar_gate import RadarGateConfig, RadarTrackGate
 from mjdrive.estimation.sensor_screen import SensorScreen
 from mjdrive.estimation.ukf import VectorisedUkf
 from mjdrive.scenarios.config import ScenarioError, builtin_scenario_names, resolve_scenario
@@ -357,3 +357,27 @@ def test_fault_rows_judge_flag_lane_and_recovery():
     ] == [False, False, False]
     interrupted = rows_from_metrics("fault-x", "stuck", "yaw_rate", good, completed=False)
     assert not any(r.met for r in interrupted[:3])
+
+
+def test_radar_gate_tracked_at_start_confirms_only_the_first_samples_tracks():
+    gate = RadarTrackGate(RadarGateConfig(tracked_at_start=True))
+    first = gate.step(RadarSample(0.0, front=RadarTrack(9, 40.0, 0, 0, 0)))
+    assert first.front is not None and gate.rejected == ()
+    fresh = gate.step(RadarSample(0.05, front=RadarTrack(GHOST_TRACK_BASE, 12.0, 0, 0, 0)))
+    assert fresh.front is None and gate.rejected == (GHOST_TRACK_BASE,)  # later tracks wait
+
+
+@pytest.mark.parametrize("tracked", [True, False])
+def test_the_scenario_key_sets_the_gate_and_a_ghost_at_the_start_is_announced(caplog, tracked):
+    from mjdrive.scenarios.fault_runtime import FaultRuntime
+
+    ghost = (
+        "{kind='radar_ghost', channel='radar', start_s=0.0, duration_s=5.0, probability=0.3, "
+        "value=12.0}"
+    )
+    flag = f"sensors.radar_tracked_at_start={str(tracked).lower()}"
+    scenario = resolve_scenario("fault-radar-ghost", [f"sensors.faults=[{ghost}]", flag])
+    with caplog.at_level("WARNING", logger="mjdrive.scenarios.fault_runtime"):
+        runtime = FaultRuntime(scenario, rng=np.random.default_rng(0), lane_margin_m=0.87)
+    assert runtime.radar_gate.config.tracked_at_start is tracked
+    assert ("a ghost there is believed" in caplog.text) is tracked

@@ -75,6 +75,11 @@ FAMILIES: dict[str, Family] = {
                THESIS_FUEL_SAVING_PCT),
         Family("econ-v2v-w+s2", "economic NMPC, V2V, wander, two SQP iterations", "tab:cyan",
                TARGET_FUEL_SAVING_PCT),
+        # the wander families with the corridor's floor at the desired time gap, `...,b0`
+        Family("econ-w+b0", "economic NMPC, ch. 4, wander, floor at the desired gap", "darkred",
+               THESIS_FUEL_SAVING_PCT),
+        Family("econ-v2v-w+b0", "economic NMPC, V2V, wander, floor at the desired gap",
+               "indigo", TARGET_FUEL_SAVING_PCT),
     )
 }
 
