@@ -362,7 +362,7 @@ def _validate_faults(faults: list) -> None:
 
 _STACK_CHOICES: dict[str, tuple[str, ...]] = {
     "estimator": ("none", "dual-ukf"),
-    "lead_estimator": ("none", "aggressivity-ukf"),
+    "lead_estimator": ("none", "aggressivity-ukf", "aggressivity-ukf-adaptive"),
     "lateral": ("path-follower", "rhsc", "lqr"),
     "longitudinal": ("speed", "acc-lq", "acc-nmpc", "acc-nmpc-gear", "acc-economic"),
 }

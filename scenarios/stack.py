@@ -34,6 +34,7 @@ from mjdrive.vehicle.bus import RadarSample, SensorSample
 
 if TYPE_CHECKING:
     from mjdrive.estimation.dual_ukf import DualUkf
+    from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 
 
 class PathFollowerLateral:
@@ -145,13 +146,20 @@ class SpeedLongitudinal:
 
 
 class LeadPredictor:
-    """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D."""
+    """The ch. 4 front-vehicle estimator and predictor: aggressivity UKF + Steps A-D.
 
-    def __init__(self) -> None:
+    `config` is the UKF's (`estimation.lead_ukf_config`): the thesis's as printed by default
+    (`aggressivity-ukf`), or `adaptive_config()` (`aggressivity-ukf-adaptive`) for front
+    drivers the base model does not describe, such as the recorded ACC followers of the FHWA
+    platoon: it estimates the front driver's time headway tau_h (eq. 4.18 with d_des,f =
+    d0 + x9 v_f) and lets the measured motion carry v_f and a_f (docs/car-following.md §6)."""
+
+    def __init__(self, config: LeadUkfConfig | None = None) -> None:
         from mjdrive.estimation.lead_prediction import PredictionConfig
         from mjdrive.estimation.lead_ukf import LeadUkf
+        from mjdrive.estimation.lead_ukf_config import LeadUkfConfig
 
-        self._ukf = LeadUkf()
+        self._ukf = LeadUkf(config=config or LeadUkfConfig())
         self._prediction_config = PredictionConfig()
 
     @property
@@ -208,11 +216,24 @@ def build_lateral(name: str, *, params: VehicleParams, plan: DrivingPlan, lane_k
     raise ValueError(f"unknown lateral controller '{name}'")
 
 
+def lead_ukf_config(name: str) -> LeadUkfConfig:
+    """The lead UKF's constants of a built-in lead estimator: the ch. 4 filter as printed
+    (`aggressivity-ukf`) or `adaptive_config()` (`aggressivity-ukf-adaptive`). The prediction
+    metrics replay the run's radar through the same filter (`scenarios.traffic_metrics`)."""
+    from mjdrive.estimation.lead_ukf_config import LeadUkfConfig, adaptive_config
+
+    if name == "aggressivity-ukf-adaptive":
+        return adaptive_config()
+    if name == "aggressivity-ukf":
+        return LeadUkfConfig()
+    raise ValueError(f"unknown lead estimator '{name}'")
+
+
 def build_lead_estimator(name: str) -> LeadPredictor | None:
     if name == "none":
         return None
-    if name == "aggressivity-ukf":
-        return LeadPredictor()
+    if name in ("aggressivity-ukf", "aggressivity-ukf-adaptive"):
+        return LeadPredictor(lead_ukf_config(name))
     raise ValueError(f"unknown lead estimator '{name}'")
 
 

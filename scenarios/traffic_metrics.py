@@ -3,8 +3,9 @@ ACC following (sec. 5.4), plus the `mjdrive reproduce` rows of both.
 
 - Prediction (`cf-predict`): the recorded radar samples (at the lead estimator's instants) and
   the measured ego speed are replayed through `estimation.lead_evaluation.score_predictions`
-  (the same deterministic UKF and predictors the run used), scored against the recorded true
-  speed of the front vehicle. Keys: `PredictionReport.metrics()` (the issue's contract).
+  (the same deterministic UKF, `scenarios.stack.lead_ukf_config`, and predictors the run
+  used), scored against the recorded true speed of the front vehicle. Keys:
+  `PredictionReport.metrics()` (the issue's contract).
 - ACC: gap error against the controller's desired gap (truth gap, rows with a radar front
   track), relative speed, minimum time gap and gap, peak jerk (of the actual acceleration,
   0.25 s moving average), speed fluctuation, braking onsets, gear shifts, radar target changes,
@@ -73,6 +74,13 @@ def prediction_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, floa
     duration = float(time[-1] - time[0]) if time.size else 0.0
     if len(samples) < 20 or np.count_nonzero(ok) < 2:
         return {}
+    from mjdrive.scenarios.stack import lead_ukf_config
+
+    name = scenario["stack"]["lead_estimator"]
+    try:
+        ukf_config = lead_ukf_config(name)
+    except ValueError:  # a component given by import path: scored on the printed filter
+        ukf_config = None
     try:
         report = score_predictions(
             samples=samples,
@@ -81,6 +89,7 @@ def prediction_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, floa
             truth_front_speed_mps=truth_v[ok],
             af_dis_true=_truth_factor(trace, "af_dis"),
             af_vel_true=_truth_factor(trace, "af_vel"),
+            ukf_config=ukf_config,
             warmup_s=min(scenario["metrics"]["settle_s"], 0.3 * duration),
         )
     except ValueError:
