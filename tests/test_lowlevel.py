@@ -13,7 +13,13 @@ from bus_samples import sensor_sample
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 from mjdrive.vehicle.bus import MotionCommand
-from mjdrive.vehicle.lowlevel import HOLD_BRAKE_BAR, AccelerationTracker
+from mjdrive.vehicle.lowlevel import (
+    HOLD_BRAKE_BAR,
+    STANDSTILL_MPS,
+    STOP_DECEL_MPS2,
+    STOPPED_MPS,
+    AccelerationTracker,
+)
 from mjdrive.vehicle.powertrain import Powertrain
 from mjdrive.vehicle.sensors import IdealSignals, SensorConfig, SensorSuite
 
@@ -161,6 +167,27 @@ def test_standstill_hold_and_launch(engine_map):
     assert np.all(run.brake[run.t < 1.0] == HOLD_BRAKE_BAR)
     assert run.v[-1] > 2.5
     assert abs(_window(run, 3.0, 5.0).mean() - 1.0) < 0.15
+
+
+@pytest.mark.parametrize("demand", [-0.6, -0.1, 0.0])
+def test_a_stop_is_braked_at_the_demand_and_held_only_once_stopped(engine_map, demand):
+    """Below STANDSTILL_MPS a non-positive demand stops the car at the demand (at least
+    STOP_DECEL_MPS2, so a zero demand still stops it) and the hold's step comes at standstill:
+    put on while the car rolls, its 25 bar stopped it at about -3 m/s^2, a jerk of ~10 m/s^3
+    at every ACC stop."""
+    switch = 2.6  # braking at -0.5 m/s^2 from 1 m/s until about 0.15 m/s, then `demand`
+    run = simulate(engine_map, lambda t: -0.5 if t < switch else demand, seconds=5.0, v0=1.0)
+    _assert_exclusive(run)
+    assert STOPPED_MPS < run.v[run.t >= switch][0] < STANDSTILL_MPS  # a stop begun
+    rolling = run.v > STOPPED_MPS + 0.02
+    assert np.any(rolling & (run.t > switch))
+    assert np.all(run.brake[rolling] < HOLD_BRAKE_BAR)
+    asked = np.where(run.t < switch, -0.5, min(demand, -STOP_DECEL_MPS2))
+    assert np.all(run.a[rolling] > asked[rolling] - 0.2)  # no harder than asked
+    stopped = np.flatnonzero(run.v < 1e-3)  # the point mass's static friction
+    assert stopped.size and run.t[stopped[0]] < switch + 2.0
+    assert np.all(run.v[stopped[0] :] < 1e-3)  # held: no creep
+    assert np.all(run.brake[run.t > run.t[stopped[0]] + 0.1] == HOLD_BRAKE_BAR)
 
 
 def _sample(**changes):

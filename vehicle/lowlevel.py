@@ -18,7 +18,14 @@ the closed loop as a first-order lag (eq. 5.13). This is that loop, reading only
   error is below `INTEGRATION_BAND_MPS2`, so the lag after a large demand step cannot wind it
   up (the P term closes large errors; grades up to about 14 % stay within the band);
 - throttle/brake hysteresis of +-`MODE_HYSTERESIS_MPS2` around F_coast: never both;
-- standstill hold: below 0.3 m/s with a non-positive demand it holds the car on the brakes.
+- stopping and standstill hold: below `STANDSTILL_MPS` = 0.3 m/s a non-positive demand means
+  "stop": the tracker brakes at the demand, at least `STOP_DECEL_MPS2`, until the car has
+  stopped (speed estimate at most `STOPPED_MPS`), and only then holds it at `HOLD_BRAKE_BAR`;
+  the stop and the hold last until a positive demand releases them.
+  The hold's pressure is a step, so it must not come while the car still rolls: at 0.3 m/s its
+  25 bar stopped the car at -2.3 to -3.0 m/s^2 within 0.1 s, and the body's rebound off that
+  made 8.7-10.5 m/s^3 of peak jerk at every ACC stop (docs/acc-pareto.md, "The final stop's
+  jerk: the hold's step"). Applied at a standstill it only raises the wheels' static friction.
 
 Steering and the gear request pass through. Non-finite commands give zero outputs
 (`vehicle.bus.finite_or_zero`); a lost wheel-speed sample is bridged by the tracker's
@@ -49,7 +56,13 @@ MODE_HYSTERESIS_MPS2 = 0.05
 TRACKER_DISCOUNT = 0.88  # alpha-beta tracker, critically damped: double pole at ln(0.88)/T
 MAX_BRAKE_BAR = 120.0
 HOLD_BRAKE_BAR = 25.0
-STANDSTILL_MPS = 0.3
+STANDSTILL_MPS = 0.3  # below it a non-positive demand stops the car
+# The hold engages at or below this speed estimate: 5 sigma of the four-wheel mean's noise
+# (0.02 m/s a wheel), and what the hold's step can still take out of the car is 0.05 m/s.
+STOPPED_MPS = 0.05
+# The least deceleration of a stop below STANDSTILL_MPS (from 0.3 m/s: at most 1 s, 0.15 m),
+# so a zero demand there still stops the car instead of rolling on.
+STOP_DECEL_MPS2 = 0.3
 LOCKED_SLIP = 0.03  # |w_e - w_t| / w_t below which the converter is taken as locked
 
 
@@ -77,6 +90,8 @@ class AccelerationTracker:
         self._a = 0.0
         self._integral = 0.0
         self._braking = False
+        self._stopping = False
+        self._holding = False
 
     @property
     def acceleration_estimate_mps2(self) -> float:
@@ -124,11 +139,18 @@ class AccelerationTracker:
         v = self._track(sample, dt_s)
         speed = v if v > 0.0 else 0.0
 
-        if speed < STANDSTILL_MPS and a_des <= 0.0:
+        # A stop, once begun below STANDSTILL_MPS, lasts until a positive demand: the idle creep
+        # (not in F_coast) may push the car back above it before the integrator has caught up.
+        self._stopping = a_des <= 0.0 and (self._stopping or speed < STANDSTILL_MPS)
+        stopping = self._stopping
+        self._holding = stopping and (self._holding or speed <= STOPPED_MPS)
+        if self._holding:
             self._integral, self._braking = 0.0, True
             return DriverCommand(
                 road_wheel_angle_rad=steer, brake_pressure_bar=HOLD_BRAKE_BAR, gear=motion.gear
             )
+        if stopping:
+            a_des = min(a_des, -STOP_DECEL_MPS2)
 
         error = a_des - self._a
         a_cmd = a_des + KP * error + self._integral
