@@ -176,6 +176,54 @@ def test_builtin_acc_pareto_spec_pairs_every_setting_with_every_window():
     assert len({p.columns["traffic.start_s"] for p in expand(spec)}) == 65
 
 
+_LABEL_KEYS = {"g": "weight_gap", "v": "weight_rel_speed", "f": "weight_fuel",
+               "T": "corridor_return_s", "i": "weight_gap_inner", "c": "weight_corridor",
+               "a": "corridor_above_s"}  # fmt: skip
+_PREDICTION = {"nmpc": "car_following", "nmpc-v2v": "broadcast", "econ": "car_following",
+               "econ-v2v": "broadcast", "econ-w": "car_following", "econ-v2v-w": "broadcast"}
+
+
+def _label_says(label: str) -> dict[str, object]:
+    """What a controller label of acc-pareto.toml states about its setting."""
+    family, tokens = label.split(":")
+    said: dict[str, object] = {"prediction": _PREDICTION.get(family)}
+    for token in tokens.split(","):
+        if token == "b0":
+            said["corridor_below_s"] = 0.0
+        elif token == "s2":
+            said["sqp_iterations"] = 2
+        elif token == "s2a":
+            said["sqp_iterations_applied"] = 2
+        elif token[0] == "w":  # a symmetric-by-name corridor: w is the part below
+            said["corridor_below_s"] = float(token[1:])
+        else:
+            said[_LABEL_KEYS[token[0]]] = float(token[1:])
+    if family.endswith("-w"):
+        said["lead_wander_mps"] = 1.0
+    return said
+
+
+def test_every_acc_pareto_label_names_its_own_setting():
+    """Labels pair with settings by position: one inserted out of order relabels every setting
+    after it (session 12 ran a campaign so before this test)."""
+    axis = tomllib.loads((BUILTIN_DIR / "acc-pareto.toml").read_text())["axes"]["controller"]
+    assert len(axis["labels"]) == len(axis["sets"])
+    for label, settings in zip(axis["labels"], axis["sets"], strict=True):
+        values: dict[str, object] = {}
+        for item in settings:
+            key, _, value = item.partition("=")
+            if key == "acc.prediction":
+                values["prediction"] = value.strip('"')
+            elif key.startswith("acc.config."):
+                table = tomllib.loads(f"t = {value}")["t"]
+                values.update(table)
+        for key, expected in _label_says(label).items():
+            if key == "prediction" and expected is None:
+                assert "prediction" not in values, label
+                continue
+            assert values.get(key) == expected, f"{label}: {key} = {values.get(key)}"
+
+
 @pytest.mark.slow
 def test_tiny_campaign_on_the_embedded_cluster(tmp_path):
     """2 windows x 2 LQ gains, 3 s each: the table carries what the fronts need."""
