@@ -193,6 +193,20 @@ class Acc:
         ups = self.params.powertrain.upshift_speed_mps
         return 1 + int(np.sum(speed > np.asarray(ups)))
 
+    def _shifting(self, sample: SensorSample, speed: float, gear: int) -> bool:
+        """A shift still in its inertia phase: the bus's turbine speed w_t more than
+        `shift_sync_tolerance` off the engaged gear's synchronous speed i_g i_f v / r_w (the
+        bus publishes the target gear from the start of a shift, the turbine follows the ratio
+        as it moves). False without the engaged gear or a finite turbine speed on the bus (the
+        gear `_gear` infers from the speed is no shift's target), or with the check off."""
+        tol = self.config.gear.shift_sync_tolerance
+        w_t = float(sample.turbine_speed_radps)
+        if not (tol > 0.0 and sample.gear == gear and np.isfinite(w_t) and speed > 0.0):
+            return False
+        pt = self.params.powertrain
+        w_sync = pt.gear_ratios[gear - 1] * pt.final_drive_ratio * speed / self.params.tire.radius_m
+        return abs(w_t - w_sync) > tol * w_sync
+
     def _curve_limit(self, speed: float, preview: LanePreview | None) -> float:
         if preview is None or len(preview.preview_distance_m) == 0:
             return np.inf
@@ -271,6 +285,8 @@ class Acc:
                 solve, solve_time = None, 0.0
                 use_gears = self.mode in ("nmpc_gear", "economic")
                 use_gears = use_gears and speed >= cfg.gear.min_speed_mps
+                if use_gears and self._shifting(sample, speed, gear):
+                    use_gears, gear_request = False, gear  # hold the gear the box is going to
                 if use_gears:
                     choice = select_gear(
                         follower=self.follower,

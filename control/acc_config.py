@@ -112,6 +112,15 @@ class GearConfig:
     min_engine_speed_rpm: float = 800.0
     max_engine_speed_rpm: float = 4000.0
     min_speed_mps: float = 9.0  # below torque-converter lock-up the shift schedule decides
+    # No new gear while the last shift is still in its inertia phase, seen on the bus as the
+    # turbine speed more than this fraction off the engaged gear's synchronous speed
+    # i_g i_f v / r_w (`Acc._shifting`; 0: off, a gear chosen every step, as before). A request
+    # mid-shift restarts the phase from the blended ratio, so the engine is swung through a
+    # larger ratio span in the same phase time and the torque released at synchronisation
+    # grows with it (docs/acc-pareto.md, "Driving peak jerk: shifts requested mid-shift").
+    # 0.03: the low level's lock-up test (vehicle.lowlevel.LOCKED_SLIP), above the driven
+    # wheels' traction slip
+    shift_sync_tolerance: float = 0.03
 
 
 @dataclass(frozen=True, slots=True)
