@@ -119,8 +119,9 @@ class GearConfig:
     # larger ratio span in the same phase time and the torque released at synchronisation
     # grows with it (docs/acc-pareto.md, "Driving peak jerk: shifts requested mid-shift").
     # 0.03: the low level's lock-up test (vehicle.lowlevel.LOCKED_SLIP), above the driven
-    # wheels' traction slip
-    shift_sync_tolerance: float = 0.03
+    # wheels' traction slip. Off by default: measured on nine platoon windows only (window 601
+    # better, 481 worse), not yet on the 65 (session 12)
+    shift_sync_tolerance: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

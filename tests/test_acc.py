@@ -237,19 +237,19 @@ def test_no_gear_is_chosen_while_the_last_shift_is_still_synchronising(vehicle):
     v, gear = 22.0, 5
     w_sync = pt.gear_ratios[gear - 1] * pt.final_drive_ratio * v / params.tire.radius_m
     radar = RadarSample(0.0, front=RadarTrack(0, 41.6, 0.0, 0.0, 0.0))
+    on = AccConfig(gear=dataclasses.replace(AccConfig().gear, shift_sync_tolerance=0.03))
     outputs = {}
     for label, w_t in (("synchronised", w_sync), ("mid-shift", 0.9 * w_sync), ("no speed", np.nan)):
-        acc = Acc(params, AccConfig(), "nmpc_gear", engine_map=engine_map)
+        acc = Acc(params, on, "nmpc_gear", engine_map=engine_map)
         sample = dataclasses.replace(_sample(0.0, v, gear=gear), turbine_speed_radps=w_t)
         outputs[label] = acc.step(sample=sample, radar=radar, prediction=None, preview=None)
-    acc = Acc(params, AccConfig(), "nmpc_gear", engine_map=engine_map)
+    acc = Acc(params, on, "nmpc_gear", engine_map=engine_map)
     sample = dataclasses.replace(_sample(0.0, v, gear=-1), turbine_speed_radps=0.0)
     outputs["gear unknown"] = acc.step(sample=sample, radar=radar, prediction=None, preview=None)
     for label in ("synchronised", "no speed", "gear unknown"):
         assert outputs[label].gear_choice is not None and outputs[label].following == "nmpc"
     held = outputs["mid-shift"]
     assert held.gear_choice is None and held.gear == gear and held.following == "nmpc"
-    off = AccConfig(gear=dataclasses.replace(AccConfig().gear, shift_sync_tolerance=0.0))
-    acc = Acc(params, off, "nmpc_gear", engine_map=engine_map)
+    acc = Acc(params, AccConfig(), "nmpc_gear", engine_map=engine_map)  # the default: off
     sample = dataclasses.replace(_sample(0.0, v, gear=gear), turbine_speed_radps=0.9 * w_sync)
     assert acc.step(sample=sample, radar=radar, prediction=None, preview=None).gear_choice
