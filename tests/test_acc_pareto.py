@@ -303,6 +303,15 @@ def test_venue_run_rejects_an_unknown_setting_before_running(capsys):
     assert "'econ-w:T9'" in capsys.readouterr().err
 
 
+def test_venue_run_without_the_reference_needs_a_folder_to_keep_its_runs(capsys):
+    from mjdrive.scenarios.studies.acc_pareto_rows import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--run", "hwfet", "--controller", "econ-w:T1,i0.5,c5,a0.05,b0", "--no-bound"])
+    assert exit_info.value.code == 2
+    assert "give --out DIR" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_derive_rules_for_followers_and_drive_cycles():
     from mjdrive.scenarios.config import resolve_scenario

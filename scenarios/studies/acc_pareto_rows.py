@@ -287,9 +287,22 @@ def main(argv: list[str] | None = None) -> int:
                        every=args.every)  # fmt: skip
         except ValueError as exc:
             parser.error(str(exc))
-        rows = venue_rows(VENUES[args.run], args.quick, out=args.out,
-                          controllers=tuple(args.controller), every=args.every,
-                          bound=not args.no_bound)  # fmt: skip
+        alone = not args.controller or any(c.startswith(f"{REFERENCE}:") for c in args.controller)
+        if not alone and not args.out:
+            parser.error(f"--controller without a '{REFERENCE}:' setting: the campaign cannot be "
+                         "analysed on its own; give --out DIR to keep its runs, then analyse "
+                         "DIR with a folder that has them (acc_pareto_rows DIR OTHER)")  # fmt: skip
+        try:
+            rows = venue_rows(VENUES[args.run], args.quick, out=args.out,
+                              controllers=tuple(args.controller), every=args.every,
+                              bound=not args.no_bound)  # fmt: skip
+        except ValueError as exc:
+            if alone:
+                raise
+            print(f"acc_pareto_rows: the runs are in {args.out}; not analysed: {exc}. "
+                  f"Analyse them with a folder that has the '{REFERENCE}:' settings: "
+                  f"acc_pareto_rows {args.out} OTHER")  # fmt: skip
+            return 0
     elif args.folder:
         try:
             table, case = load_campaign(args.folder, args.merge_into)
