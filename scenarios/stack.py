@@ -232,9 +232,7 @@ def lead_ukf_config(name: str) -> LeadUkfConfig:
 def build_lead_estimator(name: str) -> LeadPredictor | None:
     if name == "none":
         return None
-    if name in ("aggressivity-ukf", "aggressivity-ukf-adaptive"):
-        return LeadPredictor(lead_ukf_config(name))
-    raise ValueError(f"unknown lead estimator '{name}'")
+    return LeadPredictor(lead_ukf_config(name))  # lead_ukf_config refuses an unknown name
 
 
 def build_longitudinal(name: str, *, params: VehicleParams, plan: DrivingPlan, acc: dict):

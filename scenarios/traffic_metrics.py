@@ -14,6 +14,7 @@ ACC following (sec. 5.4), plus the `mjdrive reproduce` rows of both.
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any
 
@@ -26,6 +27,7 @@ from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 THESIS_REDUCTION_PCT = 15.0  # I-80: constant acceleration's error 18 % larger (sec. 4.5)
 TARGET_REDUCTION_PCT = 25.0
+LOG = logging.getLogger(__name__)
 
 
 def _col(trace: Trace, name: str) -> np.ndarray:
@@ -79,7 +81,11 @@ def prediction_metrics(trace: Trace, scenario: dict[str, Any]) -> dict[str, floa
     name = scenario["stack"]["lead_estimator"]
     try:
         ukf_config = lead_ukf_config(name)
-    except ValueError:  # a component given by import path: scored on the printed filter
+    except ValueError:  # a user's component: its predictions are not replayable here
+        LOG.warning(
+            "prediction metrics: stack.lead_estimator '%s' is not a built-in filter; the "
+            "pred_err_* keys replay the radar through the ch. 4 filter as printed", name
+        )  # fmt: skip
         ukf_config = None
     try:
         report = score_predictions(
