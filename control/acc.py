@@ -203,8 +203,7 @@ class Acc:
         w_t = float(sample.turbine_speed_radps)
         if not (tol > 0.0 and sample.gear == gear and np.isfinite(w_t) and speed > 0.0):
             return False
-        pt = self.params.powertrain
-        w_sync = pt.gear_ratios[gear - 1] * pt.final_drive_ratio * speed / self.params.tire.radius_m
+        w_sync = self.fuel_model.driveline.speed_ratio_1pm(gear) * speed  # eq. 5.5
         return abs(w_t - w_sync) > tol * w_sync
 
     def _curve_limit(self, speed: float, preview: LanePreview | None) -> float:

@@ -49,15 +49,14 @@ class FaultRuntime:
     ) -> None:
         self.lane_margin_m = lane_margin_m
         faults = parse_faults(scenario["sensors"]["faults"])
+        tracked_at_start = scenario["sensors"]["radar_tracked_at_start"]
+        first_radar_s = 1.0 / scenario["rates"]["radar_hz"]
         for i, fault in enumerate(faults):
             if fault.start_s >= scenario["duration_s"]:
                 LOG.warning(
                     "sensors.faults[%d] (%s) starts at %g s, after the run's end (%g s): it "
                     "never acts", i, fault.label, fault.start_s, scenario["duration_s"],
                 )  # fmt: skip
-        tracked_at_start = scenario["sensors"]["radar_tracked_at_start"]
-        first_radar_s = 1.0 / scenario["rates"]["radar_hz"]
-        for i, fault in enumerate(faults):
             if tracked_at_start and fault.kind == "radar_ghost" and fault.start_s < first_radar_s:
                 LOG.warning(
                     "sensors.faults[%d] (%s) is active in the first radar sample, whose tracks "
