@@ -8,11 +8,12 @@ sits on its lower bound, and the Steps A-D prediction falls by 0.5-0.8 m/s over 
 from __future__ import annotations
 
 import numpy as np
+from bus_samples import sensor_sample
 
 from mjdrive.estimation.lead_ukf_config import LeadUkfConfig, adaptive_config
 from mjdrive.scenarios.config import builtin_components, resolve_scenario
 from mjdrive.scenarios.stack import LeadPredictor, build_lead_estimator
-from mjdrive.vehicle.bus import RadarSample, RadarTrack, SensorSample
+from mjdrive.vehicle.bus import RadarSample, RadarTrack
 
 
 def test_the_adaptive_name_builds_the_adaptive_filter() -> None:
@@ -45,12 +46,7 @@ def _two_second_speed_drop(name: str, *, time_gap_s: float, seconds: float = 30.
                            rng.normal(0, 0.15), 0.0)  # fmt: skip
         ff = RadarTrack(2, ego_gap + length + gap_ff + rng.normal(0, 0.1), rng.normal(0, 0.05),
                         rng.normal(0, 0.15), 0.0)  # fmt: skip
-        sample = SensorSample(
-            time_s=t, specific_force_mps2=np.array([0.0, 0.0, 9.81]), yaw_rate_radps=0.0,
-            roll_rate_radps=0.0, wheel_speed_mps=np.full(4, v), steering_wheel_angle_rad=0.0,
-            engine_speed_radps=200.0, turbine_speed_radps=200.0, engine_torque_nm=50.0,
-            brake_pressure_bar=0.0, gear=6,
-        )  # fmt: skip
+        sample = sensor_sample(time_s=t, wheel_speed_mps=np.full(4, v), gear=6)
         _, predictions = lead.step(radar=RadarSample(t, front, ff), sample=sample)
         if predictions and t >= seconds - 10.0:
             p = predictions["car_following"]
