@@ -13,6 +13,7 @@ from bus_samples import sensor_sample
 from mjdrive.models.engine_map import load_engine_map
 from mjdrive.models.params import GRAVITY_MPS2, load_vehicle
 from mjdrive.vehicle.bus import MotionCommand
+from mjdrive.vehicle.engine import ScalarEngine
 from mjdrive.vehicle.lowlevel import (
     HOLD_BRAKE_BAR,
     STANDSTILL_MPS,
@@ -230,3 +231,36 @@ def test_feed_forward_matches_the_nominal_model_in_steady_cruise(engine_map):
     torque = road * R / (n * PARAMS.powertrain.efficiency_per_gear[3])
     assert out.throttle == pytest.approx(float(engine_map.throttle_for_torque(w, torque)), abs=1e-6)
     assert tracker.acceleration_estimate_mps2 == pytest.approx(0.0, abs=1e-9)
+
+
+def _braking_pressure(engine_map, *, slip: float, engine_torque_nm: float) -> float:
+    """Brake pressure for -1 m/s^2 at 7.4 m/s in 3rd, closed throttle, engine `slip` below
+    the turbine (a fresh tracker: no integrator, no acceleration estimate)."""
+    tracker = AccelerationTracker(params=PARAMS, engine_map=engine_map)
+    w_t = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
+    sample = _sample(
+        wheel_speed_mps=np.full(4, 7.4),
+        engine_speed_radps=w_t * (1.0 - slip),
+        turbine_speed_radps=w_t,
+        engine_torque_nm=engine_torque_nm,
+        gear=3,
+    )
+    out = tracker.command(motion=MotionCommand(acceleration_mps2=-1.0), sample=sample, dt_s=0.01)
+    assert out.throttle == 0.0
+    return out.brake_pressure_bar
+
+
+def test_the_brake_does_not_step_when_the_lock_up_clutch_starts_to_slip(engine_map):
+    """Platoon window 1921: as the bus's slip passed LOCKED_SLIP while braking, the engine-braking
+    estimate fell from the motoring torque to the open converter's overrun torque, while the
+    releasing clutch kept dragging; the brake stepped 1.5 -> 10 bar and overshot by 1060 N."""
+    w_t = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
+    motoring = ScalarEngine(engine_map).motoring_torque_nm
+    locked = _braking_pressure(engine_map, slip=0.02, engine_torque_nm=motoring(0.98 * w_t))
+    slipping = _braking_pressure(engine_map, slip=0.05, engine_torque_nm=motoring(0.95 * w_t))
+    assert locked > 0.0
+    assert abs(slipping - locked) < 0.5  # bar; the fluid torque alone: about 6 bar more
+    # Without a negative engine torque on the bus (lost, or the idle controller pushing), the
+    # open converter's overrun torque is all the engine braking: the pressure is higher.
+    for torque in (math.nan, 20.0):
+        assert _braking_pressure(engine_map, slip=0.05, engine_torque_nm=torque) > locked + 3.0

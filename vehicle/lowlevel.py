@@ -9,7 +9,11 @@ the closed loop as a first-order lag (eq. 5.13). This is that loop, reading only
   from the bus's engine and turbine speeds), throttle from the map inverse
   `throttle_for_torque`; in brake, P = (F_coast - F) / K_b (eq. 2.16), F_coast being the
   closed-throttle engine-braking force through the gear (the motoring torque when locked,
-  the nominal converter's overrun torque at the bus's engine and turbine speeds when not);
+  the nominal converter's overrun torque at the bus's engine and turbine speeds when not, but
+  at least the bus's engine torque while that is negative: a releasing lock-up clutch still
+  drags, so the engine's torque reaches the wheels as when locked (its inertia torque is left
+  out in both); the fluid torque alone made a 1060 N brake overshoot as the clutch began to
+  slip, docs/acc-pareto.md, "The converter's unlock while braking");
 - PI feedback on acceleration from the wheel speeds (an alpha-beta tracker on their mean): it
   absorbs grade, mass and efficiency errors without any grade knowledge; conditional
   integration (anti-windup) freezes the integrator while full throttle or maximum brake
@@ -169,6 +173,9 @@ class AccelerationTracker:
             coast = self._engine.motoring_torque_nm(w_e) * n / (self._eta[gear] * self._radius)
         elif gear and math.isfinite(w_t) and w_t > w_e:
             overrun, _ = self._converter.pump_torque(w_e, w_t)
+            t_eng = sample.engine_torque_nm
+            if math.isfinite(t_eng) and t_eng < 0.0:  # the releasing lock-up clutch drags
+                overrun = min(overrun, t_eng)
             coast = overrun * n / (self._eta[gear] * self._radius)
 
         band = MODE_HYSTERESIS_MPS2 * self._mass
