@@ -16,6 +16,7 @@ from mjdrive.vehicle.bus import MotionCommand
 from mjdrive.vehicle.engine import ScalarEngine
 from mjdrive.vehicle.lowlevel import (
     HOLD_BRAKE_BAR,
+    HOLD_RAMP_BAR_PER_S,
     STANDSTILL_MPS,
     STOP_DECEL_MPS2,
     STOPPED_MPS,
@@ -173,9 +174,9 @@ def test_standstill_hold_and_launch(engine_map):
 @pytest.mark.parametrize("demand", [-0.6, -0.1, 0.0])
 def test_a_stop_is_braked_at_the_demand_and_held_only_once_stopped(engine_map, demand):
     """Below STANDSTILL_MPS a non-positive demand stops the car at the demand (at least
-    STOP_DECEL_MPS2, so a zero demand still stops it) and the hold's step comes at standstill:
-    put on while the car rolls, its 25 bar stopped it at about -3 m/s^2, a jerk of ~10 m/s^3
-    at every ACC stop."""
+    STOP_DECEL_MPS2, so a zero demand still stops it), and the hold comes at standstill, ramped
+    from the stop's pressure: put on as a step while the car rolls (at 0.3 m/s; still at the last
+    0.03 m/s) its 25 bar stopped it harder than asked, a jerk at every ACC stop."""
     switch = 2.6  # braking at -0.5 m/s^2 from 1 m/s until about 0.15 m/s, then `demand`
     run = simulate(engine_map, lambda t: -0.5 if t < switch else demand, seconds=5.0, v0=1.0)
     _assert_exclusive(run)
@@ -184,11 +185,18 @@ def test_a_stop_is_braked_at_the_demand_and_held_only_once_stopped(engine_map, d
     assert np.any(rolling & (run.t > switch))
     assert np.all(run.brake[rolling] < HOLD_BRAKE_BAR)
     asked = np.where(run.t < switch, -0.5, min(demand, -STOP_DECEL_MPS2))
-    assert np.all(run.a[rolling] > asked[rolling] - 0.2)  # no harder than asked
+    moving = run.v > 1e-3  # to the last mm/s: without the ramp -1.5 .. -1.8 m/s^2 below asked
+    assert np.all(run.a[moving] > asked[moving] - 0.25)  # no harder than asked
     stopped = np.flatnonzero(run.v < 1e-3)  # the point mass's static friction
     assert stopped.size and run.t[stopped[0]] < switch + 2.0
     assert np.all(run.v[stopped[0] :] < 1e-3)  # held: no creep
-    assert np.all(run.brake[run.t > run.t[stopped[0]] + 0.1] == HOLD_BRAKE_BAR)
+    brake = run.brake[::CONTROL_STEPS]  # one command per control step
+    rise = np.diff(brake[round(stopped[0] / CONTROL_STEPS) :]) / (CONTROL_STEPS * DT)
+    assert rise.max() <= HOLD_RAMP_BAR_PER_S + 1e-9
+    assert np.all(
+        run.brake[run.t > run.t[stopped[0]] + HOLD_BRAKE_BAR / HOLD_RAMP_BAR_PER_S]
+        == HOLD_BRAKE_BAR
+    )
 
 
 def _sample(**changes):

@@ -24,12 +24,14 @@ the closed loop as a first-order lag (eq. 5.13). This is that loop, reading only
 - throttle/brake hysteresis of +-`MODE_HYSTERESIS_MPS2` around F_coast: never both;
 - stopping and standstill hold: below `STANDSTILL_MPS` = 0.3 m/s a non-positive demand means
   "stop": the tracker brakes at the demand, at least `STOP_DECEL_MPS2`, until the car has
-  stopped (speed estimate at most `STOPPED_MPS`), and only then holds it at `HOLD_BRAKE_BAR`;
-  the stop and the hold last until a positive demand releases them.
-  The hold's pressure is a step, so it must not come while the car still rolls: at 0.3 m/s its
-  25 bar stopped the car at -2.3 to -3.0 m/s^2 within 0.1 s, and the body's rebound off that
-  made 8.7-10.5 m/s^3 of peak jerk at every ACC stop (docs/acc-pareto.md, "The final stop's
-  jerk: the hold's step"). Applied at a standstill it only raises the wheels' static friction.
+  stopped (speed estimate at most `STOPPED_MPS`), and only then holds it at `HOLD_BRAKE_BAR`,
+  reached from the stop's last pressure at `HOLD_RAMP_BAR_PER_S` (a tracker reset at rest holds
+  at once); the stop and the hold last until a positive demand releases them.
+  The hold must not come while the car still rolls: stepped on at 0.3 m/s, its 25 bar stopped
+  the car at -2.3 to -3.0 m/s^2 within 0.1 s, and the body's rebound off that made 8.7-10.5
+  m/s^3 of peak jerk at every ACC stop (docs/acc-pareto.md, "The final stop's jerk: the
+  hold's step"). Stepped on at the last 0.03 m/s it still stopped the car at -0.9 m/s^2: the
+  3.3 m/s^3 of every ACC's final stop ("The hold ramped"); the ramp keeps the stop's own rate.
 
 Steering and the gear request pass through. Non-finite commands give zero outputs
 (`vehicle.bus.finite_or_zero`); a lost wheel-speed sample is bridged by the tracker's
@@ -60,6 +62,9 @@ MODE_HYSTERESIS_MPS2 = 0.05
 TRACKER_DISCOUNT = 0.88  # alpha-beta tracker, critically damped: double pole at ln(0.88)/T
 MAX_BRAKE_BAR = 120.0
 HOLD_BRAKE_BAR = 25.0
+# The hold's rise from the stop's pressure (about 10 bar at -0.3 m/s^2): 0.8 s to the hold. That
+# pressure already holds the stopped car against the idle creep, so it stays stopped.
+HOLD_RAMP_BAR_PER_S = 20.0
 STANDSTILL_MPS = 0.3  # below it a non-positive demand stops the car
 # The hold engages at or below this speed estimate: 5 sigma of the four-wheel mean's noise
 # (0.02 m/s a wheel), and what the hold's step can still take out of the car is 0.05 m/s.
@@ -96,6 +101,7 @@ class AccelerationTracker:
         self._braking = False
         self._stopping = False
         self._holding = False
+        self._pressure = HOLD_BRAKE_BAR  # the last command's; at rest after a reset: the hold
 
     @property
     def acceleration_estimate_mps2(self) -> float:
@@ -139,6 +145,7 @@ class AccelerationTracker:
         steer = finite_or_zero(motion.road_wheel_angle_rad)
         a_des = motion.acceleration_mps2
         if not math.isfinite(a_des):
+            self._pressure = 0.0
             return DriverCommand(road_wheel_angle_rad=steer, gear=motion.gear)
         v = self._track(sample, dt_s)
         speed = v if v > 0.0 else 0.0
@@ -150,8 +157,9 @@ class AccelerationTracker:
         self._holding = stopping and (self._holding or speed <= STOPPED_MPS)
         if self._holding:
             self._integral, self._braking = 0.0, True
+            self._pressure = min(HOLD_BRAKE_BAR, self._pressure + HOLD_RAMP_BAR_PER_S * dt_s)
             return DriverCommand(
-                road_wheel_angle_rad=steer, brake_pressure_bar=HOLD_BRAKE_BAR, gear=motion.gear
+                road_wheel_angle_rad=steer, brake_pressure_bar=self._pressure, gear=motion.gear
             )
         if stopping:
             a_des = min(a_des, -STOP_DECEL_MPS2)
@@ -201,6 +209,7 @@ class AccelerationTracker:
             self._integral += KI * error * dt_s
             lim = INTEGRATOR_LIMIT_MPS2
             self._integral = -lim if self._integral < -lim else min(self._integral, lim)
+        self._pressure = finite_or_zero(pressure)
         return DriverCommand(
             road_wheel_angle_rad=steer,
             throttle=finite_or_zero(throttle),
