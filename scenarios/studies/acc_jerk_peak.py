@@ -7,11 +7,12 @@ campaign's rows from their resolved scenarios and reports the moment of the peak
 and the plant's acceleration, speed, brake pressure, throttle and gear over the 0.25 s either
 side, and what the low level (`vehicle.lowlevel.AccelerationTracker`) did there:
 
-- `hold on`: the standstill hold engaged (HOLD_BRAKE_BAR = 25 bar at once, at or below
+- `hold on`: the standstill hold reached HOLD_BRAKE_BAR = 25 bar (engaged at or below
   STOPPED_MPS = 0.05 m/s in a stop begun below STANDSTILL_MPS = 0.3 m/s with a non-positive
-  demand; at 0.3 m/s before that was fixed), `hold off`: it released (any positive
-  demand; below the converter's idle creep the tracker then brakes with nothing, so the car
-  creeps), `shift`: the engaged gear changed, else `driving`;
+  demand; at 0.3 m/s before that was fixed; stepped on, not ramped at HOLD_RAMP_BAR_PER_S,
+  before session 14, so a stop's own peak now reads `driving`), `hold off`: it released
+  (any positive demand; below the converter's idle creep the tracker then brakes with
+  nothing, so the car creeps), `shift`: the engaged gear changed, else `driving`;
 - over the whole run: how often the hold released (`hold releases`) and the rows with
   throttle below 0.3 m/s (`creep rows`): a command that dithers about zero at standstill
   releases and re-engages the hold each time.
