@@ -272,3 +272,15 @@ def test_the_brake_does_not_step_when_the_lock_up_clutch_starts_to_slip(engine_m
     # open converter's overrun torque is all the engine braking: the pressure is higher.
     for torque in (math.nan, 20.0):
         assert _braking_pressure(engine_map, slip=0.05, engine_torque_nm=torque) > locked + 3.0
+
+
+def test_braking_through_the_lock_up_release_does_not_overshoot(engine_map):
+    """Closed loop at -1 m/s^2 from 15 m/s: the clutch releases near 7.4 m/s in 3rd. With the
+    open converter's fluid torque as the whole engine braking the car reached -1.58 m/s^2."""
+    run = simulate(engine_map, lambda t: -1.0, seconds=9.0, v0=15.0)
+    _assert_exclusive(run)
+    braking = (run.t > 1.5) & (run.v > 3.0)
+    release = braking & (run.v < 8.0)  # in 3rd, after the 4-3 downshift: locked, then open
+    assert np.any(release & (run.v < 7.0))
+    assert run.a[release].min() > -1.2
+    assert abs(run.a[braking].mean() + 1.0) < 0.03
