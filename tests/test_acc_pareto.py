@@ -389,3 +389,34 @@ def test_every_family_is_read_at_a_given_gap_error():
     row = next(line for line in text.splitlines() if line.startswith("| econ |"))
     # LQ at 0.4 m: 10.5 g per window; econ: 9.0 and 10.2 g: +14.29 % and +2.86 %, pooled +8.57 %
     assert "+8.57 %" in row and "| 0 (0) |" in row and "0.400" in row and "(200)" in row
+
+
+def test_a_venue_run_honours_the_figure_path_and_the_split(monkeypatch, tmp_path):
+    """`--run` with `--figure` and `--split`: both reach the analysis (they were ignored, so a
+    held-out venue's run overwrote docs/figures/acc-pareto-VENUE.png and read `,b0` apart only
+    when analysed again)."""
+    from types import SimpleNamespace
+
+    import pyarrow as pa
+
+    import mjdrive.scenarios.studies.acc_pareto_rows as rows_module
+    import mjdrive.scenarios.sweep as sweep_module
+
+    labels = [DEFAULT, "econ-w:T1,i0.2,c3,a0.08,b0"]
+    table = pa.table({"controller": labels, "traffic.start_s": [0.0, 0.0],
+                      "status": ["completed"] * 2, "nonfinite_count": [0.0, 0.0]})  # fmt: skip
+    summary = {"completed": 2, "ended_early": 0, "failed": 0, "runs": 2}
+    monkeypatch.setattr(sweep_module, "sweep", lambda spec, out: SimpleNamespace(
+        table=table, summary=summary, wall_time_s=1.0))  # fmt: skip
+    seen = {}
+
+    def study_rows(case, table, *, figure, **kwargs):
+        seen.update(figure=figure, labels=table.column("controller").to_pylist())
+        return []
+
+    monkeypatch.setattr(rows_module, "study_rows", study_rows)
+    figure = tmp_path / "hwfet.png"
+    assert rows_module.main(["--run", "hwfet", "--controller", DEFAULT, "--controller",
+                             labels[1], "--no-bound", "--figure", str(figure), "--split",
+                             "b0"]) == 0  # fmt: skip
+    assert seen == {"figure": figure, "labels": [DEFAULT, "econ-w+b0:T1,i0.2,c3,a0.08,b0"]}

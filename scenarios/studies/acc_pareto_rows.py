@@ -191,10 +191,13 @@ def venue_rows(
     controllers: tuple[str, ...] = (),
     every: int = 1,
     bound: bool = True,
+    figure: Path | None = None,
+    split: tuple[str, ...] = (),
 ) -> list[ResultRow]:
     """Run `venue`'s campaign (in `out`, else a temporary folder) and report it; `controllers`
     and `every` cut it to some settings and every n-th window (`venue_spec`), `bound=False`
-    skips the whole-window bound and the ceiling."""
+    skips the whole-window bound and the ceiling; `figure` replaces the venue's figure path
+    (docs/figures/), `split` reads labels ending in ',SUFFIX' as families of their own."""
     from mjdrive.scenarios.studies.sweep_rows import _health_rows
     from mjdrive.scenarios.sweep import sweep
 
@@ -204,8 +207,12 @@ def venue_rows(
     n = len(set(window_ids(result.table, venue.window_keys)))
     subset = f", {len(controllers)} settings" if controllers else ""
     case = f"{spec.name} ({n} {venue.where}{subset}; {_command(venue, quick)})"
-    figure = FIGURE if venue.name == "platoon" else FIGURE.with_name(f"{spec.name}.png")
-    rows = study_rows(case, result.table, bound=bound, figure=figure, targets=venue.targets,
+    if figure is None:
+        figure = FIGURE if venue.name == "platoon" else FIGURE.with_name(f"{spec.name}.png")
+    table = result.table
+    for suffix in split:
+        table = split_suffix(table, suffix)
+    rows = study_rows(case, table, bound=bound, figure=figure, targets=venue.targets,
                       window_keys=venue.window_keys)  # fmt: skip
     return [*_health_rows(case, result), *rows]
 
@@ -269,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--every", type=int, default=1, metavar="N",
                         help="--run: every N-th window of the venue's grid (default 1)")
     parser.add_argument("--no-bound", action="store_true", help="skip the whole-window bound")
-    parser.add_argument("--figure", type=Path, help=f"figure path (default {FIGURE})")
+    parser.add_argument("--figure", type=Path, help=f"figure path (default {FIGURE}; "
+                        "--run of another venue: its name there)")
     parser.add_argument("--merge-into", type=Path, action="append", default=[], metavar="OLD",
                         help="an earlier campaign on the same windows: its rows of the families "
                         "the folder does not have are analysed with it (repeatable)")
@@ -295,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             rows = venue_rows(VENUES[args.run], args.quick, out=args.out,
                               controllers=tuple(args.controller), every=args.every,
-                              bound=not args.no_bound)  # fmt: skip
+                              bound=not args.no_bound, figure=args.figure,
+                              split=tuple(args.split))  # fmt: skip
         except ValueError as exc:
             if alone:
                 raise
