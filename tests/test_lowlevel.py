@@ -241,11 +241,15 @@ def test_feed_forward_matches_the_nominal_model_in_steady_cruise(engine_map):
     assert tracker.acceleration_estimate_mps2 == pytest.approx(0.0, abs=1e-9)
 
 
+# the turbine speed at 7.4 m/s in 3rd, where the lock-up clutch releases while braking
+TURBINE_3RD_RADPS = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
+
+
 def _braking_pressure(engine_map, *, slip: float, engine_torque_nm: float) -> float:
     """Brake pressure for -1 m/s^2 at 7.4 m/s in 3rd, closed throttle, engine `slip` below
     the turbine (a fresh tracker: no integrator, no acceleration estimate)."""
     tracker = AccelerationTracker(params=PARAMS, engine_map=engine_map)
-    w_t = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
+    w_t = TURBINE_3RD_RADPS
     sample = _sample(
         wheel_speed_mps=np.full(4, 7.4),
         engine_speed_radps=w_t * (1.0 - slip),
@@ -262,7 +266,7 @@ def test_the_brake_does_not_step_when_the_lock_up_clutch_starts_to_slip(engine_m
     """Platoon window 1921: as the bus's slip passed LOCKED_SLIP while braking, the engine-braking
     estimate fell from the motoring torque to the open converter's overrun torque, while the
     releasing clutch kept dragging; the brake stepped 1.5 -> 10 bar and overshot by 1060 N."""
-    w_t = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
+    w_t = TURBINE_3RD_RADPS
     motoring = ScalarEngine(engine_map).motoring_torque_nm
     locked = _braking_pressure(engine_map, slip=0.02, engine_torque_nm=motoring(0.98 * w_t))
     slipping = _braking_pressure(engine_map, slip=0.05, engine_torque_nm=motoring(0.95 * w_t))
