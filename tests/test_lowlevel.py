@@ -245,37 +245,34 @@ def test_feed_forward_matches_the_nominal_model_in_steady_cruise(engine_map):
 TURBINE_3RD_RADPS = 7.4 / R * PARAMS.powertrain.gear_ratios[2] * PARAMS.powertrain.final_drive_ratio
 
 
-def _braking_pressure(engine_map, *, slip: float, engine_torque_nm: float) -> float:
-    """Brake pressure for -1 m/s^2 at 7.4 m/s in 3rd, closed throttle, engine `slip` below
-    the turbine (a fresh tracker: no integrator, no acceleration estimate)."""
+def _braking_pressures(engine_map, slips: list[float]) -> list[float]:
+    """Brake pressures for -1 m/s^2 at 7.4 m/s in 3rd, closed throttle, one 0.1 s sample per
+    engine slip below the turbine, the bus's engine torque the motoring torque throughout."""
     tracker = AccelerationTracker(params=PARAMS, engine_map=engine_map)
-    w_t = TURBINE_3RD_RADPS
-    sample = _sample(
-        wheel_speed_mps=np.full(4, 7.4),
-        engine_speed_radps=w_t * (1.0 - slip),
-        turbine_speed_radps=w_t,
-        engine_torque_nm=engine_torque_nm,
-        gear=3,
-    )
-    out = tracker.command(motion=MotionCommand(acceleration_mps2=-1.0), sample=sample, dt_s=0.01)
-    assert out.throttle == 0.0
-    return out.brake_pressure_bar
+    motoring = ScalarEngine(engine_map).motoring_torque_nm
+    out = []
+    for slip in slips:
+        w_e = TURBINE_3RD_RADPS * (1.0 - slip)
+        sample = _sample(wheel_speed_mps=np.full(4, 7.4), engine_speed_radps=w_e,
+                         turbine_speed_radps=TURBINE_3RD_RADPS,
+                         engine_torque_nm=motoring(w_e), gear=3)  # fmt: skip
+        command = tracker.command(motion=MotionCommand(acceleration_mps2=-1.0), sample=sample,
+                                  dt_s=0.1)  # fmt: skip
+        assert command.throttle == 0.0
+        out.append(command.brake_pressure_bar)
+    return out
 
 
 def test_the_brake_does_not_step_when_the_lock_up_clutch_starts_to_slip(engine_map):
     """Platoon window 1921: as the bus's slip passed LOCKED_SLIP while braking, the engine-braking
     estimate fell from the motoring torque to the open converter's overrun torque, while the
-    releasing clutch kept dragging; the brake stepped 1.5 -> 10 bar and overshot by 1060 N."""
-    w_t = TURBINE_3RD_RADPS
-    motoring = ScalarEngine(engine_map).motoring_torque_nm
-    locked = _braking_pressure(engine_map, slip=0.02, engine_torque_nm=motoring(0.98 * w_t))
-    slipping = _braking_pressure(engine_map, slip=0.05, engine_torque_nm=motoring(0.95 * w_t))
+    releasing clutch kept dragging; the brake stepped 1.5 -> 10 bar and overshot by 1060 N.
+    Long after the release the fluid torque alone is the engine braking again (else the idle
+    governor's torque, crossing zero in 1st gear at a crawl, flipped the estimate)."""
+    locked, released, *later = _braking_pressures(engine_map, [0.02, 0.05] + [0.05] * 6)
     assert locked > 0.0
-    assert abs(slipping - locked) < 0.5  # bar; the fluid torque alone: about 6 bar more
-    # Without a negative engine torque on the bus (lost, or the idle controller pushing), the
-    # open converter's overrun torque is all the engine braking: the pressure is higher.
-    for torque in (math.nan, 20.0):
-        assert _braking_pressure(engine_map, slip=0.05, engine_torque_nm=torque) > locked + 3.0
+    assert abs(released - locked) < 0.5  # bar; the fluid torque alone: about 6 bar more
+    assert later[-1] > locked + 3.0  # 0.7 s after the last locked sample
 
 
 def test_braking_through_the_lock_up_release_does_not_overshoot(engine_map):

@@ -73,6 +73,8 @@ STOPPED_MPS = 0.05
 # so a zero demand there still stops the car instead of rolling on.
 STOP_DECEL_MPS2 = 0.3
 LOCKED_SLIP = 0.03  # |w_e - w_t| / w_t below which the converter is taken as locked
+# How long after the last locked sample the releasing lock-up clutch may still drag
+RELEASE_DRAG_S = 0.5  # s; the plant's clutch ramps down over 0.3 s
 
 
 class AccelerationTracker:
@@ -102,6 +104,7 @@ class AccelerationTracker:
         self._stopping = False
         self._holding = False
         self._pressure = HOLD_BRAKE_BAR  # the last command's; at rest after a reset: the hold
+        self._since_locked_s = math.inf
 
     @property
     def acceleration_estimate_mps2(self) -> float:
@@ -176,13 +179,15 @@ class AccelerationTracker:
         if not math.isfinite(w_e):
             w_e = max(speed / self._radius * n, self._engine.idle_speed_radps)
         locked = math.isfinite(w_t) and w_t > 1.0 and abs(w_e - w_t) < LOCKED_SLIP * w_t
+        self._since_locked_s = 0.0 if locked else self._since_locked_s + dt_s
         coast = 0.0  # closed-throttle drive force through the gear (engine braking)
         if gear and locked:
             coast = self._engine.motoring_torque_nm(w_e) * n / (self._eta[gear] * self._radius)
         elif gear and math.isfinite(w_t) and w_t > w_e:
             overrun, _ = self._converter.pump_torque(w_e, w_t)
             t_eng = sample.engine_torque_nm
-            if math.isfinite(t_eng) and t_eng < 0.0:  # the releasing lock-up clutch drags
+            releasing = self._since_locked_s <= RELEASE_DRAG_S  # the clutch still drags
+            if releasing and math.isfinite(t_eng) and t_eng < 0.0:
                 overrun = min(overrun, t_eng)
             coast = overrun * n / (self._eta[gear] * self._radius)
 
