@@ -10,10 +10,12 @@ the closed loop as a first-order lag (eq. 5.13). This is that loop, reading only
   `throttle_for_torque`; in brake, P = (F_coast - F) / K_b (eq. 2.16), F_coast being the
   closed-throttle engine-braking force through the gear (the motoring torque when locked,
   the nominal converter's overrun torque at the bus's engine and turbine speeds when not, but
-  at least the bus's engine torque while that is negative: a releasing lock-up clutch still
-  drags, so the engine's torque reaches the wheels as when locked (its inertia torque is left
-  out in both); the fluid torque alone made a 1060 N brake overshoot as the clutch began to
-  slip, docs/acc-pareto.md, "The converter's unlock while braking");
+  within `RELEASE_DRAG_S` of the last locked sample at least the bus's engine torque while
+  that is negative: a releasing lock-up clutch still drags, so the engine's torque reaches the
+  wheels as when locked (its inertia torque is left out in both); the fluid torque alone made
+  a 1060 N brake overshoot as the clutch began to slip, docs/acc-pareto.md, "The converter's
+  unlock while braking". Long after the release the bound is off: at a crawl in 1st the idle
+  governor's torque crosses zero and flipped the estimate, "The low level merged");
 - PI feedback on acceleration from the wheel speeds (an alpha-beta tracker on their mean): it
   absorbs grade, mass and efficiency errors without any grade knowledge; conditional
   integration (anti-windup) freezes the integrator while full throttle or maximum brake
