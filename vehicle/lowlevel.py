@@ -220,6 +220,6 @@ class AccelerationTracker:
         return DriverCommand(
             road_wheel_angle_rad=steer,
             throttle=finite_or_zero(throttle),
-            brake_pressure_bar=finite_or_zero(pressure),
+            brake_pressure_bar=self._pressure,
             gear=motion.gear,
         )
